@@ -13,6 +13,7 @@ Prints a markdown section for benchmarks/RESULTS.md (``--out FILE`` also writes 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -20,6 +21,7 @@ import time
 
 import numpy as np
 
+from adacorl._io import atomic_write_text
 from adacorl.planning import DespotConfig, ParticleBelief, rock_sample, run_episode, solve, tag
 
 # Published R-DESPOT mean +- standard error of the discounted return.
@@ -75,22 +77,52 @@ def returns(key: str, args) -> dict:
     planner = solve(DespotConfig(K=args.K, D=args.D, lambda_=args.lambda_,
                                  time_budget=args.time_budget, random_state=args.seed,
                                  default_policy=args.default_policy), model)
-    rets, trials, secs, steps = [], 0, 0.0, 0
-    t0 = time.perf_counter()
-    for ep in range(args.episodes):
+    records = []
+    last = args.first_episode + args.episodes
+    for ep in range(args.first_episode, last):
+        t0 = time.perf_counter()
         e = run_episode(planner, max_steps=args.max_steps, num_particles=args.K,
                         interleaved=args.interleaved, random_state=args.seed * 100003 + ep)
-        rets.append(e.discounted_return)
-        trials += sum(s.trials for s in e.search)
-        secs += sum(s.time_s for s in e.search)
-        steps += len(e.actions)
-        print(f"  {name} episode {ep + 1}/{args.episodes}: return {e.discounted_return:.2f}"
+        rec = dict(problem=name, episode=ep, seed=args.seed, K=args.K, D=args.D,
+                   lambda_=args.lambda_, time_budget=args.time_budget,
+                   discounted_return=float(e.discounted_return), steps=len(e.actions),
+                   trials=int(sum(s.trials for s in e.search)),
+                   search_s=float(sum(s.time_s for s in e.search)),
+                   max_decision_s=float(max((s.time_s for s in e.search), default=0.0)),
+                   wall_s=time.perf_counter() - t0)
+        records.append(rec)
+        if args.log:  # one whole line per episode: an interrupted run keeps what it finished
+            with open(args.log, "a") as f:
+                f.write(json.dumps(rec) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+        print(f"  {name} episode {ep + 1}/{last}: return {e.discounted_return:.2f}"
               f" ({len(e.actions)} steps)", file=sys.stderr, flush=True)
-    r = np.array(rets)
+    return summarize(records)
+
+
+def summarize(records: list[dict]) -> dict:
+    """Mean, standard error, trials per second of search time, steps and wall time."""
+    r = np.array([x["discounted_return"] for x in records])
     se = float(r.std(ddof=1) / np.sqrt(len(r))) if len(r) > 1 else float("nan")
-    return dict(problem=name, episodes=len(r), mean=float(r.mean()), se=se, steps=steps,
-                trials_per_s=trials / secs if secs > 0 else float("nan"),
-                wall_s=time.perf_counter() - t0)
+    secs = sum(x["search_s"] for x in records)
+    return dict(problem=records[0]["problem"], episodes=len(r), mean=float(r.mean()), se=se,
+                steps=sum(x["steps"] for x in records),
+                trials_per_s=sum(x["trials"] for x in records) / secs if secs > 0 else float("nan"),
+                max_decision_s=max(x["max_decision_s"] for x in records),
+                wall_s=sum(x["wall_s"] for x in records))
+
+
+def load_logs(paths: list[str]) -> dict[str, list[dict]]:
+    """Per-episode records from JSONL logs, grouped by problem; a repeated episode counts once."""
+    by: dict[str, dict[int, dict]] = {}
+    for path in paths:
+        with open(path) as f:
+            for line in f:
+                if line.strip():
+                    rec = json.loads(line)
+                    by.setdefault(rec["problem"], {})[rec["episode"]] = rec
+    return {k: [v[e] for e in sorted(v)] for k, v in by.items()}
 
 
 def main(argv=None) -> int:
@@ -110,6 +142,12 @@ def main(argv=None) -> int:
     p.add_argument("--latency-budget", type=float, default=0.3)
     p.add_argument("--latency-problem", default="rs78", choices=sorted(PROBLEMS))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--first-episode", type=int, default=0,
+                   help="episode index to start from (episode i uses seed*100003 + i), so "
+                        "one benchmark can be split over processes")
+    p.add_argument("--log", default=None, help="append one JSON line per episode to this file")
+    p.add_argument("--from-logs", nargs="+", default=None, metavar="LOG",
+                   help="run nothing: summarise per-episode JSONL logs into the returns table")
     p.add_argument("--out", default=None, help="also write the markdown section here")
     args = p.parse_args(argv)
 
@@ -124,26 +162,28 @@ def main(argv=None) -> int:
                   f"{lat['p99']:.4f} s, max {lat['max']:.4f} s; {lat['trials']:.0f} trials "
                   f"per decision on average (p99 {lat['trials_p99']:.0f}).", ""]
     keys = [k for k in args.problems.split(",") if k]
-    if keys and args.episodes > 0:
+    logged = load_logs(args.from_logs) if args.from_logs else None
+    if logged is not None:
+        keys = [k for k in PROBLEMS if PROBLEMS[k][0] in logged]
+    if keys and (args.episodes > 0 or logged):
         lines += [f"Discounted return, {args.time_budget} s a step, K = {args.K}, "
                   f"D = {args.D}, lambda = {args.lambda_}, at most {args.max_steps} steps, "
                   f"{args.default_policy} default policy, MDP upper bound"
                   + (", interleaved" if args.interleaved else "") + ":", "",
                   "| problem | episodes | ours (mean ± s.e.) | published R-DESPOT | trials/s |"
-                  " steps | wall s |",
-                  "| --- | --- | --- | --- | --- | --- | --- |"]
+                  " steps | slowest decision s | wall s |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for k in keys:
-            r = returns(k, args)
+            r = summarize(logged[PROBLEMS[k][0]]) if logged else returns(k, args)
             pub = PUBLISHED[r["problem"]]
             lines.append(f"| {r['problem']} | {r['episodes']} | {r['mean']:.2f} ± {r['se']:.2f}"
                          f" | {pub[0]:.2f} ± {pub[1]:.2f} | {r['trials_per_s']:.0f} |"
-                         f" {r['steps']} | {r['wall_s']:.0f} |")
+                         f" {r['steps']} | {r['max_decision_s']:.3f} | {r['wall_s']:.0f} |")
         lines.append("")
     text = "\n".join(lines)
     print(text)
     if args.out:
-        with open(args.out, "w") as f:
-            f.write(text + "\n")
+        atomic_write_text(args.out, text + "\n")
     return 0
 
 
