@@ -112,6 +112,36 @@ def test_negative_time_budget_is_rejected():
         solve(DespotConfig(time_budget=-0.3), tiger())
 
 
+@pytest.mark.parametrize("margin, match", [
+    (-0.01, "time_margin: must be finite and >= 0"),
+    (0.3, "time_margin: must be below time_budget"),
+    ("fast", "time_margin: expected 'auto' or a number"),
+    (float("nan"), "time_margin: must be finite"),
+])
+def test_bad_time_margin_is_rejected(margin, match):
+    with pytest.raises(InvalidConfigError, match=match):
+        solve(DespotConfig(time_budget=0.3, time_margin=margin), tiger())
+
+
+def test_time_margin_fixed_and_adaptive():
+    model = rock_sample(7, 8)
+    belief = ParticleBelief(model, num_particles=100, seed=0)
+    fixed = solve(DespotConfig(K=100, time_budget=0.02, time_margin=0.004), model)
+    fixed.action(belief)
+    info = fixed.action_info()
+    assert info.margin_s == 0.004
+    # The clock ended the search at budget - margin; the decision's time includes it all.
+    assert info.time_s >= 0.016
+    auto = solve(DespotConfig(K=100, time_budget=0.02), model)
+    margins = []
+    for _ in range(6):
+        auto.action(belief)
+        margins.append(auto.action_info().margin_s)
+    assert margins[0] == 0.0  # nothing observed yet
+    assert all(0.0 <= m <= 0.01 for m in margins)  # at most half the budget
+    assert margins == sorted(margins)  # the window only gains overruns in six decisions
+
+
 def test_unbounded_search_is_rejected():
     with pytest.raises(InvalidConfigError, match="time_budget"):
         solve(DespotConfig(time_budget=None), tiger())

@@ -353,6 +353,7 @@ fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDi
     d.set_item("root_lower", s.root_lower)?;
     d.set_item("gap", s.gap)?;
     d.set_item("time_s", s.time_s)?;
+    d.set_item("margin_s", s.margin_s)?;
     d.set_item("bounds_crossed", s.bounds_crossed)?;
     d.set_item("crossed_nodes", s.crossed_nodes)?;
     d.set_item("reused_tree", s.reused_tree)?;
@@ -367,7 +368,7 @@ pub struct PyDespot {
 #[pymethods]
 impl PyDespot {
     #[new]
-    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed))]
+    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed, time_margin=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -382,6 +383,7 @@ impl PyDespot {
         upper_bound: &Bound<'_, PyAny>,
         default_policy: &Bound<'_, PyAny>,
         seed: u64,
+        time_margin: Option<f64>,
     ) -> PyResult<Self> {
         let config = DespotConfig {
             k,
@@ -391,6 +393,7 @@ impl PyDespot {
             xi,
             time_budget,
             max_trials,
+            time_margin,
             upper_bound: parse_bound("upper_bound", upper_bound, false)?,
             default_policy: parse_bound("default_policy", default_policy, true)?,
             seed,

@@ -44,6 +44,12 @@ class DespotConfig:
     max_trials : int or None
         Cap on trials per decision; use it (with ``time_budget=None``) for searches that do
         not depend on machine load.
+    time_margin : "auto" or float
+        Seconds the search stops before ``time_budget`` so that the whole decision (belief
+        sampling, search, releasing the tree) returns within it. ``"auto"`` (the default)
+        learns it: the largest overrun of the last 128 decisions that the clock ended, at
+        most half the budget, so a decision late by one OS time slice on a busy machine
+        makes the next ones stop earlier. A float fixes it (0: stop at the budget).
     upper_bound : "mdp", "reward_range" or float
         Per-scenario upper bound: the MDP value (closed form where the model has one, else
         value iteration plus its error bound), ``r_max / (1 - gamma)``, or a constant.
@@ -64,6 +70,7 @@ class DespotConfig:
     xi: float = 0.95
     time_budget: Optional[float] = 0.3
     max_trials: Optional[int] = None
+    time_margin: Union[str, float] = "auto"
     upper_bound: Union[str, float] = "mdp"
     default_policy: Union[str, int] = "mode_mdp"
     random_state: object = 0
@@ -82,6 +89,17 @@ class DespotConfig:
         trials = None if self.max_trials is None else positive_int("max_trials", self.max_trials)
         if budget is None and trials is None:
             raise InvalidConfigError("time_budget: None needs max_trials to bound the search")
+        margin = self.time_margin
+        if isinstance(margin, str):
+            if margin != "auto":
+                raise InvalidConfigError(
+                    f"time_margin: expected 'auto' or a number of seconds, got {margin!r}")
+            margin = None
+        else:
+            margin = positive_float("time_margin", margin, allow_zero=True)
+            if budget is not None and margin >= budget:
+                raise InvalidConfigError(
+                    f"time_margin: must be below time_budget ({budget}), got {margin!r}")
         ub = self.upper_bound
         if not (ub in ("mdp", "reward_range") or (isinstance(ub, (int, float))
                                                     and not isinstance(ub, bool))):
@@ -95,7 +113,7 @@ class DespotConfig:
                 f" got {dp!r}")
         return dict(k=k, depth=d, lambda_=lam, epsilon_0=eps, xi=xi, time_budget=budget,
                     max_trials=trials, upper_bound=float(ub) if not isinstance(ub, str) else ub,
-                    default_policy=dp, seed=seed_of(self.random_state))
+                    default_policy=dp, seed=seed_of(self.random_state), time_margin=margin)
 
 
 @dataclass(frozen=True)
@@ -105,6 +123,8 @@ class SearchInfo:
     ``gap = root_upper - root_lower`` at the end of the search; ``bounds_crossed`` warns
     that the default-policy value exceeded the upper bound at the root (bad bounds);
     ``crossed_nodes`` counts tree nodes where that happened (their upper bound was raised);
+    ``time_s`` is the whole decision's wall time and ``margin_s`` how long before the budget
+    the search was told to stop (``DespotConfig.time_margin``);
     ``reused_tree`` is true when an interleaved decision came from the tree grown while the
     previous action executed.
     """
@@ -116,6 +136,7 @@ class SearchInfo:
     root_lower: float
     gap: float
     time_s: float
+    margin_s: float
     bounds_crossed: bool
     crossed_nodes: int
     reused_tree: bool

@@ -38,6 +38,10 @@ pub struct DespotConfig {
     pub time_budget: Option<f64>,
     /// Cap on trials per decision; gives machine-independent searches.
     pub max_trials: Option<u64>,
+    /// Seconds the search stops before `time_budget`, so that a decision (belief sampling,
+    /// search, tree release) returns within the budget. `None`: adaptive, the largest
+    /// overrun of the last [`MARGIN_WINDOW`] clock-ended decisions (at most half the budget).
+    pub time_margin: Option<f64>,
     pub upper_bound: BoundSpec,
     pub default_policy: BoundSpec,
     pub seed: u64,
@@ -53,6 +57,7 @@ impl Default for DespotConfig {
             xi: 0.95,
             time_budget: Some(0.3),
             max_trials: None,
+            time_margin: None,
             upper_bound: BoundSpec::Mdp,
             default_policy: BoundSpec::Mdp,
             seed: 0,
@@ -104,6 +109,15 @@ impl DespotConfig {
             }
             _ => {}
         }
+        if let Some(m) = self.time_margin {
+            let budget = self.time_budget.unwrap_or(f64::INFINITY);
+            if !(m >= 0.0 && m < budget) {
+                return Err(CoreError::config(
+                    "time_margin",
+                    format!("must be >= 0 and below time_budget ({budget}), got {m}"),
+                ));
+            }
+        }
         if self.max_trials == Some(0) {
             return Err(CoreError::config("max_trials", "must be >= 1, got 0"));
         }
@@ -122,7 +136,10 @@ pub struct SearchStats {
     pub root_upper: f64,
     pub root_lower: f64,
     pub gap: f64,
+    /// Wall time of the decision: belief sampling, search and tree release.
     pub time_s: f64,
+    /// Seconds the search stopped before the budget (see `DespotConfig::time_margin`).
+    pub margin_s: f64,
     /// l_0(b0) > U(b0) at the root: the bounds are inconsistent for this belief.
     pub bounds_crossed: bool,
     /// Nodes whose initial upper bound fell below their default value (raised to it).
@@ -140,7 +157,14 @@ pub struct Despot {
     rng: Pcg64,
     last: Option<SearchStats>,
     pending: Option<(Tree, VNodeId, QNodeId, SearchStats)>,
+    /// Overruns past the search's own deadline of the last clock-ended decisions.
+    overruns: std::collections::VecDeque<f64>,
 }
+
+/// Decisions remembered by the adaptive time margin. The margin is their largest overrun,
+/// so about one decision in this many may still exceed the budget when the overrun
+/// distribution is stationary: p99 within budget needs a window of at least ~100.
+pub const MARGIN_WINDOW: usize = 128;
 
 /// Below this many scenarios a node is expanded on one thread (rayon's overhead wins).
 const PARALLEL_MIN_PARTICLES: usize = 64;
@@ -179,6 +203,8 @@ struct Search<'a> {
     /// When the search began (scenario sampling included) and when it must stop.
     start: Instant,
     deadline: Option<Instant>,
+    /// The search ended because the deadline passed (not the gap, the trial cap or D).
+    hit_deadline: bool,
 }
 
 #[inline]
@@ -422,7 +448,11 @@ impl<'a> Search<'a> {
         // Simulations and rollouts in parallel (ordered collect: deterministic), tree
         // insertion sequential.
         let this = &*self;
-        let expansions: Option<Vec<Expansion>> = if particles.len() >= PARALLEL_MIN_PARTICLES {
+        // One thread: stay on this one (a pool hand-off per expansion costs two wake-ups,
+        // each a scheduler delay on a busy machine).
+        let parallel =
+            particles.len() >= PARALLEL_MIN_PARTICLES && rayon::current_num_threads() > 1;
+        let expansions: Option<Vec<Expansion>> = if parallel {
             actions
                 .par_iter()
                 .map(|&a| this.simulate(&particles, a, depth, cut))
@@ -568,11 +598,8 @@ impl<'a> Search<'a> {
             if self.cfg.max_trials.is_some_and(|m| self.stats.trials >= m) {
                 break;
             }
-            if self
-                .cfg
-                .time_budget
-                .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
-            {
+            if past(self.deadline) {
+                self.hit_deadline = true;
                 break;
             }
             if self.stats.trials % 32 == 31 && interrupt() {
@@ -646,6 +673,7 @@ impl Despot {
             rng,
             last: None,
             pending: None,
+            overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
         })
     }
 
@@ -666,15 +694,41 @@ impl Despot {
         self.last.as_ref()
     }
 
+    /// Seconds the next search stops before its budget.
+    fn margin(&self) -> f64 {
+        let Some(budget) = self.config.time_budget else {
+            return 0.0;
+        };
+        self.config.time_margin.unwrap_or_else(|| {
+            let worst = self.overruns.iter().copied().fold(0.0, f64::max);
+            worst.min(0.5 * budget)
+        })
+    }
+
+    /// Close a decision begun at `start`: its time, and (for a clock-ended search) its
+    /// overrun past the search's deadline, which sets the adaptive margin.
+    fn finish(&mut self, start: Instant, hit_deadline: bool, stats: &mut SearchStats) {
+        stats.time_s = start.elapsed().as_secs_f64();
+        if let (Some(budget), true) = (self.config.time_budget, hit_deadline) {
+            if self.overruns.len() == MARGIN_WINDOW {
+                self.overruns.pop_front();
+            }
+            let target = budget - stats.margin_s;
+            self.overruns.push_back((stats.time_s - target).max(0.0));
+        }
+    }
+
+    /// Returns the tree, its root, the statistics and whether the clock ended the search.
     fn search(
         &mut self,
         belief: &dyn Belief,
         root_action: Option<usize>,
+        start: Instant,
         interrupt: &dyn Fn() -> bool,
-    ) -> Result<(Tree, VNodeId, SearchStats)> {
+    ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
+        let margin = self.margin();
         let model = self.model.as_ref();
         let cfg = &self.config;
-        let start = Instant::now();
         let states = belief.sample(model, cfg.k, &mut self.rng);
         if states.len() != cfg.k {
             return Err(CoreError::data(
@@ -703,11 +757,15 @@ impl Despot {
             inv_k: 1.0 / cfg.k as f64,
             tree: Tree::default(),
             root_action,
-            stats: SearchStats::default(),
+            stats: SearchStats {
+                margin_s: margin,
+                ..SearchStats::default()
+            },
             start,
             deadline: cfg
                 .time_budget
-                .map(|t| start + std::time::Duration::from_secs_f64(t)),
+                .map(|t| start + std::time::Duration::from_secs_f64(t - margin)),
+            hit_deadline: false,
         };
         let particles = states
             .into_iter()
@@ -720,15 +778,19 @@ impl Despot {
             .collect();
         let root = s.new_vnode(None, 0, 0, particles);
         s.run(root, interrupt)?;
-        Ok((s.tree, root, s.stats))
+        Ok((s.tree, root, s.stats, s.hit_deadline))
     }
 
     /// Search from `belief` and return the best action.
     pub fn action(&mut self, belief: &dyn Belief, interrupt: &dyn Fn() -> bool) -> Result<usize> {
+        let start = Instant::now();
         self.pending = None;
-        let (tree, root, stats) = self.search(belief, None, interrupt)?;
+        let (tree, root, mut stats, hit) = self.search(belief, None, start, interrupt)?;
+        let a = best_action(&tree, root, self.model.as_ref(), &self.default);
+        drop(tree); // releasing a large tree takes time the caller waits for
+        self.finish(start, hit, &mut stats);
         self.last = Some(stats);
-        Ok(best_action(&tree, root, self.model.as_ref(), &self.default))
+        Ok(a)
     }
 
     /// Interleaved planning (thesis Sec. 5.5.2), first half: while `action` executes from
@@ -745,7 +807,9 @@ impl Despot {
                 format!("{action} is outside 0..{}", self.model.num_actions()),
             ));
         }
-        let (tree, root, stats) = self.search(belief, Some(action), interrupt)?;
+        let start = Instant::now();
+        let (tree, root, mut stats, hit) = self.search(belief, Some(action), start, interrupt)?;
+        self.finish(start, hit, &mut stats);
         // No trial ran: no child to reuse, `action_after` will search afresh.
         let q = tree.v(root).children.first().copied();
         self.pending = q.map(|q| (tree, root, q, stats));
@@ -836,6 +900,58 @@ mod tests {
         };
         let err = Despot::new(model, bad, &|| false).err().unwrap();
         assert!(matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "time_budget"));
+    }
+
+    #[test]
+    fn adaptive_margin_learns_the_overrun_and_bad_margin_is_refused() {
+        use crate::planning::problems::RockSample;
+        let model: Arc<dyn Pomdp> = Arc::new(RockSample::new(7, 8).unwrap());
+        let budget = 0.02;
+        let config = DespotConfig {
+            k: 100,
+            time_budget: Some(budget),
+            ..Default::default()
+        };
+        let mut p = Despot::new(model.clone(), config.clone(), &|| false).unwrap();
+        let mut rng = Pcg64::seed_from_u64(1);
+        let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+        p.action(&b, &|| false).unwrap();
+        assert_eq!(
+            p.last_stats().unwrap().margin_s,
+            0.0,
+            "no history, no margin"
+        );
+        for _ in 0..5 {
+            p.action(&b, &|| false).unwrap();
+        }
+        let st = p.last_stats().unwrap();
+        // The margin is the largest recorded overrun, never more than half the budget.
+        let worst = p.overruns.iter().copied().fold(0.0, f64::max);
+        assert!(!p.overruns.is_empty());
+        assert!(
+            st.margin_s == worst.min(0.5 * budget),
+            "{st:?} {:?}",
+            p.overruns
+        );
+        // A fixed margin is used as given.
+        let fixed = DespotConfig {
+            time_margin: Some(0.005),
+            ..config.clone()
+        };
+        let mut p = Despot::new(model.clone(), fixed, &|| false).unwrap();
+        p.action(&b, &|| false).unwrap();
+        assert_eq!(p.last_stats().unwrap().margin_s, 0.005);
+        for m in [-0.001, budget, f64::NAN] {
+            let bad = DespotConfig {
+                time_margin: Some(m),
+                ..config.clone()
+            };
+            let err = Despot::new(model.clone(), bad, &|| false).err().unwrap();
+            assert!(
+                matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "time_margin"),
+                "{m}"
+            );
+        }
     }
 
     #[test]
