@@ -61,7 +61,7 @@ def latency(args) -> dict:
         if i % 20 == 0:  # a fresh initial belief now and then, so the search is not trivial
             belief = ParticleBelief(model, num_particles=args.K, seed=int(rng.integers(1 << 62)))
         t0 = time.perf_counter()
-        planner.action(belief)
+        planner.plan(belief)
         times.append(time.perf_counter() - t0)
         trials.append(planner.action_info().trials)
     t = np.array(times)

@@ -38,13 +38,13 @@ def test_tiger_listens_until_confident():
     model = tiger()
     planner = solve(config(), model)
     b = ExactBelief(model)
-    assert planner.action(b) == LISTEN
+    assert planner.plan(b) == LISTEN
     # The exact optimum (tiger_optimum) listens until the count difference reaches 3.
     for _ in range(2):
         b.update(LISTEN, 1)
-        assert planner.action(b) == LISTEN
+        assert planner.plan(b) == LISTEN
     b.update(LISTEN, 1)
-    assert planner.action(b) == OPEN_LEFT  # three "hear right": Pr(right) = 0.994
+    assert planner.plan(b) == OPEN_LEFT  # three "hear right": Pr(right) = 0.994
     info = planner.action_info()
     assert info.trials > 0 and info.root_upper >= info.root_lower and not info.bounds_crossed
 
@@ -95,10 +95,10 @@ def test_rock_sample_and_tag_episodes_are_sensible():
 def test_crossed_bounds_are_flagged():
     # A constant upper bound below what the default policy earns is inconsistent.
     planner = solve(config(trials=5, upper_bound=-1000.0), tiger())
-    planner.action(ExactBelief(tiger()))
+    planner.plan(ExactBelief(tiger()))
     assert planner.action_info().bounds_crossed
     planner = solve(config(trials=5), tiger())
-    planner.action(ExactBelief(tiger()))
+    planner.plan(ExactBelief(tiger()))
     assert not planner.action_info().bounds_crossed
 
 
@@ -127,7 +127,7 @@ def test_time_margin_fixed_and_adaptive():
     model = rock_sample(7, 8)
     belief = ParticleBelief(model, num_particles=100, seed=0)
     fixed = solve(DespotConfig(K=100, time_budget=0.02, time_margin=0.004), model)
-    fixed.action(belief)
+    fixed.plan(belief)
     info = fixed.action_info()
     assert info.margin_s == 0.004
     # The clock ended the search at budget - margin; the decision's time includes it all.
@@ -135,7 +135,7 @@ def test_time_margin_fixed_and_adaptive():
     auto = solve(DespotConfig(K=100, time_budget=0.02), model)
     margins = []
     for _ in range(6):
-        auto.action(belief)
+        auto.plan(belief)
         margins.append(auto.action_info().margin_s)
     assert margins[0] == 0.0  # nothing observed yet
     assert all(0.0 <= m <= 0.01 for m in margins)  # at most half the budget
@@ -157,8 +157,8 @@ def test_bad_default_action_is_rejected():
 def test_particle_and_exact_beliefs_both_plan():
     model = tiger()
     planner = solve(config(), model)
-    assert planner.action(ParticleBelief(model, num_particles=100)) == LISTEN
-    assert planner.action(ExactBelief(model)) == LISTEN
+    assert planner.plan(ParticleBelief(model, num_particles=100)) == LISTEN
+    assert planner.plan(ExactBelief(model)) == LISTEN
 
 
 def test_scenario_mdp_rollout_is_clairvoyant_on_rock_sample():
@@ -166,17 +166,55 @@ def test_scenario_mdp_rollout_is_clairvoyant_on_rock_sample():
     # scenario earns exactly the MDP upper bound: the root gap is closed before any trial.
     model = rock_sample(7, 8)
     planner = solve(config(trials=5, K=50, default_policy="scenario_mdp"), model)
-    planner.action(ParticleBelief(model, num_particles=50, seed=1))
+    planner.plan(ParticleBelief(model, num_particles=50, seed=1))
     info = planner.action_info()
     assert info.gap < 1e-9 and info.trials == 0
     # The belief-level mode-MDP rollout is a real lower bound: a gap remains.
     planner = solve(config(trials=5, K=50), model)
-    planner.action(ParticleBelief(model, num_particles=50, seed=1))
+    planner.plan(ParticleBelief(model, num_particles=50, seed=1))
     assert planner.action_info().gap > 1.0
 
 
 def test_scenario_mdp_default_policy_on_tag_is_deterministic():
     model = tag()
     acts = [solve(config(trials=20, K=100, seed=3, default_policy="scenario_mdp"), model)
-            .action(ParticleBelief(model, num_particles=100, seed=2)) for _ in range(2)]
+            .plan(ParticleBelief(model, num_particles=100, seed=2)) for _ in range(2)]
     assert acts[0] == acts[1] and 0 <= acts[0] < model.num_actions
+
+
+def test_per_state_tables_match_the_mdp_bounds_they_come_from():
+    # Tag has no closed form, so "mdp" runs value iteration; handing the planner the same
+    # tables must give the same search, node for node.
+    from adacorl.planning import value_iteration
+
+    model = tag()
+    sol = value_iteration(model)
+    given = solve(config(trials=30, K=100, upper_bound=sol.upper_bound,
+                         default_policy=list(sol.policy)), model)
+    built = solve(config(trials=30, K=100), model)
+    belief = ParticleBelief(model, num_particles=100, seed=4)
+    assert given.plan(belief) == built.plan(belief)
+    a, b = given.action_info(), built.action_info()
+    assert (a.num_nodes, a.root_upper, a.root_lower) == (b.num_nodes, b.root_upper, b.root_lower)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(upper_bound=np.zeros(3)), "upper_bound: has 3 entries, the model has"),
+    (dict(upper_bound=np.zeros((2, 2))), "upper_bound: a per-state table must be 1-D"),
+    (dict(upper_bound=[0.0, float("inf")]), "upper_bound: per-state values must be finite"),
+    (dict(default_policy=[0, 1]), "default_policy: has 2 entries, the model has"),
+    (dict(default_policy=[-1, 0]), "default_policy: a per-state policy must hold action"),
+    (dict(default_policy=[0.5, 1.0]), "default_policy: a per-state policy must hold action"),
+])
+def test_bad_per_state_tables_are_rejected(kw, match):
+    with pytest.raises(InvalidConfigError, match=match):
+        solve(config(**kw), tag())
+
+
+def test_per_state_policy_with_an_unknown_action_is_rejected():
+    # (A model without explicit states is refused in the core's tests: every built-in has them.)
+    from adacorl.planning import value_iteration
+
+    n = len(value_iteration(tag()).policy)
+    with pytest.raises(InvalidConfigError, match="default_policy: action 99 of state 0"):
+        solve(config(default_policy=np.full(n, 99)), tag())

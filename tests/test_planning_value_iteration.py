@@ -94,7 +94,7 @@ def test_upper_bound_dominates_default_policy_rollouts_at_every_tree_node(make):
     model = make()
     planner = solve(DespotConfig(K=100, time_budget=None, max_trials=20), model)
     for seed in range(3):
-        planner.action(ParticleBelief(model, num_particles=100, seed=seed))
+        planner.plan(ParticleBelief(model, num_particles=100, seed=seed))
         info = planner.action_info()
         assert info.num_nodes > 1
         assert info.crossed_nodes == 0 and not info.bounds_crossed

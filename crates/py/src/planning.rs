@@ -338,8 +338,16 @@ fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyRes
         if let Ok(a) = obj.extract::<usize>() {
             return Ok(BoundSpec::FixedAction(a));
         }
-    } else if let Ok(c) = obj.extract::<f64>() {
-        return Ok(BoundSpec::Constant(c));
+        if let Ok(pi) = obj.extract::<Vec<u32>>() {
+            return Ok(BoundSpec::StatePolicy(pi));
+        }
+    } else {
+        if let Ok(c) = obj.extract::<f64>() {
+            return Ok(BoundSpec::Constant(c));
+        }
+        if let Ok(v) = obj.extract::<Vec<f64>>() {
+            return Ok(BoundSpec::StateValues(v));
+        }
     }
     err(CoreError::config(name, format!("unsupported value {obj}")))
 }
@@ -405,10 +413,10 @@ impl PyDespot {
         })
     }
 
-    fn action(&mut self, py: Python<'_>, belief: &Bound<'_, PyAny>) -> PyResult<usize> {
+    fn plan(&mut self, py: Python<'_>, belief: &Bound<'_, PyAny>) -> PyResult<usize> {
         let planner = &mut self.inner;
         let r = with_belief(belief, |b| {
-            py.allow_threads(|| planner.action(b, &interrupted))
+            py.allow_threads(|| planner.plan(b, &interrupted))
         })?;
         core(r)
     }

@@ -1,6 +1,6 @@
 """R-DESPOT (Ye, Somani, Hsu & Lee, JAIR 2017), the online planner of thesis Sec. 5.5.
 
-A solver is a configuration plus ``solve(config, model) -> Planner``; ``planner.action(
+A solver is a configuration plus ``solve(config, model) -> Planner``; ``planner.plan(
 belief)`` searches and returns an action, ``planner.action_info()`` the search statistics
 of the last decision. The interleaved variant of Sec. 5.5.2 is ``plan_during(belief,
 action)`` (search while ``action`` executes, the root expanded with it only) followed by
@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Optional, Union
+
+import numpy as np
 
 from .. import _core
 from .._validate import positive_float, positive_int, seed_of
@@ -50,15 +52,18 @@ class DespotConfig:
         learns it: the largest overrun of the last 128 decisions that the clock ended, at
         most half the budget, so a decision late by one OS time slice on a busy machine
         makes the next ones stop earlier. A float fixes it (0: stop at the budget).
-    upper_bound : "mdp", "reward_range" or float
+    upper_bound : "mdp", "reward_range", float or array of shape (num_states,)
         Per-scenario upper bound: the MDP value (closed form where the model has one, else
-        value iteration plus its error bound), ``r_max / (1 - gamma)``, or a constant.
-    default_policy : "mode_mdp", "scenario_mdp" or int
+        value iteration plus its error bound), ``r_max / (1 - gamma)``, a constant, or the
+        user's value per state (explicit models; it must bound the optimal value for the
+        search to stay sound).
+    default_policy : "mode_mdp", "scenario_mdp", int or int array of shape (num_states,)
         Rollout policy for the lower bound: the MDP action at the scenarios' most likely
         state (mode-MDP, Sec. 5.5.1; the default), a fixed action, or ``"scenario_mdp"``:
         every scenario follows the MDP action at its own state. The last is cheaper but
         clairvoyant, so its value is optimistic, not a lower bound (on RockSample it equals
-        the MDP upper bound and the search stops at once); kept for comparison only.
+        the MDP upper bound and the search stops at once); kept for comparison only. A
+        per-state action table is used as mode-MDP uses the MDP policy.
     random_state : None, int or numpy Generator
         Seeds the planner's generator (scenarios and their random streams).
     """
@@ -71,8 +76,8 @@ class DespotConfig:
     time_budget: Optional[float] = 0.3
     max_trials: Optional[int] = None
     time_margin: Union[str, float] = "auto"
-    upper_bound: Union[str, float] = "mdp"
-    default_policy: Union[str, int] = "mode_mdp"
+    upper_bound: Union[str, float, np.ndarray] = "mdp"
+    default_policy: Union[str, int, np.ndarray] = "mode_mdp"
     random_state: object = 0
 
     def validated(self) -> dict:
@@ -100,20 +105,52 @@ class DespotConfig:
             if budget is not None and margin >= budget:
                 raise InvalidConfigError(
                     f"time_margin: must be below time_budget ({budget}), got {margin!r}")
-        ub = self.upper_bound
-        if not (ub in ("mdp", "reward_range") or (isinstance(ub, (int, float))
-                                                    and not isinstance(ub, bool))):
-            raise InvalidConfigError(
-                f"upper_bound: expected 'mdp', 'reward_range' or a number, got {ub!r}")
-        dp = self.default_policy
-        if not (dp in ("mode_mdp", "scenario_mdp")
-                or (isinstance(dp, int) and not isinstance(dp, bool) and dp >= 0)):
-            raise InvalidConfigError(
-                "default_policy: expected 'mode_mdp', 'scenario_mdp' or an action index,"
-                f" got {dp!r}")
         return dict(k=k, depth=d, lambda_=lam, epsilon_0=eps, xi=xi, time_budget=budget,
-                    max_trials=trials, upper_bound=float(ub) if not isinstance(ub, str) else ub,
-                    default_policy=dp, seed=seed_of(self.random_state), time_margin=margin)
+                    max_trials=trials, upper_bound=_upper_bound(self.upper_bound),
+                    default_policy=_default_policy(self.default_policy),
+                    seed=seed_of(self.random_state), time_margin=margin)
+
+
+def _table(name: str, value, dtype) -> Optional[np.ndarray]:
+    """``value`` as a 1-D per-state table, or None when it is not array-like."""
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        return None
+    t = np.asarray(value)
+    if t.ndim != 1 or t.size == 0:
+        raise InvalidConfigError(
+            f"{name}: a per-state table must be 1-D and non-empty, got shape {t.shape}")
+    if dtype is float:
+        if not np.issubdtype(t.dtype, np.number) or not np.all(np.isfinite(t)):
+            raise InvalidConfigError(f"{name}: per-state values must be finite numbers")
+        return t.astype(np.float64)
+    if not np.issubdtype(t.dtype, np.integer) or (t < 0).any():
+        raise InvalidConfigError(f"{name}: a per-state policy must hold action indices >= 0")
+    return t.astype(np.uint32)
+
+
+def _upper_bound(ub):
+    t = _table("upper_bound", ub, float)
+    if t is not None:
+        return t
+    if isinstance(ub, str) and ub in ("mdp", "reward_range"):
+        return ub
+    if isinstance(ub, (int, float)) and not isinstance(ub, bool):
+        return float(ub)
+    raise InvalidConfigError(
+        "upper_bound: expected 'mdp', 'reward_range', a number or per-state values,"
+        f" got {ub!r}")
+
+
+def _default_policy(dp):
+    t = _table("default_policy", dp, int)
+    if t is not None:
+        return t
+    if (isinstance(dp, str) and dp in ("mode_mdp", "scenario_mdp")) or (
+            isinstance(dp, (int, np.integer)) and not isinstance(dp, bool) and dp >= 0):
+        return dp if isinstance(dp, str) else int(dp)
+    raise InvalidConfigError(
+        "default_policy: expected 'mode_mdp', 'scenario_mdp', an action index or a"
+        f" per-state policy, got {dp!r}")
 
 
 @dataclass(frozen=True)
@@ -150,9 +187,9 @@ class Planner:
         self.model = model
         self._inner = inner
 
-    def action(self, belief) -> int:
+    def plan(self, belief) -> int:
         """Search from ``belief`` (ParticleBelief or ExactBelief); return the best action."""
-        return self._inner.action(belief)
+        return self._inner.plan(belief)
 
     def action_info(self) -> Optional[SearchInfo]:
         """Statistics of the last decision (None before the first)."""

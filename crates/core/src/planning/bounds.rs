@@ -51,6 +51,28 @@ pub enum BoundSpec {
     /// `r_max / (1 - gamma)` for the upper bound.
     RewardRange,
     FixedAction(usize),
+    /// Upper bound: user-given `U(s)` per state, shape `(num_states,)` (explicit models).
+    StateValues(Vec<f64>),
+    /// Default policy: a user-given action per state, shape `(num_states,)`, used as
+    /// mode-MDP is (the action at the scenarios' most likely state).
+    StatePolicy(Vec<u32>),
+}
+
+/// The state count a per-state table must match: the model's explicit part's.
+fn table_len(model: &dyn Pomdp, name: &str, len: usize) -> Result<()> {
+    let Some(ns) = model.explicit().map(|e| e.num_states()) else {
+        return Err(CoreError::config(
+            name,
+            "a per-state table needs a model with explicit states",
+        ));
+    };
+    if len != ns {
+        return Err(CoreError::config(
+            name,
+            format!("has {len} entries, the model has {ns} states"),
+        ));
+    }
+    Ok(())
 }
 
 impl UpperBound {
@@ -144,6 +166,16 @@ pub fn resolve(
             UpperBound::StateValues(Arc::new(sol.as_ref().expect("solved").upper_bound()))
         }
         BoundSpec::Constant(c) if c.is_finite() => UpperBound::Constant(*c),
+        BoundSpec::StateValues(v) => {
+            table_len(model, "upper_bound", v.len())?;
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(CoreError::config(
+                    "upper_bound",
+                    format!("value of state {i} is {}, not finite", v[i]),
+                ));
+            }
+            UpperBound::StateValues(Arc::new(v.clone()))
+        }
         BoundSpec::RewardRange => {
             let g = model.discount();
             if g >= 1.0 {
@@ -173,6 +205,16 @@ pub fn resolve(
                 format!("action {a} is outside 0..{na}"),
             ))
         }
+        BoundSpec::StatePolicy(pi) => {
+            table_len(model, "default_policy", pi.len())?;
+            if let Some(i) = pi.iter().position(|&a| a as usize >= na) {
+                return Err(CoreError::config(
+                    "default_policy",
+                    format!("action {} of state {i} is outside 0..{na}", pi[i]),
+                ));
+            }
+            DefaultPolicy::ModeMdp(Arc::new(pi.clone()))
+        }
         other => {
             return Err(CoreError::config(
                 "default_policy",
@@ -181,4 +223,90 @@ pub fn resolve(
         }
     };
     Ok((ub, dp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::pomdp::{Obs, Step};
+    use crate::planning::problems::Tiger;
+    use rand::RngCore;
+
+    /// Tiger without its explicit part: per-state tables cannot be checked against it.
+    struct Opaque(Tiger);
+
+    impl Pomdp for Opaque {
+        fn num_actions(&self) -> usize {
+            self.0.num_actions()
+        }
+        fn discount(&self) -> f64 {
+            self.0.discount()
+        }
+        fn step(&self, s: State, a: usize, u: f64) -> Step {
+            self.0.step(s, a, u)
+        }
+        fn obs_prob(&self, o: Obs, s: State, a: usize) -> f64 {
+            self.0.obs_prob(o, s, a)
+        }
+        fn initial_particles(&self, n: usize, rng: &mut dyn RngCore) -> Vec<State> {
+            self.0.initial_particles(n, rng)
+        }
+        fn is_terminal(&self, s: State) -> bool {
+            self.0.is_terminal(s)
+        }
+        fn reward_range(&self) -> (f64, f64) {
+            self.0.reward_range()
+        }
+        fn name(&self) -> String {
+            "opaque tiger".into()
+        }
+    }
+
+    fn config_error(r: Result<(UpperBound, DefaultPolicy)>) -> (String, String) {
+        match r {
+            Err(CoreError::InvalidConfig { name, message }) => (name, message),
+            Err(e) => panic!("wrong error {e}"),
+            Ok(_) => panic!("accepted"),
+        }
+    }
+
+    #[test]
+    fn per_state_tables_need_explicit_states() {
+        let fixed = BoundSpec::FixedAction(0);
+        let r = resolve(
+            &Opaque(Tiger::default()),
+            &BoundSpec::StateValues(vec![0.0; 2]),
+            &fixed,
+            &|| false,
+        );
+        let (name, message) = config_error(r);
+        assert_eq!(name, "upper_bound");
+        assert!(message.contains("explicit states"), "{message}");
+        let c = BoundSpec::Constant(1.0);
+        let r = resolve(
+            &Opaque(Tiger::default()),
+            &c,
+            &BoundSpec::StatePolicy(vec![0; 2]),
+            &|| false,
+        );
+        assert_eq!(config_error(r).0, "default_policy");
+    }
+
+    #[test]
+    fn per_state_tables_are_used_as_given() {
+        let tiger = Tiger::default();
+        let ns = tiger.explicit().unwrap().num_states();
+        let values: Vec<f64> = (0..ns).map(|s| s as f64).collect();
+        let (ub, dp) = resolve(
+            &tiger,
+            &BoundSpec::StateValues(values.clone()),
+            &BoundSpec::StatePolicy(vec![1; ns]),
+            &|| false,
+        )
+        .unwrap();
+        for s in 0..ns as State {
+            assert_eq!(ub.value(&tiger, s), values[s as usize]);
+            assert_eq!(dp.state_action(&tiger, s), 1);
+        }
+    }
 }

@@ -782,7 +782,7 @@ impl Despot {
     }
 
     /// Search from `belief` and return the best action.
-    pub fn action(&mut self, belief: &dyn Belief, interrupt: &dyn Fn() -> bool) -> Result<usize> {
+    pub fn plan(&mut self, belief: &dyn Belief, interrupt: &dyn Fn() -> bool) -> Result<usize> {
         let start = Instant::now();
         self.pending = None;
         let (tree, root, mut stats, hit) = self.search(belief, None, start, interrupt)?;
@@ -835,7 +835,7 @@ impl Despot {
                 }
             }
         }
-        self.action(belief, interrupt)
+        self.plan(belief, interrupt)
     }
 }
 
@@ -861,12 +861,12 @@ mod tests {
         let mut p = Despot::new(model.clone(), cfg(300, 1), &|| false).unwrap();
         let mut rng = Pcg64::seed_from_u64(3);
         let mut b = ExactBelief::initial(model.as_ref(), &mut rng).unwrap();
-        assert_eq!(p.action(&b, &|| false).unwrap(), 0);
+        assert_eq!(p.plan(&b, &|| false).unwrap(), 0);
         for _ in 0..3 {
             b.update(model.as_ref(), 0, 1, &mut rng).unwrap();
         }
         // After three "hear right" the tiger is right with prob ~0.995: open left.
-        assert_eq!(p.action(&b, &|| false).unwrap(), 1);
+        assert_eq!(p.plan(&b, &|| false).unwrap(), 1);
         let st = p.last_stats().unwrap();
         assert!(st.trials > 0 && st.root_upper >= st.root_lower);
     }
@@ -879,7 +879,7 @@ mod tests {
             let mut rng = Pcg64::seed_from_u64(9);
             let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
             (0..5)
-                .map(|_| p.action(&b, &|| false).unwrap())
+                .map(|_| p.plan(&b, &|| false).unwrap())
                 .collect::<Vec<_>>()
         };
         assert_eq!(run(4), run(4));
@@ -915,14 +915,14 @@ mod tests {
         let mut p = Despot::new(model.clone(), config.clone(), &|| false).unwrap();
         let mut rng = Pcg64::seed_from_u64(1);
         let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
-        p.action(&b, &|| false).unwrap();
+        p.plan(&b, &|| false).unwrap();
         assert_eq!(
             p.last_stats().unwrap().margin_s,
             0.0,
             "no history, no margin"
         );
         for _ in 0..5 {
-            p.action(&b, &|| false).unwrap();
+            p.plan(&b, &|| false).unwrap();
         }
         let st = p.last_stats().unwrap();
         // The margin is the largest recorded overrun, never more than half the budget.
@@ -939,7 +939,7 @@ mod tests {
             ..config.clone()
         };
         let mut p = Despot::new(model.clone(), fixed, &|| false).unwrap();
-        p.action(&b, &|| false).unwrap();
+        p.plan(&b, &|| false).unwrap();
         assert_eq!(p.last_stats().unwrap().margin_s, 0.005);
         for m in [-0.001, budget, f64::NAN] {
             let bad = DespotConfig {

@@ -74,7 +74,7 @@ pub fn run_episode(
         search: Vec::new(),
         fallbacks: Vec::new(),
     };
-    let mut action = planner.action(belief.as_ref(), interrupt)?;
+    let mut action = planner.plan(belief.as_ref(), interrupt)?;
     let mut discount = 1.0;
     for t in 0..opts.max_steps {
         out.search
@@ -102,7 +102,7 @@ pub fn run_episode(
         action = if opts.interleaved {
             planner.action_after(st.obs, belief.as_ref(), interrupt)?
         } else {
-            planner.action(belief.as_ref(), interrupt)?
+            planner.plan(belief.as_ref(), interrupt)?
         };
     }
     Ok(out)
