@@ -56,7 +56,7 @@ def latency(args) -> dict:
                     model)
     rng = np.random.default_rng(args.seed)
     belief = ParticleBelief(model, num_particles=args.K, seed=args.seed)
-    times, trials = [], []
+    times, trials, margins = [], [], []
     for i in range(args.latency_decisions):
         if i % 20 == 0:  # a fresh initial belief now and then, so the search is not trivial
             belief = ParticleBelief(model, num_particles=args.K, seed=int(rng.integers(1 << 62)))
@@ -64,11 +64,14 @@ def latency(args) -> dict:
         planner.plan(belief)
         times.append(time.perf_counter() - t0)
         trials.append(planner.action_info().trials)
+        margins.append(planner.action_info().margin_s)
     t = np.array(times)
     return dict(problem=PROBLEMS[args.latency_problem][0], n=len(t), budget=args.latency_budget,
                 p50=float(np.percentile(t, 50)), p99=float(np.percentile(t, 99)),
                 max=float(t.max()), trials=float(np.mean(trials)),
-                trials_p99=float(np.percentile(trials, 99)))
+                trials_p99=float(np.percentile(trials, 99)),
+                over=int((t > args.latency_budget).sum()),
+                margin_p50=float(np.percentile(margins, 50)), margin_max=float(max(margins)))
 
 
 def returns(key: str, args) -> dict:
@@ -159,7 +162,9 @@ def main(argv=None) -> int:
         lat = latency(args)
         lines += [f"Decision latency, {lat['problem']}, {lat['n']} decisions, budget "
                   f"{lat['budget']} s (K = {args.K}): p50 {lat['p50']:.4f} s, p99 "
-                  f"{lat['p99']:.4f} s, max {lat['max']:.4f} s; {lat['trials']:.0f} trials "
+                  f"{lat['p99']:.4f} s, max {lat['max']:.4f} s; {lat['over']} decisions over "
+                  f"the budget; adaptive time margin p50 {lat['margin_p50'] * 1e3:.1f} ms, max "
+                  f"{lat['margin_max'] * 1e3:.1f} ms; {lat['trials']:.0f} trials "
                   f"per decision on average (p99 {lat['trials_p99']:.0f}).", ""]
     keys = [k for k in args.problems.split(",") if k]
     logged = load_logs(args.from_logs) if args.from_logs else None

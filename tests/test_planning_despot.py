@@ -92,6 +92,17 @@ def test_rock_sample_and_tag_episodes_are_sensible():
     assert all(f in ("none", "proposal", "unweighted") for f in tg.fallbacks)
 
 
+@pytest.mark.parametrize("n, k", [(11, 11), (15, 15)])
+def test_larger_rock_samples_plan_and_finish(n, k):
+    # Exiting east is worth 10; sampling good rocks first is worth more, so a sensible
+    # short search still finishes the episode with a positive return.
+    model = rock_sample(n, k)
+    ep = run_episode(solve(config(trials=5, K=50), model), max_steps=150,
+                     num_particles=100, random_state=2)
+    assert ep.terminated and ep.discounted_return > 0
+    assert max(s.tree_depth for s in ep.search) >= 1
+
+
 def test_crossed_bounds_are_flagged():
     # A constant upper bound below what the default policy earns is inconsistent.
     planner = solve(config(trials=5, upper_bound=-1000.0), tiger())
