@@ -39,8 +39,9 @@ pub struct DespotConfig {
     /// Cap on trials per decision; gives machine-independent searches.
     pub max_trials: Option<u64>,
     /// Seconds the search stops before `time_budget`, so that a decision (belief sampling,
-    /// search, tree release) returns within the budget. `None`: adaptive, the largest
-    /// overrun of the last [`MARGIN_WINDOW`] clock-ended decisions (at most half the budget).
+    /// search, tree release) returns within the budget. `None`: adaptive, a high quantile
+    /// of the overruns of the last [`MARGIN_WINDOW`] clock-ended decisions (see
+    /// [`margin_rank`]), at most half the budget.
     pub time_margin: Option<f64>,
     pub upper_bound: BoundSpec,
     pub default_policy: BoundSpec,
@@ -161,10 +162,17 @@ pub struct Despot {
     overruns: std::collections::VecDeque<f64>,
 }
 
-/// Decisions remembered by the adaptive time margin. The margin is their largest overrun,
-/// so about one decision in this many may still exceed the budget when the overrun
-/// distribution is stationary: p99 within budget needs a window of at least ~100.
-pub const MARGIN_WINDOW: usize = 128;
+/// Decisions remembered by the adaptive time margin.
+pub const MARGIN_WINDOW: usize = 256;
+
+/// Which overrun of `n` remembered ones sets the margin: the `k`-th largest, `k = max(1,
+/// (n + 1) / 128)`. A new decision's overrun exceeds the k-th largest of n exchangeable
+/// ones with probability `k / (n + 1)`, at most 1/128 once n >= 127 (p99 within the
+/// budget), and from 255 decisions on a single outlier (one long descheduling) no longer
+/// costs the next 256 decisions their search time.
+pub fn margin_rank(n: usize) -> usize {
+    ((n + 1) / 128).max(1)
+}
 
 /// Below this many scenarios a node is expanded on one thread (rayon's overhead wins).
 const PARALLEL_MIN_PARTICLES: usize = 64;
@@ -700,8 +708,13 @@ impl Despot {
             return 0.0;
         };
         self.config.time_margin.unwrap_or_else(|| {
-            let worst = self.overruns.iter().copied().fold(0.0, f64::max);
-            worst.min(0.5 * budget)
+            if self.overruns.is_empty() {
+                return 0.0;
+            }
+            let mut o: Vec<f64> = self.overruns.iter().copied().collect();
+            let k = margin_rank(o.len());
+            let (_, kth, _) = o.select_nth_unstable_by(k - 1, |a, b| b.total_cmp(a));
+            kth.min(0.5 * budget)
         })
     }
 
@@ -925,7 +938,8 @@ mod tests {
             p.plan(&b, &|| false).unwrap();
         }
         let st = p.last_stats().unwrap();
-        // The margin is the largest recorded overrun, never more than half the budget.
+        // With fewer than 255 decisions the margin is the largest recorded overrun, never
+        // more than half the budget.
         let worst = p.overruns.iter().copied().fold(0.0, f64::max);
         assert!(!p.overruns.is_empty());
         assert!(
@@ -951,6 +965,17 @@ mod tests {
                 matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "time_margin"),
                 "{m}"
             );
+        }
+    }
+
+    #[test]
+    fn margin_rank_keeps_the_exceedance_rate_below_one_percent() {
+        assert_eq!(margin_rank(1), 1);
+        assert_eq!(margin_rank(200), 1);
+        assert_eq!(margin_rank(MARGIN_WINDOW), 2);
+        for n in 99..=MARGIN_WINDOW {
+            let k = margin_rank(n) as f64;
+            assert!(k / (n as f64 + 1.0) <= 0.01, "{n}");
         }
     }
 
