@@ -87,3 +87,80 @@ def test_rock_sample_sizes_and_actions():
     assert m.num_actions == 13 and m.num_states == 49 * 256 + 1
     with pytest.raises(InvalidModelError, match="k"):
         rock_sample(7, 0)
+
+
+def _random_tabular(rng, S=6, A=3, O=4):
+    T = rng.dirichlet(np.full(S, 0.3), size=(S, A))
+    T[T < 0.05] = 0.0
+    T /= T.sum(-1, keepdims=True)
+    Ob = rng.dirichlet(np.full(O, 0.5), size=(A, S))
+    return T, Ob, rng.normal(size=(S, A)), rng.dirichlet(np.ones(S))
+
+
+def test_sparse_tables_give_the_same_model_as_dense():
+    import scipy.sparse as sp
+
+    from adacorl.planning import value_iteration
+
+    rng = np.random.default_rng(3)
+    T, O, R, b0 = _random_tabular(rng)
+    S, A, _ = T.shape
+    dense = tabular_pomdp(T, O, R, b0, 0.9)
+    both = tabular_pomdp(sp.csr_array(T.reshape(S * A, S)), sp.coo_array(O.reshape(A * S, -1)),
+                         R, b0, 0.9)
+    t_only = tabular_pomdp(sp.csr_array(T.reshape(S * A, S)), O, R, b0, 0.9)
+    for model in (both, t_only):
+        assert model.num_states == S and model.num_actions == A
+        for s in range(S):
+            for a in range(A):
+                for u in np.linspace(0, 0.999, 37):
+                    assert model.step(s, a, float(u)) == dense.step(s, a, float(u))
+        np.testing.assert_allclose(value_iteration(model).values, value_iteration(dense).values,
+                                   rtol=0, atol=1e-12)
+
+
+def test_sparse_model_too_big_for_dense_tables():
+    # A corridor of 200,000 cells (dense T would take 640 GB): left / right move with
+    # probability 0.9, reward at the right end, which is terminal.
+    import scipy.sparse as sp
+
+    from adacorl.planning import value_iteration
+
+    S = 200_000
+    s = np.arange(S)
+    rows, cols, vals = [], [], []
+    for a, step in enumerate((-1, 1)):
+        to = np.clip(s + step, 0, S - 1)
+        rows += [s * 2 + a, s * 2 + a]
+        cols += [to, s]
+        vals += [np.full(S, 0.9), np.full(S, 0.1)]
+    T = sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                     shape=(2 * S, S))  # duplicates (clipped ends) are summed
+    O = sp.csr_array((np.ones(2 * S), (np.arange(2 * S), np.zeros(2 * S, int))), shape=(2 * S, 1))
+    R = np.zeros((S, 2))
+    R[S - 2, 1] = 1.0
+    terminal = np.zeros(S, bool)
+    terminal[S - 1] = True
+    b0 = np.zeros(S)
+    b0[S - 10] = 1.0
+    model = tabular_pomdp(T, O, R, b0, 0.95, terminal=terminal)
+    sol = value_iteration(model, tolerance=1e-10)
+    assert sol.policy[S - 10] == 1  # head right
+    # Next to the end: reward 1 now, and staying (0.1) repeats it: V = 1 / (1 - 0.095).
+    assert abs(sol.values[S - 2] - 1 / (1 - 0.95 * 0.1)) < 1e-8
+    assert np.all(np.diff(sol.values[S - 10:S - 1]) > 0)
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda T, O: (T * 0.9, O), r"T: row 0 sums to 0\.9"),
+    (lambda T, O: (T, -O), r"O: row 0, column 0 is -"),
+    (lambda T, O: (T[:-1], O), r"T: expected sparse shape \(18, 6\)"),
+])
+def test_bad_sparse_tables_are_rejected(change, match):
+    import scipy.sparse as sp
+
+    T, O, R, b0 = _random_tabular(np.random.default_rng(0))
+    S, A, _ = T.shape
+    Ts, Os = change(sp.csr_array(T.reshape(S * A, S)), sp.csr_array(O.reshape(A * S, -1)))
+    with pytest.raises(InvalidModelError, match=match):
+        tabular_pomdp(Ts, Os, R, b0, 0.9)

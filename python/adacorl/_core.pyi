@@ -67,6 +67,13 @@ def tabular_pomdp(t: NDArray[np.float64], o: NDArray[np.float64], r: NDArray[np.
                   b0: NDArray[np.float64], discount: float,
                   terminal: NDArray[np.bool_] | None = None,
                   num_hidden: int | None = None) -> Pomdp: ...
+def tabular_pomdp_sparse(
+        dims: tuple[int, int, int],
+        t_csr: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+        o_csr: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+        r: NDArray[np.float64], b0: NDArray[np.float64], discount: float,
+        terminal: NDArray[np.bool_] | None = None,
+        num_hidden: int | None = None) -> Pomdp: ...
 def value_iteration(model: Pomdp, tolerance: float, max_iterations: int,
                     policy: bool) -> dict: ...
 

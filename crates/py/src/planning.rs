@@ -160,6 +160,97 @@ fn tabular_pomdp(
     Ok(wrap(core(m)?))
 }
 
+/// Rows of a CSR matrix, `(column, value)` each; `name` for errors.
+fn csr_rows(
+    name: &str,
+    rows: usize,
+    indptr: &[i64],
+    indices: &[i64],
+    data: &[f64],
+) -> PyResult<Vec<Vec<(u64, f64)>>> {
+    if indptr.len() != rows + 1 || indices.len() != data.len() {
+        return err(CoreError::model(
+            name,
+            format!(
+                "sparse table with {} row pointers, {} indices and {} values does not have {rows} rows",
+                indptr.len(),
+                indices.len(),
+                data.len()
+            ),
+        ));
+    }
+    let mut out = Vec::with_capacity(rows);
+    for r in 0..rows {
+        let (a, b) = (indptr[r], indptr[r + 1]);
+        if a < 0 || b < a || b as usize > data.len() {
+            return err(CoreError::model(
+                name,
+                format!("row pointers are not monotone at row {r}"),
+            ));
+        }
+        let mut row = Vec::with_capacity((b - a) as usize);
+        for k in a as usize..b as usize {
+            if indices[k] < 0 {
+                return err(CoreError::model(
+                    name,
+                    format!("row {r} has column {}", indices[k]),
+                ));
+            }
+            row.push((indices[k] as u64, data[k]));
+        }
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// `T` as CSR of shape `(S * A, S)` (row `s * A + a`), `O` as CSR of shape `(A * S, O)`
+/// (row `a * S + s2`).
+#[pyfunction]
+#[pyo3(signature = (dims, t_csr, o_csr, r, b0, discount, terminal=None, num_hidden=None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn tabular_pomdp_sparse(
+    dims: (usize, usize, usize),
+    t_csr: (
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<f64>,
+    ),
+    o_csr: (
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<f64>,
+    ),
+    r: PyReadonlyArray2<f64>,
+    b0: PyReadonlyArray1<f64>,
+    discount: f64,
+    terminal: Option<PyReadonlyArray1<bool>>,
+    num_hidden: Option<usize>,
+) -> PyResult<PyPomdp> {
+    let (ns, na, _) = dims;
+    let rows = |name,
+                csr: &(
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<i64>,
+        PyReadonlyArray1<f64>,
+    )| {
+        let (p, i, d) = (csr.0.as_array(), csr.1.as_array(), csr.2.as_array());
+        csr_rows(name, ns * na, &p.to_vec(), &i.to_vec(), &d.to_vec())
+    };
+    let (trans, obs) = (rows("T", &t_csr)?, rows("O", &o_csr)?);
+    let term = terminal.as_ref().map(|m| m.as_array().to_vec());
+    let m = TabularPomdp::from_sparse(
+        dims,
+        trans,
+        obs,
+        &r.as_array().iter().copied().collect::<Vec<_>>(),
+        &b0.as_array().to_vec(),
+        discount,
+        term.as_deref(),
+        num_hidden,
+    );
+    Ok(wrap(core(m)?))
+}
+
 fn solution_dict<'py>(py: Python<'py>, s: MdpSolution) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("upper_bound", s.upper_bound().into_pyarray(py))?;
@@ -513,6 +604,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rock_sample, m)?)?;
     m.add_function(wrap_pyfunction!(tag, m)?)?;
     m.add_function(wrap_pyfunction!(tabular_pomdp, m)?)?;
+    m.add_function(wrap_pyfunction!(tabular_pomdp_sparse, m)?)?;
     m.add_function(wrap_pyfunction!(py_value_iteration, m)?)?;
     Ok(())
 }

@@ -1,7 +1,9 @@
 //! A small explicit POMDP built from arrays: `T[s, a, s2]`, `O[a, s2, o]`, `R[s, a]`, `b0[s]`.
 //!
 //! Transitions and observations are kept sparse (only positive entries), so models with
-//! mostly-deterministic dynamics stay cheap to step and to value-iterate.
+//! mostly-deterministic dynamics stay cheap to step and to value-iterate; they can also be
+//! given sparse ([`TabularPomdp::from_sparse`]) when the dense `(S, A, S)` table would not
+//! fit in memory.
 
 use super::pomdp::{draw_with_rest, Explicit, MixedObservability, Obs, Pomdp, State, Step};
 use crate::error::{CoreError, Result};
@@ -17,10 +19,8 @@ pub struct TabularPomdp {
     num_obs: usize,
     /// `trans[s * A + a]`: positive `(s2, p)` of `T[s, a, :]`.
     trans: Vec<Vec<(State, f64)>>,
-    /// `obs[a * S + s2]`: positive `(o, p)` of `O[a, s2, :]`.
+    /// `obs[a * S + s2]`: positive `(o, p)` of `O[a, s2, :]`, sorted by `o`.
     obs: Vec<Vec<(Obs, f64)>>,
-    /// Dense `O[a, s2, o]` for `obs_prob`.
-    obs_dense: Vec<f64>,
     reward: Vec<f64>,
     b0: Vec<(State, f64)>,
     discount: f64,
@@ -60,12 +60,68 @@ fn check_table(name: &str, values: &[f64], row: usize, dims: &[usize]) -> Result
     Ok(())
 }
 
+/// Check sparse rows: `want` rows, indices below `width` and strictly increasing,
+/// probabilities finite and >= 0, each row summing to 1.
+fn check_rows(name: &str, rows: &[Vec<(u64, f64)>], want: usize, width: usize) -> Result<()> {
+    if rows.len() != want {
+        return Err(CoreError::model(
+            name,
+            format!("expected {want} rows, got {}", rows.len()),
+        ));
+    }
+    for (r, row) in rows.iter().enumerate() {
+        let mut last: Option<u64> = None;
+        for &(i, p) in row {
+            if i as usize >= width {
+                return Err(CoreError::model(
+                    name,
+                    format!("row {r} has column {i}, outside 0..{width}"),
+                ));
+            }
+            if last.is_some_and(|l| i <= l) {
+                return Err(CoreError::model(
+                    name,
+                    format!("row {r}: columns must be strictly increasing (column {i})"),
+                ));
+            }
+            if !p.is_finite() || p < 0.0 {
+                return Err(CoreError::model(
+                    name,
+                    format!("row {r}, column {i} is {p}; probabilities must be finite and >= 0"),
+                ));
+            }
+            last = Some(i);
+        }
+        let sum: f64 = row.iter().map(|x| x.1).sum();
+        if (sum - 1.0).abs() > ATOL {
+            return Err(CoreError::model(
+                name,
+                format!("row {r} sums to {sum:.9}, not 1 (tolerance {ATOL:e})"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn sparse(row: &[f64]) -> Vec<(u64, f64)> {
     row.iter()
         .enumerate()
         .filter(|(_, &p)| p > 0.0)
         .map(|(i, &p)| (i as u64, p))
         .collect()
+}
+
+fn check_dims((ns, na, no): (usize, usize, usize)) -> Result<()> {
+    if na == 0 {
+        return Err(CoreError::model("num_actions", "the action set is empty"));
+    }
+    if ns == 0 {
+        return Err(CoreError::model("num_states", "the state set is empty"));
+    }
+    if no == 0 {
+        return Err(CoreError::model("num_obs", "the observation set is empty"));
+    }
+    Ok(())
 }
 
 impl TabularPomdp {
@@ -85,17 +141,39 @@ impl TabularPomdp {
         num_hidden: Option<usize>,
     ) -> Result<Self> {
         let (ns, na, no) = dims;
-        if na == 0 {
-            return Err(CoreError::model("num_actions", "the action set is empty"));
-        }
-        if ns == 0 {
-            return Err(CoreError::model("num_states", "the state set is empty"));
-        }
-        if no == 0 {
-            return Err(CoreError::model("num_obs", "the observation set is empty"));
-        }
+        check_dims(dims)?;
         check_table("T", t, ns, &[ns, na, ns])?;
         check_table("O", o, no, &[na, ns, no])?;
+        let trans = t.chunks(ns).map(sparse).collect();
+        let obs = o.chunks(no).map(sparse).collect();
+        // Checked again as sparse rows there: O(nnz), and one constructor to maintain.
+        Self::from_sparse(dims, trans, obs, r, b0, discount, terminal, num_hidden)
+    }
+
+    /// [`TabularPomdp::new`] with `T` and `O` given by their positive entries:
+    /// `trans[s * A + a]` the `(s2, p)` of `T[s, a, :]` and `obs[a * S + s2]` the `(o, p)` of
+    /// `O[a, s2, :]`, columns strictly increasing in each row.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_sparse(
+        dims: (usize, usize, usize),
+        trans: Vec<Vec<(State, f64)>>,
+        obs: Vec<Vec<(Obs, f64)>>,
+        r: &[f64],
+        b0: &[f64],
+        discount: f64,
+        terminal: Option<&[bool]>,
+        num_hidden: Option<usize>,
+    ) -> Result<Self> {
+        let (ns, na, no) = dims;
+        check_dims(dims)?;
+        check_rows("T", &trans, ns * na, ns)?;
+        check_rows("O", &obs, na * ns, no)?;
+        let drop_zeros = |rows: Vec<Vec<(u64, f64)>>| -> Vec<Vec<(u64, f64)>> {
+            rows.into_iter()
+                .map(|row| row.into_iter().filter(|x| x.1 > 0.0).collect())
+                .collect()
+        };
+        let (trans, obs) = (drop_zeros(trans), drop_zeros(obs));
         check_table("b0", b0, ns, &[ns])?;
         if r.len() != ns * na {
             return Err(CoreError::model(
@@ -137,8 +215,6 @@ impl TabularPomdp {
                 ));
             }
         }
-        let trans = t.chunks(ns).map(sparse).collect();
-        let obs = o.chunks(no).map(sparse).collect();
         let lo = r.iter().cloned().fold(f64::INFINITY, f64::min).min(0.0);
         let hi = r.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(0.0);
         Ok(TabularPomdp {
@@ -147,7 +223,6 @@ impl TabularPomdp {
             num_obs: no,
             trans,
             obs,
-            obs_dense: o.to_vec(),
             reward: r.to_vec(),
             b0: sparse(b0),
             discount,
@@ -192,7 +267,9 @@ impl Pomdp for TabularPomdp {
         if obs as usize >= self.num_obs || next as usize >= self.num_states {
             return 0.0;
         }
-        self.obs_dense[(action * self.num_states + next as usize) * self.num_obs + obs as usize]
+        let row = &self.obs[action * self.num_states + next as usize];
+        row.binary_search_by_key(&obs, |x| x.0)
+            .map_or(0.0, |i| row[i].1)
     }
     fn initial_particles(&self, n: usize, rng: &mut dyn RngCore) -> Vec<State> {
         (0..n)
@@ -297,6 +374,64 @@ mod tests {
         let err =
             TabularPomdp::new((2, 0, 1), &[], &[], &[], &[0.5, 0.5], 0.9, None, None).unwrap_err();
         assert!(matches!(err, CoreError::InvalidModel { name, .. } if name == "num_actions"));
+    }
+
+    #[test]
+    fn sparse_and_dense_give_the_same_model() {
+        // S = 3, A = 2, O = 2 with some zero entries.
+        let t = [
+            0.5, 0.5, 0.0, 0.0, 0.0, 1.0, // s = 0
+            0.0, 1.0, 0.0, 0.2, 0.0, 0.8, // s = 1
+            0.0, 0.0, 1.0, 1.0, 0.0, 0.0, // s = 2
+        ];
+        let o = [0.9, 0.1, 0.1, 0.9, 1.0, 0.0, 0.5, 0.5, 0.0, 1.0, 0.3, 0.7];
+        let r = [0.0, 1.0, -1.0, 2.0, 0.5, 0.0];
+        let b0 = [0.2, 0.3, 0.5];
+        let dense = TabularPomdp::new((3, 2, 2), &t, &o, &r, &b0, 0.9, None, None).unwrap();
+        let trans = t.chunks(3).map(sparse).collect();
+        let obs: Vec<Vec<(Obs, f64)>> = o.chunks(2).map(sparse).collect();
+        let sp =
+            TabularPomdp::from_sparse((3, 2, 2), trans, obs, &r, &b0, 0.9, None, None).unwrap();
+        for s in 0..3 {
+            for a in 0..2 {
+                for k in 0..20 {
+                    let u = k as f64 / 20.0;
+                    let (x, y) = (dense.step(s, a, u), sp.step(s, a, u));
+                    assert_eq!((x.next, x.obs, x.reward), (y.next, y.obs, y.reward));
+                }
+                for ob in 0..3 {
+                    assert_eq!(dense.obs_prob(ob, s, a), sp.obs_prob(ob, s, a));
+                }
+            }
+        }
+        assert_eq!(sp.obs_prob(0, 1, 0), 0.1);
+        assert_eq!(sp.obs_prob(0, 2, 0), 1.0);
+    }
+
+    #[test]
+    fn sparse_rows_are_checked() {
+        let ok_o = || vec![vec![(0, 1.0)], vec![(0, 1.0)]];
+        let build = |trans: Vec<Vec<(State, f64)>>| {
+            TabularPomdp::from_sparse(
+                (2, 1, 1),
+                trans,
+                ok_o(),
+                &[0.0, 0.0],
+                &[1.0, 0.0],
+                0.9,
+                None,
+                None,
+            )
+            .unwrap_err()
+            .to_string()
+        };
+        assert!(build(vec![vec![(0, 1.0)]]).contains("expected 2 rows"));
+        assert!(build(vec![vec![(2, 1.0)], vec![(0, 1.0)]]).contains("column 2, outside 0..2"));
+        assert!(
+            build(vec![vec![(1, 0.5), (0, 0.5)], vec![(0, 1.0)]]).contains("strictly increasing")
+        );
+        assert!(build(vec![vec![(0, 0.7)], vec![(0, 1.0)]]).contains("row 0 sums to 0.7"));
+        assert!(build(vec![vec![(0, f64::NAN)], vec![(0, 1.0)]]).contains("finite"));
     }
 
     #[test]
