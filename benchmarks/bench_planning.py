@@ -170,6 +170,12 @@ def main(argv=None) -> int:
     logged = load_logs(args.from_logs) if args.from_logs else None
     if logged is not None:
         keys = [k for k in PROBLEMS if PROBLEMS[k][0] in logged]
+        # The header states the logged settings, not this command's defaults.
+        settings = {(r["time_budget"], r["K"], r["D"], r["lambda_"])
+                    for recs in logged.values() for r in recs}
+        if len(settings) != 1:
+            p.error(f"the logs mix settings (time_budget, K, D, lambda): {sorted(settings)}")
+        args.time_budget, args.K, args.D, args.lambda_ = settings.pop()
     if keys and (args.episodes > 0 or logged):
         lines += [f"Discounted return, {args.time_budget} s a step, K = {args.K}, "
                   f"D = {args.D}, lambda = {args.lambda_}, at most {args.max_steps} steps, "
