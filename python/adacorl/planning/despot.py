@@ -49,9 +49,9 @@ class DespotConfig:
     time_margin : "auto" or float
         Seconds the search stops before ``time_budget`` so that the whole decision (belief
         sampling, search, releasing the tree) returns within it. ``"auto"`` (the default)
-        learns it from the overruns of the last 256 decisions that the clock ended: their
-        largest, or from 255 decisions on their second largest (so that, with stationary
-        overruns, fewer than 1 decision in 100 is late), at most half the budget. A float
+        learns it from the overruns of the last 512 decisions that the clock ended: their
+        largest, or from 511 decisions on their second largest (so that, with stationary
+        overruns, fewer than 1 decision in 256 is late), at most half the budget. A float
         fixes it (0: stop at the budget).
     upper_bound : "mdp", "reward_range", float or array of shape (num_states,)
         Per-scenario upper bound: the MDP value (closed form where the model has one, else

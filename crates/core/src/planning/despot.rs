@@ -163,15 +163,16 @@ pub struct Despot {
 }
 
 /// Decisions remembered by the adaptive time margin.
-pub const MARGIN_WINDOW: usize = 256;
+pub const MARGIN_WINDOW: usize = 512;
 
 /// Which overrun of `n` remembered ones sets the margin: the `k`-th largest, `k = max(1,
-/// (n + 1) / 128)`. A new decision's overrun exceeds the k-th largest of n exchangeable
-/// ones with probability `k / (n + 1)`, at most 1/128 once n >= 127 (p99 within the
-/// budget), and from 255 decisions on a single outlier (one long descheduling) no longer
-/// costs the next 256 decisions their search time.
+/// (n + 1) / 256)`. A new decision's overrun exceeds the k-th largest of n exchangeable
+/// ones with probability `k / (n + 1)`: at most 1/100 once n >= 99 and 1/256 once
+/// n >= 255. Real overruns come in bursts (a loaded machine, a stalled virtual CPU), so
+/// the target is well below the 1/100 that p99 needs; from 511 decisions on a single
+/// outlier no longer sets the margin alone.
 pub fn margin_rank(n: usize) -> usize {
-    ((n + 1) / 128).max(1)
+    ((n + 1) / 256).max(1)
 }
 
 /// Below this many scenarios a node is expanded on one thread (rayon's overhead wins).
@@ -938,7 +939,7 @@ mod tests {
             p.plan(&b, &|| false).unwrap();
         }
         let st = p.last_stats().unwrap();
-        // With fewer than 255 decisions the margin is the largest recorded overrun, never
+        // With fewer than 511 decisions the margin is the largest recorded overrun, never
         // more than half the budget.
         let worst = p.overruns.iter().copied().fold(0.0, f64::max);
         assert!(!p.overruns.is_empty());
@@ -971,11 +972,12 @@ mod tests {
     #[test]
     fn margin_rank_keeps_the_exceedance_rate_below_one_percent() {
         assert_eq!(margin_rank(1), 1);
-        assert_eq!(margin_rank(200), 1);
+        assert_eq!(margin_rank(400), 1);
         assert_eq!(margin_rank(MARGIN_WINDOW), 2);
         for n in 99..=MARGIN_WINDOW {
             let k = margin_rank(n) as f64;
             assert!(k / (n as f64 + 1.0) <= 0.01, "{n}");
+            assert!(n < 255 || k / (n as f64 + 1.0) <= 1.0 / 256.0, "{n}");
         }
     }
 
