@@ -209,8 +209,7 @@ struct Search<'a> {
     tree: Tree,
     root_action: Option<usize>,
     stats: SearchStats,
-    /// When the search began (scenario sampling included) and when it must stop.
-    start: Instant,
+    /// When the search must stop (`finish` times the whole decision).
     deadline: Option<Instant>,
     /// The search ended because the deadline passed (not the gap, the trial cap or D).
     hit_deadline: bool,
@@ -598,7 +597,6 @@ impl<'a> Search<'a> {
     }
 
     fn run(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
-        let start = self.start;
         loop {
             let r = self.tree.v(root);
             if r.upper - r.lower <= self.cfg.epsilon_0 || r.is_default {
@@ -622,7 +620,6 @@ impl<'a> Search<'a> {
         self.stats.root_lower = r.lower;
         self.stats.gap = r.upper - r.lower;
         self.stats.num_vnodes = self.tree.vnodes.len();
-        self.stats.time_s = start.elapsed().as_secs_f64();
         Ok(())
     }
 }
@@ -775,7 +772,6 @@ impl Despot {
                 margin_s: margin,
                 ..SearchStats::default()
             },
-            start,
             deadline: cfg
                 .time_budget
                 .map(|t| start + std::time::Duration::from_secs_f64(t - margin)),
