@@ -11,6 +11,7 @@ from .errors import (
     InvalidConfigError,
     InvalidDataError,
     InvalidModelError,
+    InvalidTaskError,
 )
 
 __version__ = "0.1.0"
@@ -21,6 +22,7 @@ __all__ = [
     "InvalidDataError",
     "InvalidConfigError",
     "InfeasibleConstraintsError",
+    "InvalidTaskError",
     "InternalError",
     "__version__",
 ]

@@ -12,6 +12,7 @@ __all__ = [
     "InvalidDataError",
     "InvalidConfigError",
     "InfeasibleConstraintsError",
+    "InvalidTaskError",
     "InternalError",
 ]
 
@@ -34,6 +35,11 @@ class InvalidConfigError(AdacorlError, ValueError):
 
 class InfeasibleConstraintsError(InvalidModelError):
     """Constraints on a parameter row cannot all hold at once."""
+
+
+class InvalidTaskError(InvalidModelError):
+    """A task specification (builder call or task file) is malformed; the message names the
+    part at fault (the factor, the state, the action)."""
 
 
 class InternalError(AdacorlError, RuntimeError):

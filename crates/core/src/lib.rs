@@ -3,9 +3,16 @@
 //! * [`amm`]: Agent Markov Model kernels over many traces at once (forward-backward with
 //!   change-points and clamped labels, expected counts, decoding, FFBS, sampling).
 //! * [`planning`]: POMDP trait, R-DESPOT, value iteration, reference problems.
+//! * [`task`]: the factored multi-agent MDP of a collaborative task (ADACORL step 1).
+//! * [`robot`]: the robot's POMDP from a task and a human AMM, and its MDP bounds
+//!   (ADACORL steps 3-4).
+//! * [`sim`]: the world: a task stepped with a simulated human and a planning robot.
 
 pub mod amm;
 pub mod error;
 pub mod planning;
+pub mod robot;
+pub mod sim;
+pub mod task;
 
 pub use error::{CoreError, Result};

@@ -6,11 +6,17 @@ use pyo3::prelude::*;
 mod amm;
 mod errors;
 mod planning;
+mod robot;
+mod sim;
+mod task;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     amm::register(m)?;
     planning::register(m)?;
+    task::register(m)?;
+    robot::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

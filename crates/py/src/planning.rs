@@ -8,7 +8,7 @@ use adacorl_core::planning::despot::{Despot, DespotConfig, SearchStats};
 use adacorl_core::planning::episode::{run_episode, BeliefKind, EpisodeOptions};
 use adacorl_core::planning::problems::{RockSample, Tag, Tiger};
 use adacorl_core::planning::value_iteration::{self, MdpOptions, MdpSolution};
-use adacorl_core::planning::{Pomdp, TabularPomdp};
+use adacorl_core::planning::{Explicit, Pomdp, TabularPomdp};
 use adacorl_core::CoreError;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
@@ -27,7 +27,7 @@ fn err<T>(e: CoreError) -> PyResult<T> {
 }
 
 /// A POMDP held by Rust.
-#[pyclass(name = "Pomdp", module = "adacorl._core", frozen)]
+#[pyclass(name = "Pomdp", module = "adacorl._core", frozen, subclass)]
 pub struct PyPomdp {
     pub inner: Arc<dyn Pomdp>,
 }
@@ -70,6 +70,25 @@ impl PyPomdp {
         let s = self.inner.step(state, action, u);
         Ok((s.next, s.obs, s.reward, s.terminal))
     }
+    /// `(next states, probabilities)` of `T(. | state, action)` (explicit models).
+    #[allow(clippy::type_complexity)]
+    fn transitions<'py>(
+        &self,
+        py: Python<'py>,
+        state: u64,
+        action: usize,
+    ) -> PyResult<(Bound<'py, PyArray1<u64>>, Bound<'py, PyArray1<f64>>)> {
+        let ex = self.explicit_checked(state, action)?;
+        let mut row = Vec::new();
+        ex.transitions(state, action, &mut row);
+        let (n, p): (Vec<u64>, Vec<f64>) = row.into_iter().unzip();
+        Ok((n.into_pyarray(py), p.into_pyarray(py)))
+    }
+    /// Expected immediate reward `R(state, action)` (explicit models).
+    fn reward(&self, state: u64, action: usize) -> PyResult<f64> {
+        let ex = self.explicit_checked(state, action)?;
+        Ok(ex.reward(state, action))
+    }
     fn obs_prob(&self, obs: u64, next: u64, action: usize) -> f64 {
         self.inner.obs_prob(obs, next, action)
     }
@@ -90,6 +109,31 @@ impl PyPomdp {
     }
     fn __repr__(&self) -> String {
         format!("Pomdp({})", self.inner.name())
+    }
+}
+
+impl PyPomdp {
+    /// The explicit part, with `state` and `action` checked against it.
+    fn explicit_checked(&self, state: u64, action: usize) -> PyResult<&dyn Explicit> {
+        let Some(ex) = self.inner.explicit() else {
+            return err(CoreError::model(
+                "model",
+                format!("{} has no explicit part", self.inner.name()),
+            ));
+        };
+        if state as u128 >= ex.num_states() as u128 {
+            return err(CoreError::data(
+                "state",
+                format!("{state} is outside 0..{}", ex.num_states()),
+            ));
+        }
+        if action >= self.inner.num_actions() {
+            return err(CoreError::data(
+                "action",
+                format!("{action} is outside 0..{}", self.inner.num_actions()),
+            ));
+        }
+        Ok(ex)
     }
 }
 
@@ -266,7 +310,130 @@ fn solution_dict<'py>(py: Python<'py>, s: MdpSolution) -> PyResult<Bound<'py, Py
     d.set_item("iterations", s.iterations)?;
     d.set_item("residual", s.residual)?;
     d.set_item("error_bound", s.error_bound)?;
+    d.set_item("one_sided", s.one_sided)?;
     Ok(d)
+}
+
+/// The MDP bounds of a model, computed once and shared by every planner given them.
+#[pyclass(name = "MdpBounds", module = "adacorl._core", frozen)]
+pub struct PyMdpBounds {
+    pub(crate) values: Arc<Vec<f64>>,
+    pub(crate) upper: Arc<Vec<f64>>,
+    pub(crate) policy: Arc<Vec<u32>>,
+    #[pyo3(get)]
+    iterations: usize,
+    #[pyo3(get)]
+    residual: f64,
+    #[pyo3(get)]
+    error_bound: f64,
+    #[pyo3(get)]
+    one_sided: bool,
+    #[pyo3(get)]
+    seconds: f64,
+    #[pyo3(get)]
+    model_name: String,
+}
+
+#[pymethods]
+impl PyMdpBounds {
+    #[getter]
+    fn num_states(&self) -> usize {
+        self.values.len()
+    }
+    /// The iterated MDP values, shape `(num_states,)` (a copy).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.values.as_ref().clone().into_pyarray(py)
+    }
+    /// The per-state upper bound the planner uses, shape `(num_states,)` (a copy).
+    #[getter]
+    fn upper_bound<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.upper.as_ref().clone().into_pyarray(py)
+    }
+    /// The greedy MDP policy, shape `(num_states,)` (a copy).
+    #[getter]
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        self.policy
+            .iter()
+            .map(|&a| a as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
+    }
+    /// The value and action of one state.
+    fn at(&self, state: u64) -> PyResult<(f64, f64, usize)> {
+        let i = state as usize;
+        if state as u128 >= self.values.len() as u128 {
+            return err(CoreError::data(
+                "state",
+                format!("{state} is outside 0..{}", self.values.len()),
+            ));
+        }
+        Ok((self.values[i], self.upper[i], self.policy[i] as usize))
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "MdpBounds({}: {} states, {} sweeps, residual {:.3e}, {:.2} s)",
+            self.model_name,
+            self.values.len(),
+            self.iterations,
+            self.residual,
+            self.seconds
+        )
+    }
+}
+
+/// Structured models report once per progress level: `progress(done, levels, sweeps,
+/// residual)` is called with the GIL held (a Python callback, never inside a sweep).
+#[pyfunction]
+#[pyo3(signature = (model, tolerance, max_iterations, progress=None))]
+fn mdp_bounds(
+    py: Python<'_>,
+    model: &Bound<'_, PyAny>,
+    tolerance: f64,
+    max_iterations: usize,
+    progress: Option<PyObject>,
+) -> PyResult<PyMdpBounds> {
+    let opts = MdpOptions {
+        tolerance,
+        max_iterations,
+    };
+    let start = std::time::Instant::now();
+    let sol = if let Ok(r) = model.downcast::<crate::robot::PyRobotPomdp>() {
+        let robot = r.get().robot.clone();
+        py.allow_threads(|| {
+            let mut report = |rep: adacorl_core::robot::LevelReport| {
+                if let Some(cb) = &progress {
+                    Python::with_gil(|py| {
+                        // A failing callback must not stop the solver: drop its error.
+                        let _ = cb.call1(py, (rep.done, rep.levels, rep.sweeps, rep.residual));
+                    });
+                }
+            };
+            adacorl_core::robot::solve_mdp(&robot, &opts, &interrupted, &mut report)
+        })
+    } else {
+        let m = model.downcast::<PyPomdp>()?.get().inner.clone();
+        py.allow_threads(|| value_iteration::value_iteration(m.as_ref(), &opts, &interrupted))
+    };
+    let sol = core(sol)?;
+    let name = model.downcast::<PyPomdp>()?.get().inner.name();
+    let values = Arc::new(sol.values);
+    let upper = if sol.one_sided {
+        values.clone()
+    } else {
+        Arc::new(values.iter().map(|v| v + sol.error_bound).collect())
+    };
+    Ok(PyMdpBounds {
+        values,
+        upper,
+        policy: Arc::new(sol.policy),
+        iterations: sol.iterations,
+        residual: sol.residual,
+        error_bound: sol.error_bound,
+        one_sided: sol.one_sided,
+        seconds: start.elapsed().as_secs_f64(),
+        model_name: name,
+    })
 }
 
 #[pyfunction]
@@ -417,6 +584,14 @@ fn with_belief<R>(
 }
 
 fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyResult<BoundSpec> {
+    if let Ok(b) = obj.downcast::<PyMdpBounds>() {
+        let b = b.get();
+        return Ok(if int_is_action {
+            BoundSpec::SharedPolicy(b.policy.clone())
+        } else {
+            BoundSpec::SharedValues(b.upper.clone())
+        });
+    }
     if let Ok(s) = obj.extract::<String>() {
         return match s.as_str() {
             "mdp" | "mode_mdp" => Ok(BoundSpec::Mdp),
@@ -461,7 +636,7 @@ fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDi
 
 #[pyclass(name = "Despot", module = "adacorl._core")]
 pub struct PyDespot {
-    inner: Despot,
+    pub(crate) inner: Despot,
 }
 
 #[pymethods]
@@ -600,6 +775,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParticleBelief>()?;
     m.add_class::<PyExactBelief>()?;
     m.add_class::<PyDespot>()?;
+    m.add_class::<PyMdpBounds>()?;
+    m.add_function(wrap_pyfunction!(mdp_bounds, m)?)?;
     m.add_function(wrap_pyfunction!(tiger, m)?)?;
     m.add_function(wrap_pyfunction!(rock_sample, m)?)?;
     m.add_function(wrap_pyfunction!(tag, m)?)?;

@@ -53,18 +53,20 @@ class DespotConfig:
         largest, or from 511 decisions on their second largest (so that, with stationary
         overruns, fewer than 1 decision in 256 is late), at most half the budget. A float
         fixes it (0: stop at the budget).
-    upper_bound : "mdp", "reward_range", float or array of shape (num_states,)
+    upper_bound : "mdp", "reward_range", float, array of shape (num_states,) or MdpBounds
         Per-scenario upper bound: the MDP value (closed form where the model has one, else
-        value iteration plus its error bound), ``r_max / (1 - gamma)``, a constant, or the
+        value iteration plus its error bound), ``r_max / (1 - gamma)``, a constant, the
         user's value per state (explicit models; it must bound the optimal value for the
-        search to stay sound).
-    default_policy : "mode_mdp", "scenario_mdp", int or int array of shape (num_states,)
+        search to stay sound), or bounds computed once by :func:`~adacorl.planning.bounds`
+        and shared between planners.
+    default_policy : "mode_mdp", "scenario_mdp", int, int array of shape (num_states,) or MdpBounds
         Rollout policy for the lower bound: the MDP action at the scenarios' most likely
         state (mode-MDP, Sec. 5.5.1; the default), a fixed action, or ``"scenario_mdp"``:
         every scenario follows the MDP action at its own state. The last is cheaper but
         clairvoyant, so its value is optimistic, not a lower bound (on RockSample it equals
         the MDP upper bound and the search stops at once); kept for comparison only. A
-        per-state action table is used as mode-MDP uses the MDP policy.
+        per-state action table (or an ``MdpBounds``' policy) is used as mode-MDP uses the
+        MDP policy.
     random_state : None, int or numpy Generator
         Seeds the planner's generator (scenarios and their random streams).
     """
@@ -130,6 +132,8 @@ def _table(name: str, value, dtype) -> Optional[np.ndarray]:
 
 
 def _upper_bound(ub):
+    if isinstance(ub, _core.MdpBounds):
+        return ub
     t = _table("upper_bound", ub, float)
     if t is not None:
         return t
@@ -143,6 +147,8 @@ def _upper_bound(ub):
 
 
 def _default_policy(dp):
+    if isinstance(dp, _core.MdpBounds):
+        return dp
     t = _table("default_policy", dp, int)
     if t is not None:
         return t
@@ -206,10 +212,23 @@ class Planner:
         return self._inner.action_after(int(obs), belief)
 
 
-def solve(config: DespotConfig, model) -> Planner:
+def solve(config: DespotConfig, model, bounds=None) -> Planner:
     """Validate ``config``, resolve the bounds once (value iteration if needed), return a
-    :class:`Planner`."""
+    :class:`Planner`. ``bounds`` (an :class:`~adacorl.planning.MdpBounds` of ``model``)
+    stands for the config's MDP upper bound and mode-MDP default policy, so planners of one
+    model share one solution."""
     if not isinstance(config, DespotConfig):
         raise InvalidConfigError(f"config: expected a DespotConfig, got {type(config).__name__}")
+    if bounds is not None:
+        if not isinstance(bounds, _core.MdpBounds):
+            raise InvalidConfigError(f"bounds: expected MdpBounds, got {type(bounds).__name__}")
+        from dataclasses import replace
+
+        config = replace(
+            config,
+            upper_bound=bounds if isinstance(config.upper_bound, str) and config.upper_bound == "mdp"
+            else config.upper_bound,
+            default_policy=bounds if isinstance(config.default_policy, str)
+            and config.default_policy == "mode_mdp" else config.default_policy)
     kwargs = config.validated()
     return Planner(config, model, _core.Despot(model, **kwargs))

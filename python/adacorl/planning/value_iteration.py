@@ -22,7 +22,9 @@ class MdpSolution:
     """Optimal MDP value and policy; arrays have shape ``(num_states,)``.
 
     ``upper_bound = values + error_bound`` bounds the optimal value from above, with
-    ``error_bound = gamma / (1 - gamma) * residual``.
+    ``error_bound = gamma / (1 - gamma) * residual``. A structured solver (robot POMDPs)
+    iterates down from an upper bound: then ``one_sided`` is true, ``upper_bound = values``
+    and ``values - error_bound`` bounds the optimal value from below.
     """
 
     values: np.ndarray
@@ -31,6 +33,7 @@ class MdpSolution:
     iterations: int
     residual: float
     error_bound: float
+    one_sided: bool = False
 
 
 def _solve(model, tolerance, max_iterations, policy: bool) -> MdpSolution:

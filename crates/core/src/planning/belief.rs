@@ -156,6 +156,14 @@ impl ExactBelief {
                 format!("{} has no mixed-observability part", model.name()),
             )
         })?;
+        if let Some(n) = mixed.num_observed() {
+            if observed >= n {
+                return Err(CoreError::data(
+                    "observed",
+                    format!("{observed} is outside the model's observed parts 0..{n}"),
+                ));
+            }
+        }
         if probs.len() != mixed.num_hidden() {
             return Err(CoreError::data(
                 "probs",

@@ -56,6 +56,11 @@ pub enum BoundSpec {
     /// Default policy: a user-given action per state, shape `(num_states,)`, used as
     /// mode-MDP is (the action at the scenarios' most likely state).
     StatePolicy(Vec<u32>),
+    /// Upper bound: per-state values computed once (`planning.bounds`) and shared by every
+    /// planner of the model, shape `(num_states,)`.
+    SharedValues(Arc<Vec<f64>>),
+    /// Default policy: a shared per-state policy, used as mode-MDP, shape `(num_states,)`.
+    SharedPolicy(Arc<Vec<u32>>),
 }
 
 /// The state count a per-state table must match: the model's explicit part's.
@@ -176,6 +181,10 @@ pub fn resolve(
             }
             UpperBound::StateValues(Arc::new(v.clone()))
         }
+        BoundSpec::SharedValues(v) => {
+            table_len(model, "upper_bound", v.len())?;
+            UpperBound::StateValues(v.clone())
+        }
         BoundSpec::RewardRange => {
             let g = model.discount();
             if g >= 1.0 {
@@ -214,6 +223,16 @@ pub fn resolve(
                 ));
             }
             DefaultPolicy::ModeMdp(Arc::new(pi.clone()))
+        }
+        BoundSpec::SharedPolicy(pi) => {
+            table_len(model, "default_policy", pi.len())?;
+            if let Some(i) = pi.iter().position(|&a| a as usize >= na) {
+                return Err(CoreError::config(
+                    "default_policy",
+                    format!("action {} of state {i} is outside 0..{na}", pi[i]),
+                ));
+            }
+            DefaultPolicy::ModeMdp(pi.clone())
         }
         other => {
             return Err(CoreError::config(

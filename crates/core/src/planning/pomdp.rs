@@ -14,6 +14,8 @@
 //! * problem-specific MDP values and actions ([`Pomdp::mdp_upper_bound`],
 //!   [`Pomdp::mdp_action`]) where a closed form beats value iteration (RockSample).
 
+use super::value_iteration::{MdpOptions, MdpSolution};
+use crate::error::Result;
 use rand::RngCore;
 
 /// A state, encoded as an integer. Explicit models use `0..num_states`.
@@ -86,6 +88,16 @@ pub trait Pomdp: Send + Sync {
     fn mdp_action(&self, _state: State) -> Option<usize> {
         None
     }
+    /// A solver of the fully observable MDP that exploits the model's structure (the robot
+    /// POMDP sweeps its task progress in order). `None`: value iteration flattens the model
+    /// into a transition table.
+    fn solve_mdp(
+        &self,
+        _opts: &MdpOptions,
+        _interrupt: &dyn Fn() -> bool,
+    ) -> Option<Result<MdpSolution>> {
+        None
+    }
     /// A short human-readable name.
     fn name(&self) -> String;
 }
@@ -106,6 +118,11 @@ pub trait MixedObservability: Send + Sync {
     fn split(&self, state: State) -> (u64, usize);
     /// `(observed part, hidden value) -> state`.
     fn join(&self, observed: u64, hidden: usize) -> State;
+    /// Number of observed parts (`0..num_observed`), when the model knows it; beliefs check
+    /// an observed part against it.
+    fn num_observed(&self) -> Option<u64> {
+        None
+    }
     /// The exact initial belief: its observed part and `Pr(hidden)`, shape `(num_hidden,)`.
     /// Like [`Pomdp::initial_particles`], the observed part may be drawn from `rng`.
     fn initial_hidden(&self, rng: &mut dyn RngCore) -> (u64, Vec<f64>);

@@ -38,13 +38,21 @@ pub struct MdpSolution {
     pub iterations: usize,
     pub residual: f64,
     /// `gamma / (1 - gamma) * residual`: `|values - V*| <= error_bound` entrywise
-    /// (infinite for gamma = 1).
+    /// (infinite for gamma = 1). With `one_sided`, only `values - V* <= error_bound`... see
+    /// there.
     pub error_bound: f64,
+    /// The values were iterated down from a super-solution, so `values >= V*` exactly and
+    /// `values - error_bound <= V*` (a structured solver's answer, `Pomdp::solve_mdp`).
+    pub one_sided: bool,
 }
 
 impl MdpSolution {
-    /// `values + error_bound`: an upper bound on the optimal MDP value of each state.
+    /// An upper bound on the optimal MDP value of each state: `values` when they are one
+    /// (`one_sided`), else `values + error_bound`.
     pub fn upper_bound(&self) -> Vec<f64> {
+        if self.one_sided {
+            return self.values.clone();
+        }
         self.values.iter().map(|v| v + self.error_bound).collect()
     }
 }
@@ -195,7 +203,8 @@ impl Table {
     }
 }
 
-fn check(opts: &MdpOptions) -> Result<()> {
+/// Validate the options of any MDP solver.
+pub(crate) fn check_options(opts: &MdpOptions) -> Result<()> {
     if !(opts.tolerance > 0.0 && opts.tolerance.is_finite()) {
         return Err(CoreError::config(
             "tolerance",
@@ -216,13 +225,28 @@ fn bound(gamma: f64, residual: f64) -> f64 {
     }
 }
 
-/// Value iteration to `opts.tolerance`, then the greedy policy.
+/// Value iteration to `opts.tolerance`, then the greedy policy. A model with a structured
+/// solver ([`Pomdp::solve_mdp`]) answers with it; others are flattened into a table.
 pub fn value_iteration(
     model: &dyn Pomdp,
     opts: &MdpOptions,
     interrupt: &dyn Fn() -> bool,
 ) -> Result<MdpSolution> {
-    check(opts)?;
+    check_options(opts)?;
+    if let Some(sol) = model.solve_mdp(opts, interrupt) {
+        return sol;
+    }
+    value_iteration_table(model, opts, interrupt)
+}
+
+/// [`value_iteration`] over the flattened transition table, whatever the model offers (the
+/// oracle a structured solver is tested against).
+pub fn value_iteration_table(
+    model: &dyn Pomdp,
+    opts: &MdpOptions,
+    interrupt: &dyn Fn() -> bool,
+) -> Result<MdpSolution> {
+    check_options(opts)?;
     let t = Table::build(model)?;
     let mut values = vec![0.0; t.ns];
     let (iterations, residual) = t.iterate(&mut values, None, opts, interrupt)?;
@@ -233,17 +257,22 @@ pub fn value_iteration(
         iterations,
         residual,
         error_bound: bound(t.gamma, residual),
+        one_sided: false,
     })
 }
 
 /// Policy iteration: evaluate (iteratively, to `opts.tolerance`), improve greedily, until
-/// the policy is stable; starts from the all-zero-action policy.
+/// the policy is stable; starts from the all-zero-action policy. A model with a structured
+/// solver ([`Pomdp::solve_mdp`]) answers with that solver instead.
 pub fn policy_iteration(
     model: &dyn Pomdp,
     opts: &MdpOptions,
     interrupt: &dyn Fn() -> bool,
 ) -> Result<MdpSolution> {
-    check(opts)?;
+    check_options(opts)?;
+    if let Some(sol) = model.solve_mdp(opts, interrupt) {
+        return sol;
+    }
     let t = Table::build(model)?;
     let mut policy = vec![0u32; t.ns];
     let mut values = vec![0.0; t.ns];
@@ -275,6 +304,7 @@ pub fn policy_iteration(
         iterations: total,
         residual,
         error_bound: bound(t.gamma, residual),
+        one_sided: false,
     })
 }
 

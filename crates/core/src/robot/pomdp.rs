@@ -1,0 +1,280 @@
+//! The robot's POMDP, ADACORL step 3 (thesis Sec. 5.4, Eq. 5.1-5.7), computed on the fly.
+//!
+//! State `s_c = (s, x_H)`: the task state `s = (s_H, s_R, s_E)` and the human's latent state.
+//! Actions `A_R`. With `s_A = g(s, a_R)`:
+//!
+//! * Eq. 5.3-5.4: `T_cs(s' | s, x, a_R) = sum_aH T(s' | s, a_R, a_H) pi(a_H | s_A, x)`;
+//! * Eq. 5.5-5.6: `T_cx(x' | s, x, a_R) = sum_aH T_x(x' | s_A, x, a_H) pi(a_H | s_A, x)`;
+//!   jointly (Eq. 5.2 factors the two only after summing `a_H`), the model keeps the
+//!   coupling through `a_H`: `T_c(s', x' | s, x, a_R) = sum_aH pi T(s'|s,a) T_x(x'|s_A,x,a_H)`;
+//! * Eq. 5.7: `R_c(s, x, a_R) = sum_aH R(s, a_H, a_R) pi(a_H | s_A, x)`;
+//! * mixed observability: `s` is observed (the observation is the next task state), `x_H`
+//!   hidden, so the belief over `x_H` is exact ([`crate::planning::ExactBelief`]).
+//!
+//! Nothing is tabulated: a step draws `a_H`, the task's factors and `x'` from the tables it
+//! was built from, so a 9-million-state model costs the memory of its factors.
+//! States are indexed `s * K + x` with `s` the task's joint index.
+
+use super::human::{HumanAmm, ObservedMap};
+use super::mdp;
+use crate::error::{CoreError, Result};
+use crate::planning::pomdp::{mode_by_sort, Explicit, MixedObservability, Obs, Pomdp, State, Step};
+use crate::planning::value_iteration::{MdpOptions, MdpSolution};
+use crate::task::model::{draw_dense, FactoredTask};
+use rand::{Rng, RngCore};
+use std::sync::Arc;
+
+/// The compiled robot POMDP.
+#[derive(Debug, Clone)]
+pub struct RobotPomdp {
+    task: Arc<FactoredTask>,
+    human: Arc<HumanAmm>,
+    g: ObservedMap,
+    k: usize,
+}
+
+impl RobotPomdp {
+    /// Combine a task and a human model; `g = None` means `s_A = s_H`. The AMM must act
+    /// with the task's human actions and observe `g`'s range.
+    pub fn new(
+        task: Arc<FactoredTask>,
+        human: Arc<HumanAmm>,
+        g: Option<ObservedMap>,
+    ) -> Result<Self> {
+        let (sh, _, _) = task.sizes();
+        if human.num_actions() != task.human_actions() {
+            return Err(CoreError::model(
+                "human",
+                format!(
+                    "the AMM has {} actions, the task's human factor {}",
+                    human.num_actions(),
+                    task.human_actions()
+                ),
+            ));
+        }
+        let g = match g {
+            Some(g) => g,
+            None => {
+                if human.num_states() != sh {
+                    return Err(CoreError::model(
+                        "human",
+                        format!(
+                            "the AMM has {} observable states, the task's human factor {} \
+                             (s_A = s_H); give g to map task states to the AMM's",
+                            human.num_states(),
+                            sh
+                        ),
+                    ));
+                }
+                ObservedMap::identity(sh)
+            }
+        };
+        let k = human.num_latent();
+        if (task.num_states() as u128) * (k as u128) > (1u128 << 53) {
+            return Err(CoreError::model(
+                "human",
+                format!(
+                    "{} task states x {k} latent states do not fit a 53-bit index",
+                    task.num_states()
+                ),
+            ));
+        }
+        Ok(RobotPomdp { task, human, g, k })
+    }
+
+    pub fn task(&self) -> &Arc<FactoredTask> {
+        &self.task
+    }
+    pub fn human(&self) -> &Arc<HumanAmm> {
+        &self.human
+    }
+    pub fn g(&self) -> &ObservedMap {
+        &self.g
+    }
+    pub fn num_latent(&self) -> usize {
+        self.k
+    }
+
+    /// `s_A = g(s, a_R)`.
+    #[inline]
+    pub fn observed_human(&self, h: usize, e: usize, ar: usize) -> usize {
+        self.g.get(e, h, ar)
+    }
+
+    /// Call `f(next_state, p)` for every successor of `(state, a_R)` (Eq. 5.1-5.6, not
+    /// merged: a next state may appear more than once).
+    fn for_each_transition(&self, state: State, ar: usize, mut f: impl FnMut(State, f64)) {
+        let (o, x) = self.split(state);
+        let (h, r, e) = self.task.split(o);
+        if self.task.env_terminal(e) {
+            f(state, 1.0);
+            return;
+        }
+        let sa = self.observed_human(h, e, ar);
+        let pi = self.human.pi_row(x, sa);
+        for (ah, &pa) in pi.iter().enumerate() {
+            if pa == 0.0 {
+                continue;
+            }
+            let tx = self.human.t_x_row(x, sa, ah);
+            self.task
+                .for_each_successor(h, r, e, ah, ar, |h2, r2, e2, p, _| {
+                    let o2 = self.task.join(h2 as usize, r2 as usize, e2 as usize);
+                    for (x2, &q) in tx.iter().enumerate() {
+                        if q > 0.0 {
+                            f(self.join(o2, x2), pa * p * q);
+                        }
+                    }
+                });
+        }
+    }
+}
+
+impl Pomdp for RobotPomdp {
+    fn num_actions(&self) -> usize {
+        self.task.robot_actions()
+    }
+    fn discount(&self) -> f64 {
+        self.task.discount()
+    }
+    fn step(&self, state: State, action: usize, u: f64) -> Step {
+        let (o, x) = self.split(state);
+        let (h, r, e) = self.task.split(o);
+        if self.task.env_terminal(e) {
+            return Step {
+                next: state,
+                obs: o,
+                reward: 0.0,
+                terminal: true,
+            };
+        }
+        let sa = self.observed_human(h, e, action);
+        let (ah, u1) = draw_dense(self.human.pi_row(x, sa), u);
+        let st = self.task.step(h, r, e, ah, action, u1);
+        let (x2, _) = draw_dense(self.human.t_x_row(x, sa, ah), st.rest);
+        let o2 = self
+            .task
+            .join(st.human as usize, st.robot as usize, st.env as usize);
+        Step {
+            next: self.join(o2, x2),
+            obs: o2,
+            reward: st.reward,
+            terminal: st.terminal,
+        }
+    }
+    fn obs_prob(&self, obs: Obs, next: State, _action: usize) -> f64 {
+        if next / self.k as u64 == obs {
+            1.0
+        } else {
+            0.0
+        }
+    }
+    fn initial_particles(&self, n: usize, rng: &mut dyn RngCore) -> Vec<State> {
+        let (h, r, e) = self.task.initial_state(rng);
+        let o = self.task.join(h, r, e);
+        (0..n)
+            .map(|_| self.join(o, draw_dense(self.human.b_x(), rng.gen::<f64>()).0))
+            .collect()
+    }
+    fn is_terminal(&self, state: State) -> bool {
+        self.task.is_terminal(state / self.k as u64)
+    }
+    fn reward_range(&self) -> (f64, f64) {
+        self.task.reward_range()
+    }
+    /// The mode of particles that share their task state (as every tree node's do, the
+    /// task state being observed) is their most frequent `x`: a count, not a sort.
+    fn mode_state_with(&self, particles: &[State], scratch: &mut Vec<State>) -> State {
+        let k = self.k as u64;
+        let o = particles[0] / k;
+        if self.k > 64 || particles.iter().any(|&s| s / k != o) {
+            return mode_by_sort(particles, scratch);
+        }
+        let mut counts = [0u32; 64];
+        for &s in particles {
+            counts[(s % k) as usize] += 1;
+        }
+        let mut best = 0;
+        for x in 1..self.k {
+            if counts[x] > counts[best] {
+                best = x;
+            }
+        }
+        o * k + best as u64
+    }
+    fn explicit(&self) -> Option<&dyn Explicit> {
+        Some(self)
+    }
+    fn mixed(&self) -> Option<&dyn MixedObservability> {
+        Some(self)
+    }
+    fn solve_mdp(
+        &self,
+        opts: &MdpOptions,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Option<Result<MdpSolution>> {
+        Some(mdp::solve(self, opts, interrupt, &mut |_| {}))
+    }
+    fn name(&self) -> String {
+        format!("robot POMDP of {}", self.task.name())
+    }
+}
+
+impl Explicit for RobotPomdp {
+    fn num_states(&self) -> usize {
+        self.task.num_states() * self.k
+    }
+    /// Successors merged and sorted by state.
+    fn transitions(&self, state: State, action: usize, out: &mut Vec<(State, f64)>) {
+        out.clear();
+        self.for_each_transition(state, action, |s2, p| out.push((s2, p)));
+        out.sort_unstable_by_key(|x| x.0);
+        let mut w = 0;
+        for i in 0..out.len() {
+            if w > 0 && out[w - 1].0 == out[i].0 {
+                out[w - 1].1 += out[i].1;
+            } else {
+                out[w] = out[i];
+                w += 1;
+            }
+        }
+        out.truncate(w);
+    }
+    /// Eq. 5.7 (with the task's expected progress reward).
+    fn reward(&self, state: State, action: usize) -> f64 {
+        let (o, x) = self.split(state);
+        let (h, r, e) = self.task.split(o);
+        if self.task.env_terminal(e) {
+            return 0.0;
+        }
+        let sa = self.observed_human(h, e, action);
+        self.human
+            .pi_row(x, sa)
+            .iter()
+            .enumerate()
+            .filter(|(_, &p)| p > 0.0)
+            .map(|(ah, &p)| p * self.task.expected_reward(h, r, e, ah, action))
+            .sum()
+    }
+}
+
+impl MixedObservability for RobotPomdp {
+    fn num_hidden(&self) -> usize {
+        self.k
+    }
+    #[inline]
+    fn split(&self, state: State) -> (u64, usize) {
+        (state / self.k as u64, (state % self.k as u64) as usize)
+    }
+    #[inline]
+    fn join(&self, observed: u64, hidden: usize) -> State {
+        observed * self.k as u64 + hidden as u64
+    }
+    fn num_observed(&self) -> Option<u64> {
+        Some(self.task.num_states() as u64)
+    }
+    fn initial_hidden(&self, rng: &mut dyn RngCore) -> (u64, Vec<f64>) {
+        let (h, r, e) = self.task.initial_state(rng);
+        (self.task.join(h, r, e), self.human.b_x().to_vec())
+    }
+}

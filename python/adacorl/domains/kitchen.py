@@ -1,0 +1,225 @@
+"""The shared-workspace task of thesis Sec. 5.2.3 and 5.6.1-5.6.2, at full size or small.
+
+A human makes sandwiches at a kitchen table (pantry -> cooking station -> wrapping station,
+the simulated sandwich maker of :mod:`adacorl.domains.sandwich`) while a robot arm across
+the table pours a drink into each of four cups. The human walks on a 3 x 4 grid whose
+first row runs along the table::
+
+        robot side                     supply (robot's refill station)
+    +-----------------------------------------------------------+
+    |   cup 1         cup 2          cup 3          cup 4        |   table
+    +-----------------------------------------------------------+
+      cook (K)     cook (M)       wrap (R)       wrap (Y)          row 0: stations
+        .             .              .              .              row 1
+        .          pantry (P)        .              .              row 2
+
+* ``s_H``: the human's cell (12). Actions up, down, left, right, interact (working at a
+  station is interacting there; elsewhere it waits).
+* ``s_R``: the arm's joint angles on a grid (yaw x reach x height, 32 x 12 x 12 = 4,608
+  configurations at full size) and the progress of its macro actions: pouring takes 10
+  uses of ``use`` at a cup's pose, refilling the pitcher 5 at the supply pose (40 progress
+  states), 4,648 in all (the thesis: about 4,000). Moves change one joint by one step.
+* ``s_E``: which cups are full (2^4) and whether the pitcher holds a drink (the robot pours
+  one cup per refill), 32 states (the thesis: about 30).
+* 12 x 4,648 x 32 = 1.78 M task states (the thesis: about 1.8 M); with the human's five
+  intents the robot's POMDP has 8.9 M states.
+
+Coupling and reward: the robot cannot pour into a cup while the human works at the station
+in front of it or at a neighbouring one (the pour waits); the safety radius is the arm low
+over the cups of the human's station column while the human stands there, where the robot's
+safety stop holds it (in the world and in the task model alike). Reward -1 a step until all
+cups are full and -10 a step within the safety radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from .._validate import positive_int
+from ..amm.data import Trajectories
+from ..amm.model import AgentMarkovModel
+from ..errors import InvalidConfigError
+from ..task import Task, TaskBuilder
+from .sandwich import INTENTS, SandwichTask, WRAP_RED, WRAP_YELLOW
+
+__all__ = ["SharedWorkspace", "STATION_NAMES"]
+
+#: Landmark names of the kitchen, in the order of the sandwich task's intents.
+STATION_NAMES = ("pantry", "cook_ketchup", "cook_mustard", "wrap_red", "wrap_yellow")
+
+
+def _kitchen_human() -> SandwichTask:
+    # Row 0 holds the four table stations; the pantry is in the back row.
+    return SandwichTask(width=4, height=3,
+                        stations=((2, 1), (0, 0), (0, 1), (0, 2), (0, 3)))
+
+
+@dataclass(frozen=True)
+class SharedWorkspace:
+    """The shared-workspace task (module docs); :meth:`small` is a fast version for tests
+    and demos with the same human and the same rules.
+
+    Parameters
+    ----------
+    joints : (int, int, int)
+        Grid sizes of the arm's yaw, reach and height.
+    n_cups : int
+        Cups on the table (1-4), in front of the first ``n_cups`` stations.
+    pour_steps, refill_steps : int
+        Uses of ``use`` a pour and a refill take.
+    capacity : int
+        Drinks the pitcher holds.
+    step_reward, near_reward : float
+        Reward a step until the cups are full, and a step within the safety radius.
+    discount : float
+    horizon : int
+        Steps an episode may last.
+    human : SandwichTask
+        The sandwich maker (grid, stations, activity durations, rationality).
+    """
+
+    joints: tuple[int, int, int] = (32, 12, 12)
+    n_cups: int = 4
+    pour_steps: int = 10
+    refill_steps: int = 5
+    capacity: int = 1
+    step_reward: float = -1.0
+    near_reward: float = -10.0
+    discount: float = 0.95
+    horizon: int = 600
+    human: SandwichTask = field(default_factory=_kitchen_human)
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != 3:
+            raise InvalidConfigError(f"joints: expected (yaw, reach, height), got {self.joints}")
+        yaw, reach, height = (positive_int(f"joints[{i}]", j) for i, j in enumerate(self.joints))
+        if yaw < 4 or reach < 3 or height < 1:
+            raise InvalidConfigError(f"joints: need yaw >= 4, reach >= 3, height >= 1, got "
+                                     f"{self.joints}")
+        n = positive_int("n_cups", self.n_cups)
+        if n > self.human.width:
+            raise InvalidConfigError(f"n_cups: at most {self.human.width} (one per station "
+                                     f"column), got {n}")
+        positive_int("pour_steps", self.pour_steps)
+        positive_int("refill_steps", self.refill_steps)
+        positive_int("capacity", self.capacity)
+        positive_int("horizon", self.horizon)
+        if self.human.height < 2 or self.human.stations[1:] != tuple(
+                (0, c) for c in range(4)):
+            raise InvalidConfigError("human: the kitchen needs the four table stations on row 0 "
+                                     "(cook_ketchup, cook_mustard, wrap_red, wrap_yellow)")
+
+    @classmethod
+    def small(cls, **kw: Any) -> "SharedWorkspace":
+        """The same task with an 8 x 4 x 3 joint grid and short macros: 12 x 105 x 32 =
+        40,320 task states (fast to compile and solve)."""
+        base = dict(joints=(8, 4, 3), pour_steps=3, refill_steps=2, horizon=300)
+        base.update(kw)
+        return cls(**base)
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def columns(self) -> int:
+        return self.human.width
+
+    def _col_span(self, c: int) -> tuple[int, int]:
+        yaw = self.joints[0]
+        return c * yaw // self.columns, (c + 1) * yaw // self.columns - 1
+
+    @property
+    def cup_reach(self) -> int:
+        return self.joints[1] * 2 // 3
+
+    def cup_pose(self, k: int) -> list[int]:
+        lo, hi = self._col_span(k)
+        return [(lo + hi + 1) // 2, self.cup_reach, 0]
+
+    @property
+    def supply_pose(self) -> list[int]:
+        return [self.joints[0] // 2, 0, 0]
+
+    @property
+    def low(self) -> int:
+        """The highest height index at which the arm can touch the human."""
+        return self.joints[2] // 4
+
+    # ------------------------------------------------------------------ the task
+    def spec(self) -> dict:
+        """The task's specification (what :func:`adacorl.task.save_task` writes)."""
+        h = self.human
+        landmarks = {name: list(rc) for name, rc in zip(STATION_NAMES, h.stations)}
+        stations = list(STATION_NAMES[1:])  # columns 0..3 of row 0
+        cups = [f"cup{k + 1}" for k in range(self.n_cups)]
+        poses = {"supply": self.supply_pose}
+        poses.update({f"at_{c}": self.cup_pose(k) for k, c in enumerate(cups)})
+        macros = [dict(name="refill", pose="supply", steps=self.refill_steps, event="refilled")]
+        for k, c in enumerate(cups):
+            beside = [stations[j] for j in (k - 1, k, k + 1) if 0 <= j < len(stations)]
+            macros.append(dict(name=f"pour_{c}", pose=f"at_{c}", steps=self.pour_steps,
+                               event=f"poured_{c}", paused_when_human_in=beside))
+        _, reach, _ = self.joints
+        regions = {}
+        for c in range(self.columns):
+            lo, hi = self._col_span(c)
+            regions[f"over_{stations[c]}"] = {
+                "box": [[lo, hi], [self.cup_reach - 1, reach - 1], [0, self.low]]}
+        rules = [dict(on="refilled", then={"pitcher": self.capacity})]
+        for c in cups:
+            rules.append(dict(on=f"poured_{c}", **{"if": {"pitcher": ">=1", c: False}},
+                              then={c: True, "pitcher": "-1"}))
+        b = (TaskBuilder("shared_workspace", discount=self.discount, horizon=self.horizon)
+             .human_grid(h.height, h.width, actions=("up", "down", "left", "right", "interact"),
+                         landmarks=landmarks, initial="uniform")
+             .robot_joint_grid(self.joints, poses, macros=macros, regions=regions,
+                               initial="supply")
+             .environment_flags(cups, {"pitcher": self.capacity},
+                                initial={"pitcher": self.capacity}, rules=rules,
+                                terminal={"all": cups})
+             .safety([([s], f"over_{s}") for s in stations], halt=True)
+             .reward(step=self.step_reward, near=self.near_reward))
+        return b.spec
+
+    @cached_property
+    def task(self) -> Task:
+        """The compiled task."""
+        return TaskBuilder.from_spec(self.spec()).build()
+
+    # ------------------------------------------------------------------ the human
+    def hand_crafted(self) -> AgentMarkovModel:
+        """The hand-crafted AMM: the Markovian version of the ground truth (a geometric
+        stay at each station with the interval's mean); ``T_x`` of shape ``(K, S, 1, K)``."""
+        return self.human.true_amm()
+
+    def ground_truth(self):
+        """The simulated human of the world (non-Markovian; :class:`adacorl.sim.IntentHuman`)."""
+        from ..sim import IntentHuman
+
+        h = self.human
+        b_x = np.zeros(h.n_latent)
+        b_x[0] = 1.0
+        counts = np.zeros(h.n_latent, dtype=bool)
+        counts[[WRAP_RED, WRAP_YELLOW]] = True
+        return IntentHuman(pi=h.pi, b_x=b_x, landmark=h.station_states,
+                           duration=np.array(h.durations), next=h.next_intent(), counts=counts)
+
+    def traces(self, n_traces: int, seed: int = 0) -> Trajectories:
+        """Traces of the ground-truth human making ``human.n_sandwiches`` sandwiches (about
+        200 steps each), with its true intents (robot idle: the human's dynamics do not
+        depend on it)."""
+        from ..sim import human_traces
+
+        return human_traces(self.task, self.ground_truth(), n_traces,
+                            length=self.human.max_steps,
+                            finish_after=self.human.n_sandwiches, seed=seed)
+
+    @property
+    def intents(self) -> tuple[str, ...]:
+        return INTENTS
+
+    def __repr__(self) -> str:
+        return (f"SharedWorkspace(joints={self.joints}, cups={self.n_cups}, pour={self.pour_steps},"
+                f" refill={self.refill_steps})")

@@ -1,0 +1,70 @@
+"""Simulated humans (Rust objects; each episode starts a fresh copy).
+
+* :func:`AmmHuman` -- acts exactly as an Agent Markov Model says (Markovian).
+* :func:`IntentHuman` -- the ground truth of thesis Sec. 5.6.3: intent-driven,
+  bounded-rational motion ``pi(a | s, x)``; at its intent's landmark it works for a
+  duration drawn uniformly from the intent's interval ``[lo, hi]`` (steps at the landmark,
+  whatever the action), then the next intent follows ``next[x, x']``. Its time at a landmark
+  is bounded, so it is not Markovian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _core
+from .._validate import probability_table
+from ..amm.model import AgentMarkovModel
+from ..errors import InvalidModelError
+
+__all__ = ["SimHuman", "AmmHuman", "IntentHuman"]
+
+SimHuman = _core.SimHuman
+
+
+def AmmHuman(model: AgentMarkovModel) -> SimHuman:
+    """A simulated human that follows ``model`` (``x_0 ~ b_x``, ``a ~ pi``, ``x' ~ T_x``)."""
+    if not isinstance(model, AgentMarkovModel):
+        raise InvalidModelError(f"model: expected an AgentMarkovModel, got {type(model).__name__}")
+    return _core.amm_human(np.ascontiguousarray(model.b_x),
+                           np.ascontiguousarray(model.T_x_full(), dtype=np.float64),
+                           np.ascontiguousarray(model.pi))
+
+
+def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None) -> SimHuman:
+    """The non-Markovian ground truth (module docs).
+
+    Parameters
+    ----------
+    pi : array (K, S, A)
+        ``pi[x, s, a]``, the policy of each intent.
+    b_x : array (K,)
+        The first intent's distribution.
+    landmark : int array (K,)
+        The observable state where each intent's activity happens.
+    duration : int array (K, 2)
+        ``[lo, hi]`` steps of each activity, ``1 <= lo <= hi``.
+    next : array (K, K)
+        ``next[x, x']``: the intent after ``x`` is finished.
+    counts : bool array (K,), optional
+        Intents whose completion counts as a finished job (traces can stop after some).
+    """
+    pi = probability_table("pi", pi, (None, None, None))
+    K = pi.shape[0]
+    b_x = probability_table("b_x", b_x, (K,))
+    nxt = probability_table("next", next, (K, K))
+    lm = np.asarray(landmark)
+    if lm.shape != (K,) or not np.issubdtype(lm.dtype, np.integer) or (lm < 0).any():
+        raise InvalidModelError(f"landmark: expected {K} state indices >= 0, got {landmark!r}")
+    dur = np.asarray(duration)
+    if dur.shape != (K, 2) or not np.issubdtype(dur.dtype, np.integer) or (dur < 1).any() or \
+            (dur[:, 1] < dur[:, 0]).any():
+        raise InvalidModelError(f"duration: expected ({K}, 2) integers with 1 <= lo <= hi, "
+                                f"got {np.asarray(duration).tolist()!r}")
+    c = np.zeros(K, dtype=bool) if counts is None else np.asarray(counts, dtype=bool)
+    if c.shape != (K,):
+        raise InvalidModelError(f"counts: expected shape ({K},), got {c.shape}")
+    return _core.intent_human(np.ascontiguousarray(pi), np.ascontiguousarray(b_x),
+                              np.ascontiguousarray(lm, dtype=np.uint32),
+                              np.ascontiguousarray(dur, dtype=np.uint32),
+                              np.ascontiguousarray(nxt), np.ascontiguousarray(c))

@@ -1,0 +1,84 @@
+"""Task files: the specification of :mod:`adacorl.task.spec` as TOML or YAML.
+
+``load_task(path)`` reads ``.toml`` (tomllib) or ``.yaml`` / ``.yml`` (PyYAML) and compiles
+it; ``save_task(task, path)`` writes a task's specification atomically. Both formats hold
+the same tree, so a file converts from one to the other unchanged.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .._io import atomic_write_text
+from ..errors import InvalidTaskError
+from .model import Task
+from .spec import compile_spec, plain
+
+__all__ = ["load_task", "save_task", "read_spec"]
+
+_SUFFIXES = (".toml", ".yaml", ".yml")
+
+
+def _format(path: Path) -> str:
+    suf = path.suffix.lower()
+    if suf not in _SUFFIXES:
+        raise InvalidTaskError(f"path: {str(path)!r} must end in .toml, .yaml or .yml")
+    return "toml" if suf == ".toml" else "yaml"
+
+
+def read_spec(path: str | Path) -> dict:
+    """The specification tree of a task file (not compiled)."""
+    path = Path(path)
+    fmt = _format(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InvalidTaskError(f"path: cannot read {str(path)!r} ({exc.strerror})") from None
+    try:
+        tree = tomllib.loads(text) if fmt == "toml" else yaml.safe_load(text)
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+        raise InvalidTaskError(f"{path.name}: not valid {fmt.upper()} ({exc})") from None
+    if not isinstance(tree, Mapping):
+        raise InvalidTaskError(f"{path.name}: expected a table of sections at the top, got "
+                               f"{type(tree).__name__}")
+    return dict(tree)
+
+
+def load_task(path: str | Path) -> Task:
+    """Read and compile a task file; errors name the file and the part at fault."""
+    path = Path(path)
+    spec = read_spec(path)
+    try:
+        return compile_spec(spec)
+    except InvalidTaskError as exc:
+        raise InvalidTaskError(f"{path.name}: {exc}") from None
+
+
+def save_task(task: Task | Mapping[str, Any], path: str | Path) -> Path:
+    """Write a task's specification (or a specification tree) to ``path``, atomically."""
+    path = Path(path)
+    fmt = _format(path)
+    spec = task.spec if isinstance(task, Task) else task
+    if spec is None:
+        raise InvalidTaskError("task: was not built from a specification; nothing to save")
+    tree = plain(spec)
+    if fmt == "toml":
+        import tomli_w
+
+        text = tomli_w.dumps(_toml_safe(tree))
+    else:
+        text = yaml.safe_dump(tree, sort_keys=False, default_flow_style=None, width=100)
+    return atomic_write_text(path, text)
+
+
+def _toml_safe(tree: Any) -> Any:
+    """TOML has no null: drop keys whose value is None."""
+    if isinstance(tree, dict):
+        return {k: _toml_safe(v) for k, v in tree.items() if v is not None}
+    if isinstance(tree, list):
+        return [_toml_safe(v) for v in tree]
+    return tree
