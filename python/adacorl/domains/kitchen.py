@@ -28,7 +28,13 @@ Coupling and reward: the robot cannot pour into a cup while the human works at t
 in front of it or at a neighbouring one (the pour waits); the safety radius is the arm low
 over the cups of the human's station column while the human stands there, where the robot's
 safety stop holds it (in the world and in the task model alike). Reward -1 a step until all
-cups are full and -10 a step within the safety radius.
+cups are full, -10 a step within the safety radius, and +20 for each cup filled.
+
+Why the cup reward: the planner discounts with 0.95 (R-DESPOT's setting), so a reward that
+only counts the steps until the last cup is full (about 200) is invisible to it: finishing
+at step 180 or 190 differs by ``0.95^180 * (1 - 0.95^10) / 0.05 < 10^-3``. Rewarding each
+cup makes progress visible within the planning horizon; the experiments also report the
+thesis's team reward without it (``-steps - 10 * steps within the radius``).
 """
 
 from __future__ import annotations
@@ -73,8 +79,9 @@ class SharedWorkspace:
         Uses of ``use`` a pour and a refill take.
     capacity : int
         Drinks the pitcher holds.
-    step_reward, near_reward : float
-        Reward a step until the cups are full, and a step within the safety radius.
+    step_reward, near_reward, cup_reward : float
+        Reward a step until the cups are full, a step within the safety radius, and a cup
+        filled.
     discount : float
     horizon : int
         Steps an episode may last.
@@ -89,6 +96,7 @@ class SharedWorkspace:
     capacity: int = 1
     step_reward: float = -1.0
     near_reward: float = -10.0
+    cup_reward: float = 20.0
     discount: float = 0.95
     horizon: int = 600
     human: SandwichTask = field(default_factory=_kitchen_human)
@@ -180,7 +188,8 @@ class SharedWorkspace:
                                 initial={"pitcher": self.capacity}, rules=rules,
                                 terminal={"all": cups})
              .safety([([s], f"over_{s}") for s in stations], halt=True)
-             .reward(step=self.step_reward, near=self.near_reward))
+             .reward(step=self.step_reward, near=self.near_reward,
+                     flag_set={c: self.cup_reward for c in cups}))
         return b.spec
 
     @cached_property
