@@ -1,76 +1,77 @@
 """`make demo`: the most complete pipeline that exists, on built-in data.
 
-Today that is thesis Table 4.4 at full size: the simulated (non-Markovian) sandwich maker
-makes traces, the Bayesian AMM is learned from them with all, none or a few labels, and the
-learned models are scored against the hand-crafted AMM (Munkres-matched Hamming distance,
-weighted KL). Then the recipe that semi-supervised learning recovered (next intent and time
-spent at each station) is shown beside the truth. ``adacorl reproduce table-4.4 --help``
-lists the variants (priors, PS4 features, initialisation, columns).
+ADACORL end to end on the small shared-workspace task (docs/adacorl.md): the simulated,
+non-Markovian sandwich maker makes 16 training traces; a hybrid AMM is learned from 4 of
+them labelled plus 19 high-level inputs (task order, minimum activity durations) with
+Constrained Variational Inference; the robot's POMDP is compiled from the task and the
+learned model (and, for comparison, from the hand-crafted one); its MDP bounds are solved;
+then the robot plans online with R-DESPOT, interleaved with execution, in closed-loop
+episodes against the ground-truth human. ``adacorl reproduce ...`` runs the thesis's tables.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import time
 
-# The thesis's full size (10 trials, 16 + 16 traces); it takes seconds on two cores.
-DEMO_SIZE = dict(n_trials=10, n_train=16, n_test=16, seed=0)
-DEMO_OUT = Path("results/demo/table-4.4")
-
-
-def recipe_table(trial, learner):
-    """Per intent: mean steps at its station and the likeliest next intent, true vs learned
-    (learned states renamed by the Munkres matching of the training labels)."""
-    from rich.table import Table
-
-    from .domains.sandwich import INTENTS, INTERACT
-    from .metrics import match_latent
-
-    task = trial.task
-    m = match_latent(trial.train.x, learner.labels_, task.n_latent, learner.model_.n_latent)
-    true_T = task.true_amm().T_x_full()
-    learned_T = learner.model_.T_x_full()
-    t = Table(title="What Hybrid Semi-Sup learned about the recipe (trial 1)")
-    for col in ("intent", "steps at station", "", "next intent", ""):
-        t.add_column(col)
-    t.add_row("", "true", "learned", "true", "learned", style="dim")
-    for x, name in enumerate(INTENTS):
-        s = task.station_states[x]
-        true_row = true_T[x, s, INTERACT]
-        row = learned_T[m[x], s, INTERACT][m] if m[x] >= 0 else None
-
-        def nxt(r):
-            r = r.copy()
-            r[x] = 0.0
-            k = int(r.argmax())
-            return f"{INTENTS[k]} ({r[k] / r.sum():.2f})"
-
-        t.add_row(name, f"{1 / (1 - true_row[x]):.1f}",
-                  "-" if row is None else f"{1 / max(1 - row[x], 1e-12):.1f}",
-                  nxt(true_row), "-" if row is None else nxt(row))
-    return t
+#: The demo's size: the small kitchen, a few episodes, 0.1 s a decision.
+DEMO = dict(n_train=16, n_labelled=4, episodes=3, budget=0.1, seed=0)
 
 
 def run_demo() -> None:
+    import numpy as np
     from rich.console import Console
+    from rich.table import Table
 
     from . import __version__
-    from .experiments import table_4_4
+    from .amm import AMMLearner
+    from .domains.kitchen import SharedWorkspace
+    from .domains.sandwich_specs import sandwich_high_level_inputs
+    from .planning import DespotConfig, bounds, solve
+    from .robot import compile
+    from .sim import run_episode
 
+    t0 = time.perf_counter()
     console = Console()
     console = Console(width=max(console.width, 100))
-    console.print(f"[bold]adacorl {__version__} demo[/bold]: learning a sandwich maker's Agent "
-                  "Markov Model (thesis Sec. 4.9.3, Table 4.4)")
-    console.print(f"{DEMO_SIZE['n_trials']} trials of 16 training + 16 test traces (~200 steps); "
-                  "Sup: all labels, Unsup: none, Semi-Sup: 4 labelled traces, Hybrid Semi-Sup: "
-                  "4 labelled traces + 19 high-level inputs (task order, minimum durations) "
-                  "learned with Constrained Variational Inference")
-    result = table_4_4.run(**DEMO_SIZE, out=DEMO_OUT, verbose=1)
-    result.print(console)
-    console.print(f"{result.seconds:.1f} s; results in {DEMO_OUT}/")
-
-    trial = table_4_4.make_trial(result.config, 0)
-    semi = next(c for c in table_4_4.COLUMNS if c.name == "Hybrid Semi-Sup")
-    learner, data = semi.build(trial)
-    learner.fit(data, trial.task.T_s)
-    console.print(recipe_table(trial, learner))
-    console.print("Variants: adacorl reproduce table-4.4 --help")
+    kitchen = SharedWorkspace.small()
+    task = kitchen.task
+    console.print(f"[bold]adacorl {__version__} demo[/bold]: ADACORL on the shared-workspace "
+                  f"task (small: {task.sizes[0]} x {task.sizes[1]} x {task.sizes[2]} = "
+                  f"{task.n_states:,} task states; `SharedWorkspace()` is the thesis's 1.8 M)")
+    train = kitchen.traces(DEMO["n_train"], seed=DEMO["seed"])
+    specs = sandwich_high_level_inputs(kitchen.human)
+    learner = AMMLearner(kitchen.human.n_latent, constraints=specs, init="kmeans",
+                         tx_depends_on=("x", "s"), random_state=DEMO["seed"])
+    learner.fit(train.keep_labels(list(range(DEMO["n_labelled"]))), task.human_T_s())
+    console.print(f"1. human model: hybrid AMM from {DEMO['n_train']} traces "
+                  f"(~{int(np.diff(train.offsets).mean())} steps), {DEMO['n_labelled']} "
+                  f"labelled, {len(specs)} high-level inputs; {learner.n_iter_} VI iterations")
+    table = Table(title=f"Closed loop vs the ground-truth human ({DEMO['episodes']} episodes, "
+                        f"R-DESPOT K = 500, {DEMO['budget']} s a decision, interleaved)")
+    for col in ("human model", "POMDP states", "bounds s", "reward", "steps", "safety stops",
+                "intent belief right"):
+        table.add_column(col, justify="right" if col != "human model" else "left")
+    for name, amm in (("Hybrid (learned)", learner.model_),
+                      ("Hand-crafted", kitchen.hand_crafted())):
+        model = compile(task, amm)
+        b = bounds(model, verbose=0)
+        rewards, steps, stops, right = [], [], [], []
+        for ep in range(DEMO["episodes"]):
+            planner = solve(DespotConfig(K=500, time_budget=DEMO["budget"], random_state=ep),
+                            model, bounds=b)
+            rec = run_episode(model, planner, kitchen.ground_truth(),
+                              random_state=DEMO["seed"] + ep)
+            rewards.append(rec.total_reward)
+            steps.append(rec.steps)
+            stops.append(rec.safety_stops)
+            right.append(float(np.mean(rec.belief.argmax(axis=1) == rec.latent)))
+        table.add_row(name, f"{model.num_states:,}", f"{b.seconds:.2f}",
+                      f"{np.mean(rewards):.1f}", f"{np.mean(steps):.1f}",
+                      f"{np.mean(stops):.1f}", f"{np.mean(right):.2f}")
+    console.print("2-4. robot POMDP compiled (Eq. 5.1-5.7), MDP bounds solved, episodes run:")
+    console.print(table)
+    console.print("Reward: -1 a step until the four cups are full, +20 a cup, -10 a step within "
+                  "the safety radius. 'intent belief right': share of steps where the robot's "
+                  "most likely intent is the human's true one.")
+    console.print(f"{time.perf_counter() - t0:.1f} s. More: docs/adacorl.md; adacorl reproduce "
+                  "--help")

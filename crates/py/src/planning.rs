@@ -436,6 +436,25 @@ fn mdp_bounds(
     })
 }
 
+/// Value iteration over the flattened transition table, even for a model with a structured
+/// solver (the oracle and the benchmark's peer).
+#[pyfunction]
+fn value_iteration_table<'py>(
+    py: Python<'py>,
+    model: &PyPomdp,
+    tolerance: f64,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = model.inner.clone();
+    let opts = MdpOptions {
+        tolerance,
+        max_iterations,
+    };
+    let sol = py
+        .allow_threads(|| value_iteration::value_iteration_table(m.as_ref(), &opts, &interrupted));
+    solution_dict(py, core(sol)?)
+}
+
 #[pyfunction]
 #[pyo3(name = "value_iteration")]
 fn py_value_iteration<'py>(
@@ -783,5 +802,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tabular_pomdp, m)?)?;
     m.add_function(wrap_pyfunction!(tabular_pomdp_sparse, m)?)?;
     m.add_function(wrap_pyfunction!(py_value_iteration, m)?)?;
+    m.add_function(wrap_pyfunction!(value_iteration_table, m)?)?;
     Ok(())
 }

@@ -293,6 +293,10 @@ impl PyFactoredTask {
         );
         Ok((st.human, st.robot, st.env, st.reward, st.terminal))
     }
+    /// Which progress states the initial progress can reach, `(S_E,)` booleans.
+    fn reachable_progress(&self) -> Vec<bool> {
+        self.inner.reachable_progress()
+    }
     /// The progress levels, sinks first (lists of environment states).
     fn progress_levels(&self) -> Vec<Vec<usize>> {
         self.inner.progress_levels()

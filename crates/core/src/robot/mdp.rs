@@ -4,7 +4,7 @@
 //! * **Progress levels.** Task progress only moves forward, so the environment factor's
 //!   states fall into levels (its strongly connected components, usually one state each):
 //!   values of later levels are final before an earlier level is swept. Levels the initial
-//!   progress cannot reach are not swept.
+//!   progress cannot reach are not swept (they keep the relaxed upper bound).
 //! * **A relaxed start that is already an upper bound** (`relaxed.rs`). A robot-only MDP
 //!   over `(s_R, s_E)` in which the human is, every step, where and as it suits the team
 //!   bounds the optimal value from above; lifted to the full states it is a super-solution,
@@ -241,31 +241,6 @@ impl Level<'_> {
     }
 }
 
-/// Environment states reachable from the initial progress.
-fn reachable_env(m: &RobotPomdp) -> Vec<bool> {
-    let t = m.task();
-    let se = t.sizes().2;
-    let mut seen = vec![false; se];
-    let mut stack: Vec<usize> = (0..se).filter(|&e| t.parts().initial[2][e] > 0.0).collect();
-    for &e in &stack {
-        seen[e] = true;
-    }
-    let mut buf = Vec::new();
-    while let Some(e) = stack.pop() {
-        if t.env_terminal(e) {
-            continue;
-        }
-        t.env().successors_of(e, &mut buf);
-        for &e2 in &buf {
-            if !seen[e2 as usize] {
-                seen[e2 as usize] = true;
-                stack.push(e2 as usize);
-            }
-        }
-    }
-    seen
-}
-
 /// The human's chains: one per distinct column `s_A = g(e, ., a_R)`, and the chain of every
 /// `(e, a_R)`.
 fn chains(m: &RobotPomdp) -> (Vec<Chain>, Vec<usize>) {
@@ -342,7 +317,7 @@ pub fn solve(
             policy[lo..lo + hx].fill(prel[e * sr + r]);
         }
     }
-    let reach = reachable_env(m);
+    let reach = t.reachable_progress();
     let mut eps_of = vec![0.0f64; se];
     let (mut total_sweeps, mut max_residual) = (0usize, 0.0f64);
     for (li, level) in levels.iter().enumerate() {

@@ -461,6 +461,31 @@ impl FactoredTask {
         (h, r, e)
     }
 
+    /// Which progress states the initial progress can reach, shape `(S_E,)`.
+    pub fn reachable_progress(&self) -> Vec<bool> {
+        let mut seen = vec![false; self.se];
+        let mut stack: Vec<usize> = (0..self.se)
+            .filter(|&e| self.parts.initial[2][e] > 0.0)
+            .collect();
+        for &e in &stack {
+            seen[e] = true;
+        }
+        let mut buf = Vec::new();
+        while let Some(e) = stack.pop() {
+            if self.env_terminal(e) {
+                continue;
+            }
+            self.parts.env.successors_of(e, &mut buf);
+            for &e2 in &buf {
+                if !seen[e2 as usize] {
+                    seen[e2 as usize] = true;
+                    stack.push(e2 as usize);
+                }
+            }
+        }
+        seen
+    }
+
     /// The progress levels: strongly connected components of the environment factor's
     /// transition graph, listed so that every level comes after all levels it can reach
     /// (sinks first). Task progress that only moves forward gives one level per progress
