@@ -135,8 +135,8 @@ def test_cli_bad_option_names_it(tmp_path):
     assert res.exit_code == 2 and "n_labelled" in res.output
 
 
-def test_demo_recipe_table_recovers_ketchup_goes_red():
-    from adacorl.demo import recipe_table
+def test_recipe_table_recovers_ketchup_goes_red():
+    from adacorl.experiments.table_4_4 import recipe_table
 
     trial = table_4_4.make_trial(table_4_4.Config(n_trials=1, max_iter=30), 0)
     semi = next(c for c in COLUMNS if c.name == "Semi-Sup")

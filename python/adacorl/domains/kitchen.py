@@ -41,7 +41,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -50,9 +50,9 @@ from ..amm.data import Trajectories
 from ..amm.model import AgentMarkovModel
 from ..errors import InvalidConfigError
 from ..task import Task, TaskBuilder
-from .sandwich import INTENTS, SandwichTask, WRAP_RED, WRAP_YELLOW
+from .sandwich import INTENTS, SandwichTask
 
-__all__ = ["SharedWorkspace", "STATION_NAMES"]
+__all__ = ["KitchenTask", "SharedWorkspace", "STATION_NAMES"]
 
 #: Landmark names of the kitchen, in the order of the sandwich task's intents.
 STATION_NAMES = ("pantry", "cook_ketchup", "cook_mustard", "wrap_red", "wrap_yellow")
@@ -64,8 +64,140 @@ def _kitchen_human() -> SandwichTask:
                         stations=((2, 1), (0, 0), (0, 1), (0, 2), (0, 3)))
 
 
+class KitchenTask:
+    """What the kitchen tasks share (the modular factors of thesis Sec. 5.2.2): the human is
+    a grid walker with intent-driven, bounded-rational motion (``human``, a
+    :class:`~adacorl.domains.sandwich.SandwichTask`), the robot an arm on a joint-angle grid
+    across the table with macro actions. A task adds its stations, macros and progress in
+    :meth:`spec`. Subclasses are frozen dataclasses with ``joints``, ``step_reward``,
+    ``near_reward``, ``discount``, ``horizon`` and ``human`` fields."""
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def columns(self) -> int:
+        return self.human.width
+
+    def _col_span(self, c: int) -> tuple[int, int]:
+        yaw = self.joints[0]
+        return c * yaw // self.columns, (c + 1) * yaw // self.columns - 1
+
+    def _column_pose(self, c: int, reach: int, height: int = 0) -> list[int]:
+        lo, hi = self._col_span(c)
+        return [(lo + hi + 1) // 2, reach, height]
+
+    @property
+    def supply_pose(self) -> list[int]:
+        return [self.joints[0] // 2, 0, 0]
+
+    @property
+    def low(self) -> int:
+        """The highest height index at which the arm can touch the human."""
+        return self.joints[2] // 4
+
+    def _check_arm(self) -> None:
+        if len(self.joints) != 3:
+            raise InvalidConfigError(f"joints: expected (yaw, reach, height), got {self.joints}")
+        yaw, reach, height = (positive_int(f"joints[{i}]", j) for i, j in enumerate(self.joints))
+        if yaw < self.human.width or reach < 3 or height < 1:
+            raise InvalidConfigError(f"joints: need yaw >= {self.human.width}, reach >= 3, "
+                                     f"height >= 1, got {self.joints}")
+        positive_int("horizon", self.horizon)
+
+    def _arm(self, poses: dict, macros: list, regions: dict, builder: TaskBuilder) -> TaskBuilder:
+        """The robot section: the arm (module docs) with ``poses``, ``macros``, ``regions``."""
+        return builder.robot_joint_grid(self.joints, poses, macros=macros, regions=regions,
+                                        initial="supply")
+
+    def _walker(self, builder: TaskBuilder, names: Sequence[str], events=()) -> TaskBuilder:
+        """The human section: the grid walker with the landmarks ``names`` (intent order)."""
+        h = self.human
+        landmarks = {name: list(rc) for name, rc in zip(names, h.stations)}
+        return builder.human_grid(h.height, h.width,
+                                  actions=("up", "down", "left", "right", "interact"),
+                                  landmarks=landmarks, events=list(events), initial="uniform")
+
+    def spec(self) -> dict:
+        raise NotImplementedError
+
+    @cached_property
+    def task(self) -> Task:
+        """The compiled task."""
+        return TaskBuilder.from_spec(self.spec()).build()
+
+    # ------------------------------------------------------------------ the human
+    def hand_crafted(self) -> AgentMarkovModel:
+        """The hand-crafted AMM: the Markovian version of the ground truth (a geometric
+        stay at each station with the interval's mean); ``T_x`` of shape ``(K, S, 1, K)``."""
+        return self.human.true_amm()
+
+    def _intent_human(self, human: SandwichTask):
+        from ..sim import IntentHuman
+
+        b_x = np.zeros(human.n_latent)
+        b_x[0] = 1.0
+        counts = np.zeros(human.n_latent, dtype=bool)
+        counts[list(human.finishing)] = True
+        return IntentHuman(pi=human.pi, b_x=b_x, landmark=human.station_states,
+                           duration=np.array(human.durations), next=human.next_intent(),
+                           counts=counts)
+
+    def ground_truth(self):
+        """The simulated human of the world (non-Markovian; :class:`adacorl.sim.IntentHuman`)."""
+        return self._intent_human(self.human)
+
+    def _traces(self, human: SandwichTask, n_traces: int, seed: int) -> Trajectories:
+        from ..sim import human_traces
+
+        return human_traces(self.task, self._intent_human(human), n_traces,
+                            length=human.max_steps, finish_after=human.n_sandwiches, seed=seed)
+
+    def traces(self, n_traces: int, seed: int = 0) -> Trajectories:
+        """Traces of the ground-truth human finishing ``human.n_sandwiches`` items, with its
+        true intents (robot idle: the human's dynamics do not depend on it)."""
+        return self._traces(self.human, n_traces, seed)
+
+    def train_traces(self, n_traces: int, seed: int = 0) -> Trajectories:
+        """The training traces of Tables 5.1-5.2."""
+        return self.traces(n_traces, seed)
+
+    def test_traces(self, n_traces: int, seed: int = 0) -> Trajectories:
+        return self.traces(n_traces, seed)
+
+    def hybrid_inputs(self) -> list:
+        """Hybrid-A's high-level inputs (thesis Sec. 5.6.3: about 10): the goal sequences,
+        one PS1 per goal listing the goals that never follow it and a PS2 for each pair of
+        equally likely next goals, and the minimum time at each goal (PS3, the lower end of
+        its interval). All hold for the hand-crafted model."""
+        from ..amm.specs import PS1, PS2, PS3
+
+        P = self.human.next_intent()
+        K = self.human.n_latent
+        out: list = []
+        for x in range(K):
+            never = tuple(j for j in range(K) if j != x and P[x, j] == 0.0)
+            if never:
+                out.append(PS1(x, never))
+            nxt = [j for j in range(K) if P[x, j] > 0]
+            for j, k in zip(nxt, nxt[1:]):
+                if P[x, j] == P[x, k]:
+                    out.append(PS2(x, j, k))
+        out += [PS3(x, lo) for x, (lo, _) in enumerate(self.human.durations)]
+        return out
+
+    def team_reward(self, record) -> float:
+        """The episode's reward as the thesis counts it (default: the task's own)."""
+        return float(record.total_reward)
+
+    def episode_metrics(self, record) -> dict:
+        return {"safety_stops": record.safety_stops}
+
+    @property
+    def intents(self) -> tuple[str, ...]:
+        return INTENTS
+
+
 @dataclass(frozen=True)
-class SharedWorkspace:
+class SharedWorkspace(KitchenTask):
     """The shared-workspace task (module docs); :meth:`small` is a fast version for tests
     and demos with the same human and the same rules.
 
@@ -102,12 +234,7 @@ class SharedWorkspace:
     human: SandwichTask = field(default_factory=_kitchen_human)
 
     def __post_init__(self) -> None:
-        if len(self.joints) != 3:
-            raise InvalidConfigError(f"joints: expected (yaw, reach, height), got {self.joints}")
-        yaw, reach, height = (positive_int(f"joints[{i}]", j) for i, j in enumerate(self.joints))
-        if yaw < 4 or reach < 3 or height < 1:
-            raise InvalidConfigError(f"joints: need yaw >= 4, reach >= 3, height >= 1, got "
-                                     f"{self.joints}")
+        self._check_arm()
         n = positive_int("n_cups", self.n_cups)
         if n > self.human.width:
             raise InvalidConfigError(f"n_cups: at most {self.human.width} (one per station "
@@ -115,7 +242,6 @@ class SharedWorkspace:
         positive_int("pour_steps", self.pour_steps)
         positive_int("refill_steps", self.refill_steps)
         positive_int("capacity", self.capacity)
-        positive_int("horizon", self.horizon)
         if self.human.height < 2 or self.human.stations[1:] != tuple(
                 (0, c) for c in range(4)):
             raise InvalidConfigError("human: the kitchen needs the four table stations on row 0 "
@@ -129,37 +255,16 @@ class SharedWorkspace:
         base.update(kw)
         return cls(**base)
 
-    # ------------------------------------------------------------------ geometry
-    @property
-    def columns(self) -> int:
-        return self.human.width
-
-    def _col_span(self, c: int) -> tuple[int, int]:
-        yaw = self.joints[0]
-        return c * yaw // self.columns, (c + 1) * yaw // self.columns - 1
-
     @property
     def cup_reach(self) -> int:
         return self.joints[1] * 2 // 3
 
     def cup_pose(self, k: int) -> list[int]:
-        lo, hi = self._col_span(k)
-        return [(lo + hi + 1) // 2, self.cup_reach, 0]
-
-    @property
-    def supply_pose(self) -> list[int]:
-        return [self.joints[0] // 2, 0, 0]
-
-    @property
-    def low(self) -> int:
-        """The highest height index at which the arm can touch the human."""
-        return self.joints[2] // 4
+        return self._column_pose(k, self.cup_reach)
 
     # ------------------------------------------------------------------ the task
     def spec(self) -> dict:
         """The task's specification (what :func:`adacorl.task.save_task` writes)."""
-        h = self.human
-        landmarks = {name: list(rc) for name, rc in zip(STATION_NAMES, h.stations)}
         stations = list(STATION_NAMES[1:])  # columns 0..3 of row 0
         cups = [f"cup{k + 1}" for k in range(self.n_cups)]
         poses = {"supply": self.supply_pose}
@@ -179,11 +284,9 @@ class SharedWorkspace:
         for c in cups:
             rules.append(dict(on=f"poured_{c}", **{"if": {"pitcher": ">=1", c: False}},
                               then={c: True, "pitcher": "-1"}))
-        b = (TaskBuilder("shared_workspace", discount=self.discount, horizon=self.horizon)
-             .human_grid(h.height, h.width, actions=("up", "down", "left", "right", "interact"),
-                         landmarks=landmarks, initial="uniform")
-             .robot_joint_grid(self.joints, poses, macros=macros, regions=regions,
-                               initial="supply")
+        b = self._walker(TaskBuilder("shared_workspace", discount=self.discount,
+                                     horizon=self.horizon), STATION_NAMES)
+        b = (self._arm(poses, macros, regions, b)
              .environment_flags(cups, {"pitcher": self.capacity},
                                 initial={"pitcher": self.capacity}, rules=rules,
                                 terminal={"all": cups})
@@ -192,42 +295,17 @@ class SharedWorkspace:
                      flag_set={c: self.cup_reward for c in cups}))
         return b.spec
 
-    @cached_property
-    def task(self) -> Task:
-        """The compiled task."""
-        return TaskBuilder.from_spec(self.spec()).build()
+    def team_reward(self, record) -> float:
+        """The thesis's measure: -1 a step until done, -10 a step within the safety radius
+        (the cup reward is the planner's, not the team's)."""
+        return float(self.step_reward * record.steps + self.near_reward * record.safety_stops)
 
-    # ------------------------------------------------------------------ the human
-    def hand_crafted(self) -> AgentMarkovModel:
-        """The hand-crafted AMM: the Markovian version of the ground truth (a geometric
-        stay at each station with the interval's mean); ``T_x`` of shape ``(K, S, 1, K)``."""
-        return self.human.true_amm()
-
-    def ground_truth(self):
-        """The simulated human of the world (non-Markovian; :class:`adacorl.sim.IntentHuman`)."""
-        from ..sim import IntentHuman
-
-        h = self.human
-        b_x = np.zeros(h.n_latent)
-        b_x[0] = 1.0
-        counts = np.zeros(h.n_latent, dtype=bool)
-        counts[[WRAP_RED, WRAP_YELLOW]] = True
-        return IntentHuman(pi=h.pi, b_x=b_x, landmark=h.station_states,
-                           duration=np.array(h.durations), next=h.next_intent(), counts=counts)
-
-    def traces(self, n_traces: int, seed: int = 0) -> Trajectories:
-        """Traces of the ground-truth human making ``human.n_sandwiches`` sandwiches (about
-        200 steps each), with its true intents (robot idle: the human's dynamics do not
-        depend on it)."""
-        from ..sim import human_traces
-
-        return human_traces(self.task, self.ground_truth(), n_traces,
-                            length=self.human.max_steps,
-                            finish_after=self.human.n_sandwiches, seed=seed)
-
-    @property
-    def intents(self) -> tuple[str, ...]:
-        return INTENTS
+    def episode_metrics(self, record) -> dict:
+        """Safety-stop steps and the cups full at the end."""
+        names = self.task.environment.states
+        cups = names[int(record.env[-1])].split("|")[0]
+        return {"safety_stops": record.safety_stops,
+                "cups": 0 if cups == "-" else len(cups.split("+"))}
 
     def __repr__(self) -> str:
         return (f"SharedWorkspace(joints={self.joints}, cups={self.n_cups}, pour={self.pour_steps},"

@@ -90,6 +90,12 @@ class SandwichTask:
     goal_reward: float = 1.0
     step_cost: float = 0.05
     max_steps: int = 2000
+    #: ``P(x' | x finished)`` of shape ``(K, K)`` replacing the sandwich recipe (other
+    #: intent-driven tasks reuse this human: the handover task's cabinets and stoves).
+    recipe: tuple[tuple[float, ...], ...] | None = None
+    #: Intents whose completion finishes one item (a sandwich): ``generate`` stops after
+    #: ``n_sandwiches`` of them.
+    finishing: tuple[int, ...] = (WRAP_RED, WRAP_YELLOW)
 
     def __post_init__(self) -> None:
         positive_int("width", self.width)
@@ -114,6 +120,16 @@ class SandwichTask:
                 )
         if len(set(map(tuple, self.stations))) != K:
             raise InvalidConfigError(f"stations: two intents share a cell: {self.stations}")
+        if self.recipe is not None:
+            P = np.asarray(self.recipe, dtype=np.float64)
+            if P.shape != (K, K) or np.any(P < 0) or np.any(np.abs(P.sum(axis=1) - 1) > 1e-9) \
+                    or np.any(np.diag(P) != 0):
+                raise InvalidConfigError(
+                    f"recipe: expected a ({K}, {K}) matrix of next-intent distributions with a "
+                    f"zero diagonal, got {self.recipe!r}")
+        if not self.finishing or any(not 0 <= int(x) < K for x in self.finishing):
+            raise InvalidConfigError(f"finishing: expected intents in [0, {K}), got "
+                                     f"{self.finishing!r}")
         if len(self.durations) != K:
             raise InvalidConfigError(f"durations: expected {K} (lo, hi) pairs, got {len(self.durations)}")
         for i, lh in enumerate(self.durations):
@@ -168,7 +184,10 @@ class SandwichTask:
 
     def next_intent(self) -> np.ndarray:
         """The recipe ``P(x' | x finished)``, shape ``(K, K)``: fetch -> cook (ketchup with
-        ``p_ketchup``), ketchup -> red, mustard -> yellow, wrap -> fetch (next sandwich)."""
+        ``p_ketchup``), ketchup -> red, mustard -> yellow, wrap -> fetch (next sandwich);
+        or the ``recipe`` given."""
+        if self.recipe is not None:
+            return np.asarray(self.recipe, dtype=np.float64).copy()
         P = np.zeros((self.n_latent, self.n_latent))
         P[FETCH, COOK_KETCHUP] = self.p_ketchup
         P[FETCH, COOK_MUSTARD] = 1.0 - self.p_ketchup
@@ -250,7 +269,7 @@ class SandwichTask:
         nxt = self.next_intent()
         lo = np.array([d[0] for d in self.durations])
         hi = np.array([d[1] for d in self.durations])
-        wraps = (WRAP_RED, WRAP_YELLOW)
+        wraps = tuple(int(x) for x in self.finishing)
         ss, aa, xx = [], [], []
         for _ in range(n_traces):
             s = int(rng.integers(self.n_states))

@@ -50,7 +50,7 @@ from ._common import (
 
 __all__ = [
     "THESIS_TABLE_4_4", "METRICS", "Config", "Trial", "Column", "COLUMNS", "Table44Result",
-    "run", "run_trial",
+    "run", "run_trial", "recipe_table",
 ]
 
 # Unhelkar (2020), "Effective Information Sharing for Human-Robot Collaboration", MIT PhD
@@ -337,4 +337,36 @@ def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, 
     if out is not None:
         result.write(out)
     return result
+
+
+def recipe_table(trial, learner):
+    """Per intent: mean steps at its station and the likeliest next intent, true vs learned
+    (learned states renamed by the Munkres matching of the training labels)."""
+    from rich.table import Table
+
+    from ..domains.sandwich import INTENTS, INTERACT
+
+    task = trial.task
+    m = match_latent(trial.train.x, learner.labels_, task.n_latent, learner.model_.n_latent)
+    true_T = task.true_amm().T_x_full()
+    learned_T = learner.model_.T_x_full()
+    t = Table(title="What Hybrid Semi-Sup learned about the recipe (trial 1)")
+    for col in ("intent", "steps at station", "", "next intent", ""):
+        t.add_column(col)
+    t.add_row("", "true", "learned", "true", "learned", style="dim")
+    for x, name in enumerate(INTENTS):
+        s = task.station_states[x]
+        true_row = true_T[x, s, INTERACT]
+        row = learned_T[m[x], s, INTERACT][m] if m[x] >= 0 else None
+
+        def nxt(r):
+            r = r.copy()
+            r[x] = 0.0
+            k = int(r.argmax())
+            return f"{INTENTS[k]} ({r[k] / r.sum():.2f})"
+
+        t.add_row(name, f"{1 / (1 - true_row[x]):.1f}",
+                  "-" if row is None else f"{1 / max(1 - row[x], 1e-12):.1f}",
+                  nxt(true_row), "-" if row is None else nxt(row))
+    return t
 

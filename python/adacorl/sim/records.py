@@ -83,6 +83,10 @@ class EpisodeRecord:
                            ("trials", pa.int64()), ("gap", pa.float64()),
                            ("decision_s", pa.float64()), ("reused_tree", pa.bool_())):
             cols[name] = pad(getattr(self, name), kind)
+        clash = sorted(set(self.meta) & {"total_reward", "discounted_return", "done"})
+        if clash:  # it would overwrite the episode's own value in the file
+            raise InvalidDataError(f"meta: key {clash[0]!r} is reserved for the episode's own "
+                                   "value; rename it")
         meta = {"total_reward": self.total_reward, "discounted_return": self.discounted_return,
                 "done": self.done, **self.meta}
         import json

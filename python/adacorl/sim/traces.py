@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .. import _core
 from .._validate import positive_int, seed_of
 from ..amm.data import Trajectories
 from ..errors import InvalidModelError
 from ..task.model import Task
+from .world import _g_table
 
 __all__ = ["human_traces"]
 
@@ -29,6 +28,6 @@ def human_traces(task: Task, human, n_traces: int, *, length: int,
     n = positive_int("n_traces", n_traces)
     L = positive_int("length", length)
     fin = None if finish_after is None else positive_int("finish_after", finish_after)
-    g_arr = None if g is None else np.ascontiguousarray(g, dtype=np.uint32)
+    g_arr = _g_table(g)
     s, a, x, off = _core.human_traces(task.core, human, n, L, seed_of(seed), fin, g_arr)
     return Trajectories(s, a, off, x=x)

@@ -19,6 +19,24 @@ from .records import EpisodeRecord
 __all__ = ["run_episode"]
 
 
+def _g_table(g) -> np.ndarray | None:
+    """``g`` as the ``uint32`` table Rust takes. Rust checks its shape and range against the
+    task and the simulated human; what a cast would hide (rank, float or negative entries,
+    silently truncated or wrapped) is checked here."""
+    if g is None:
+        return None
+    arr = np.asarray(g)
+    if arr.ndim != 3:
+        raise InvalidModelError(f"g: expected shape (S_E | 1, S_H, A_R | 1), got {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise InvalidModelError(f"g: expected integer observable states, got dtype {arr.dtype}")
+    bad = (arr < 0) | (arr > np.iinfo(np.uint32).max)
+    if bad.any():
+        i = tuple(int(v) for v in np.argwhere(bad)[0])
+        raise InvalidModelError(f"g: entry {i} is {int(arr[i])}, not an observable state")
+    return np.ascontiguousarray(arr, dtype=np.uint32)
+
+
 def run_episode(model, planner: Planner, human, *, max_steps: int | None = None,
                 interleaved: bool = True, safety_stop: bool = True, random_state=0,
                 g=None, meta: dict | None = None) -> EpisodeRecord:
@@ -41,7 +59,7 @@ def run_episode(model, planner: Planner, human, *, max_steps: int | None = None,
         if max_steps is None:
             raise InvalidConfigError("max_steps: the task has no horizon; give max_steps")
     steps = positive_int("max_steps", max_steps)
-    g_arr = None if g is None else np.ascontiguousarray(g, dtype=np.uint32)
+    g_arr = _g_table(g)
     d = _core.run_world(model, planner._inner, human, steps, bool(interleaved),
                         bool(safety_stop), seed_of(random_state), g_arr)
     K = model.num_latent

@@ -163,15 +163,16 @@ class TaskBuilder:
 
     def reward(self, *, step: Any = 0.0, near: float = 0.0, proximity: Sequence[Mapping] = (),
                human_action: Mapping | None = None, robot_action: Mapping | None = None,
-               progress: Sequence[Mapping] = (), flag_set: Mapping | None = None) -> "TaskBuilder":
+               progress: Sequence[Mapping] = (), flag_set: Mapping | None = None,
+               counter_gain: Mapping | None = None) -> "TaskBuilder":
         """``step``: reward per step of unfinished progress; ``near``: per step within the
         safety radius; ``proximity``: more ``{human_in, robot_in, reward}``; action costs;
         ``progress``: ``{from, to, reward}`` on progress transitions; ``flag_set``: reward
-        when a flag turns true."""
+        when a flag turns true; ``counter_gain``: reward per unit a counter rises."""
         sec: dict[str, Any] = {"step": step, "near": near}
         for k, v in (("proximity", list(proximity)), ("human_action", human_action),
                      ("robot_action", robot_action), ("progress", list(progress)),
-                     ("flag_set", flag_set)):
+                     ("flag_set", flag_set), ("counter_gain", counter_gain)):
             if v:
                 sec[k] = v
         return self._section("reward", sec)

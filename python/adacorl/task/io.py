@@ -7,6 +7,7 @@ the same tree, so a file converts from one to the other unchanged.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping
@@ -21,6 +22,19 @@ from .spec import compile_spec, plain
 __all__ = ["load_task", "save_task", "read_spec"]
 
 _SUFFIXES = (".toml", ".yaml", ".yml")
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1's safe loader with only ``true`` / ``false`` as booleans (as in YAML 1.2):
+    task files write ``on: event`` and name states ``yes``, ``no``, ``off``."""
+
+
+_BOOL = "tag:yaml.org,2002:bool"
+_Loader.yaml_implicit_resolvers = {
+    k: [(tag, rx) for tag, rx in v if tag != _BOOL]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
 
 
 def _format(path: Path) -> str:
@@ -39,7 +53,7 @@ def read_spec(path: str | Path) -> dict:
     except OSError as exc:
         raise InvalidTaskError(f"path: cannot read {str(path)!r} ({exc.strerror})") from None
     try:
-        tree = tomllib.loads(text) if fmt == "toml" else yaml.safe_load(text)
+        tree = tomllib.loads(text) if fmt == "toml" else yaml.load(text, Loader=_Loader)
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
         raise InvalidTaskError(f"{path.name}: not valid {fmt.upper()} ({exc})") from None
     if not isinstance(tree, Mapping):

@@ -10,11 +10,13 @@ developer's knowledge onto them)::
     robot:        {joint_grid: {...}} or {states, actions, transitions}; wait, initial
     environment:  {flags: {...}} or {states, transitions, terminal}; initial
     safety:       {near: [{human_in, robot_in}], halt: true}
-    reward:       {step, near, proximity, human_action, robot_action, progress, flag_set}
+    reward:       {step, near, proximity, human_action, robot_action, progress, flag_set,
+                   counter_gain}
 
 Explicit factors list their rows: ``{state, action, next, event}`` where ``state`` and
 ``action`` may be a name, an index, a list or ``"*"``, and ``next`` is a state, a map
-``{state: probability}`` or a list ``[{to, p, event}]``; unlisted pairs are an error unless
+``{state: probability}`` or a list ``[{to, p, event}]`` (``"="`` there names the row's own
+state); unlisted pairs are an error unless
 ``default: stay``. Robot rows with ``when_human_in`` apply only while the human is in those
 states. Environment rows react to events: ``{state, on: event, next}``, unlisted events
 leave progress unchanged; when both agents raise events in one step the human's applies
@@ -29,12 +31,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import InvalidTaskError
+from ..errors import InvalidModelError, InvalidTaskError
 from .factor import NONE_EVENT, Factor, RowTable, resolve_one, resolve_states
 from .model import Task
 from .templates import FlagEnvironment, JointGrid, flags, grid, joint_grid
 
 __all__ = ["compile_spec", "plain"]
+
+HERE = "="  # in ``next``: the row's own state
 
 TOP_KEYS = ("name", "discount", "horizon", "human", "robot", "environment", "safety", "reward")
 
@@ -97,11 +101,28 @@ def _refs(where: str, ref: Any, names: Sequence[str], index: Mapping[str, int],
     return [resolve_one(where, ref, names, index)]
 
 
-def _outcomes(where: str, nxt: Any, names: Sequence[str], index: Mapping[str, int],
-              event: int, event_of) -> list[tuple[int, float, int]]:
-    """``next`` of a row as ``[(state, p, event)]``."""
+def _mentions_here(nxt: Any) -> bool:
+    """Whether ``next`` uses ``"="`` (the row's own state)."""
     if isinstance(nxt, Mapping):
-        out = [(resolve_one(f"{where}.next", k, names, index), _float(f"{where}.next.{k}", p),
+        return HERE in nxt
+    if isinstance(nxt, list):
+        return any(isinstance(o, Mapping) and o.get("to") == HERE for o in nxt)
+    return nxt == HERE
+
+
+def _outcomes(where: str, nxt: Any, names: Sequence[str], index: Mapping[str, int],
+              event: int, event_of, here: int | None = None,
+              at: str = "") -> list[tuple[int, float, int]]:
+    """``next`` of a row as ``[(state, p, event)]``; ``"="`` is ``here`` (the row's state)
+    and ``at`` says which row the errors are about."""
+
+    def ref(w: str, k: Any) -> int:
+        if here is not None and k == HERE:
+            return here
+        return resolve_one(w, k, names, index)
+
+    if isinstance(nxt, Mapping):
+        out = [(ref(f"{where}.next", k), _float(f"{where}.next.{k}", p),
                 event) for k, p in nxt.items()]
     elif isinstance(nxt, list) and nxt and isinstance(nxt[0], Mapping):
         out = []
@@ -109,17 +130,24 @@ def _outcomes(where: str, nxt: Any, names: Sequence[str], index: Mapping[str, in
             w = f"{where}.next[{i}]"
             o = _keys(w, o, ("to", "p", "event"), ("to",))
             ev = event_of(f"{w}.event", o["event"]) if "event" in o else event
-            out.append((resolve_one(f"{w}.to", o["to"], names, index),
-                        _float(f"{w}.p", o.get("p", 1.0)), ev))
+            out.append((ref(f"{w}.to", o["to"]), _float(f"{w}.p", o.get("p", 1.0)), ev))
     else:
-        out = [(resolve_one(f"{where}.next", nxt, names, index), 1.0, event)]
+        out = [(ref(f"{where}.next", nxt), 1.0, event)]
     for s, p, _ in out:
         if p < 0:
-            raise InvalidTaskError(f"{where}.next: probability of {names[s]!r} is {p} < 0")
+            raise InvalidTaskError(f"{where}.next{at}: probability of {names[s]!r} is {p} < 0")
     total = sum(p for _, p, _ in out)
     if abs(total - 1.0) > 1e-6:
-        raise InvalidTaskError(f"{where}.next: probabilities sum to {total:.9g}, not 1")
+        raise InvalidTaskError(f"{where}.next{at}: probabilities sum to {total:.9g}, not 1")
     return out
+
+
+def _per_state(ss: list[int], nxt: Any, index: Mapping[str, int]) -> list[list[int]]:
+    """The row's states in the groups that share one outcome list (one group unless
+    ``next`` uses ``"="``)."""
+    if _mentions_here(nxt) and HERE not in index:
+        return [[s] for s in ss]
+    return [ss]
 
 
 def _names_of(where: str, d: Mapping, key: str) -> list[str]:
@@ -162,13 +190,16 @@ def _explicit(where: str, d: Mapping, contexts_from_human: bool):
         ss = _refs(f"{w}.state", row["state"], states, s_index, groups)
         aa = _refs(f"{w}.action", row["action"], actions, a_index)
         ev = event_of(f"{w}.event", row["event"]) if "event" in row else 0
-        out = _outcomes(w, row["next"], states, s_index, ev, event_of)
-        if "when_human_in" in row:
-            conditional.append((w, row["when_human_in"], ss, aa, out))
-            continue
-        for s in ss:
-            for a in aa:
-                table.set(0, s, a, list(out))
+        at = f" (state {row['state']!r}, action {row['action']!r})"
+        for part in _per_state(ss, row["next"], s_index):
+            here = part[0] if part is not ss else None
+            out = _outcomes(w, row["next"], states, s_index, ev, event_of, here, at)
+            if "when_human_in" in row:
+                conditional.append((w, row["when_human_in"], part, aa, out))
+                continue
+            for s in part:
+                for a in aa:
+                    table.set(0, s, a, list(out))
     default = d.get("default")
     if default not in (None, "stay", "error"):
         raise InvalidTaskError(f"{where}.default: expected 'stay' or 'error', got {default!r}")
@@ -200,10 +231,20 @@ def _initial(where: str, spec: Any, factor: Factor, default: str = "uniform") ->
 
 
 # --------------------------------------------------------------------------- sections
+def _template_only(where: str, d: Mapping, template: str, allowed: Sequence[str]) -> None:
+    """A template makes the factor's states, actions and rows: other keys would be ignored."""
+    extra = [k for k in d if k != template and k not in allowed]
+    if extra:
+        raise InvalidTaskError(f"{where}: {extra[0]!r} cannot be combined with {template} (the "
+                               f"template makes the factor; allowed beside it: "
+                               f"{', '.join(allowed)})")
+
+
 def _human(d: Any) -> Factor:
     d = _keys("human", d, ("grid", "states", "actions", "transitions", "events", "groups",
                            "initial", "default"))
     if "grid" in d:
+        _template_only("human", d, "grid", ("groups", "initial"))
         g = _keys("human.grid", d["grid"], ("rows", "cols", "blocked", "slip", "actions",
                                             "landmarks", "events"), ("rows", "cols"))
         f = grid("human", **g)
@@ -218,6 +259,7 @@ def _robot(d: Any):
     d = _keys("robot", d, ("joint_grid", "states", "actions", "transitions", "events", "groups",
                            "initial", "wait", "default"))
     if "joint_grid" in d:
+        _template_only("robot", d, "joint_grid", ("initial",))
         jg = _keys("robot.joint_grid", d["joint_grid"],
                    ("joints", "poses", "macros", "regions", "wait", "use"), ("joints", "poses"))
         info: JointGrid = joint_grid("robot", **jg)
@@ -241,6 +283,7 @@ def _environment(d: Any, human: Factor, robot: Factor):
     known.update({e: ("robot", i) for i, e in enumerate(robot.events) if i})
     flag_env: FlagEnvironment | None = None
     if "flags" in d:
+        _template_only("environment", d, "flags", ("initial",))
         fl = _keys("environment.flags", d["flags"],
                    ("flags", "counters", "initial", "rules", "terminal"))
         flag_env = flags("environment", **fl)
@@ -276,9 +319,13 @@ def _environment(d: Any, human: Factor, robot: Factor):
                                        f"(human: {list(human.events[1:])}, robot: "
                                        f"{list(robot.events[1:])})")
             eff = effects.setdefault(ev, [[(s, 1.0)] for s in range(len(names))])
-            out = _outcomes(w, row["next"], names, index, 0, lambda w_, e_: 0)
-            for s in _refs(f"{w}.state", row["state"], names, index, groups):
-                eff[s] = [(n, p) for n, p, _ in out]
+            at = f" (state {row['state']!r}, on {ev!r})"
+            ss = _refs(f"{w}.state", row["state"], names, index, groups)
+            for part in _per_state(ss, row["next"], index):
+                here = part[0] if part is not ss else None
+                out = _outcomes(w, row["next"], names, index, 0, lambda w_, e_: 0, here, at)
+                for s in part:
+                    eff[s] = [(n, p) for n, p, _ in out]
         terminal = np.zeros(len(names), dtype=bool)
         for s in _refs("environment.terminal", d.get("terminal", []), names, index, groups):
             terminal[s] = True
@@ -401,7 +448,7 @@ def _with_contexts(base: Factor, conditional, info: JointGrid | None, human: Fac
 def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.ndarray,
              near: np.ndarray, flag_env: FlagEnvironment | None) -> dict:
     d = _keys("reward", d or {}, ("step", "near", "proximity", "human_action", "robot_action",
-                                  "progress", "flag_set"))
+                                  "progress", "flag_set", "counter_gain"))
     SH, SR, SE = human.n_states, robot.n_states, env.n_states
     r_env = np.zeros(SE)
     step = d.get("step", 0.0)
@@ -444,6 +491,13 @@ def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.nda
         was = flag_env.values[:, i] == 0
         now = flag_env.values[:, i] == 1
         prog[np.ix_(was, now)] += _float(f"reward.flag_set.{flag}", v)
+    for counter, v in (d.get("counter_gain") or {}).items():
+        if flag_env is None or counter not in flag_env.counters:
+            raise InvalidTaskError(f"reward.counter_gain.{counter}: unknown counter (the "
+                                   "environment needs a flags template with that counter)")
+        i = flag_env.columns.index(counter)
+        gain = flag_env.values[None, :, i] - flag_env.values[:, None, i]
+        prog += _float(f"reward.counter_gain.{counter}", v) * np.maximum(gain, 0)
     return dict(env=r_env, proximity=prox, human=r_h, robot=r_r, progress=prog)
 
 
@@ -469,5 +523,10 @@ def compile_spec(spec: Mapping) -> Task:
     robot_init_default = robot.states[0]
     b_r = _initial("robot.initial", d["robot"].get("initial"), robot,
                    default=robot_init_default)
-    return Task(name, human, robot, env, context, terminal, rewards, near, (b_h, b_r, b_e),
-                discount, horizon, wait, spec=copy.deepcopy(spec))
+    try:
+        return Task(name, human, robot, env, context, terminal, rewards, near,
+                    (b_h, b_r, b_e), discount, horizon, wait, spec=copy.deepcopy(spec))
+    except InvalidTaskError:
+        raise
+    except InvalidModelError as exc:  # a check only the Rust core makes
+        raise InvalidTaskError(str(exc)) from None

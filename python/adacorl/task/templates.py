@@ -56,7 +56,8 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
     put otherwise; into a wall or a blocked cell it stays put); further actions stay in
     place (working, waiting). Groups: each landmark (a cell), ``row{r}`` and ``col{c}``.
     ``events``: ``{at: cell or landmark, action: name, event: name}`` raises ``event`` when
-    the walker takes ``action`` at ``at``.
+    the walker takes ``action`` at ``at``; ``{at, leave: true, event}`` raises it when the
+    walker steps off ``at`` (an outcome that changes cell).
     """
     where = f"{name}.grid"
     rows = _int(f"{where}.rows", rows, 1)
@@ -89,25 +90,31 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
         groups[str(lm)] = [index[(int(rc[0]), int(rc[1]))]]
     ev_names = [NONE_EVENT]
     ev_at: dict[tuple[int, int], int] = {}
+    leave_at: dict[int, int] = {}
     action_index = {a: i for i, a in enumerate(actions)}
     for i, spec in enumerate(events):
         w = f"{name}.events[{i}]"
         try:
-            at, act, ev = spec["at"], spec["action"], str(spec["event"])
-        except (KeyError, TypeError):
-            raise InvalidTaskError(f"{w}: expected {{at, action, event}}, got {spec!r}") from None
+            at, ev = spec["at"], str(spec["event"])
+            act = "leave" if spec.get("leave") is True else spec["action"]
+        except (KeyError, TypeError, AttributeError):
+            raise InvalidTaskError(f"{w}: expected {{at, action, event}} or {{at, leave: true, "
+                                   f"event}}, got {spec!r}") from None
         if isinstance(at, str) and at in groups:
             cells_at = groups[at]
         elif isinstance(at, str) and at in names:
             cells_at = [names.index(at)]
         else:
             raise InvalidTaskError(f"{w}.at: unknown cell or landmark {at!r}")
-        if act not in action_index:
+        if act != "leave" and act not in action_index:
             raise InvalidTaskError(f"{w}.action: unknown action {act!r} (actions: {actions})")
         if ev not in ev_names:
             ev_names.append(ev)
         for s in cells_at:
-            ev_at[(s, action_index[act])] = ev_names.index(ev)
+            if act == "leave":
+                leave_at[s] = ev_names.index(ev)
+            else:
+                ev_at[(s, action_index[act])] = ev_names.index(ev)
     moves = [(-1, 0), (1, 0), (0, -1), (0, 1)]
     S, A = len(cells), len(actions)
     width = 2 if slip > 0 else 1
@@ -128,6 +135,8 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
                 nxt[0, s, a, 0] = target
                 prob[0, s, a, 0] = 1.0
             ev[0, s, a, :] = e
+            if s in leave_at and target != s:
+                ev[0, s, a, 0] = leave_at[s]  # only the outcome that leaves the cell
     return Factor(name, tuple(names), tuple(actions), nxt, prob, ev, tuple(ev_names),
                   {g: np.array(v, dtype=np.int64) for g, v in groups.items()})
 
@@ -197,8 +206,11 @@ def joint_grid(name: str, *, joints: Sequence[int], poses: Mapping[str, Sequence
         if mac.pose not in pose_idx:
             raise InvalidTaskError(f"{w}.pose: unknown pose {mac.pose!r} (poses: "
                                    f"{sorted(pose_idx)})")
-        if any(o.pose == mac.pose for o in ms):
-            raise InvalidTaskError(f"{w}.pose: pose {mac.pose!r} already has a macro")
+        other = [o for o in ms if pose_idx[o.pose] == pose_idx[mac.pose]]
+        if other:
+            same = "" if other[0].pose == mac.pose else (
+                f" ({other[0].name!r} at pose {other[0].pose!r}, the same joint values)")
+            raise InvalidTaskError(f"{w}.pose: pose {mac.pose!r} already has a macro{same}")
         if any(o.name == mac.name for o in ms):
             raise InvalidTaskError(f"{w}.name: macro {mac.name!r} is defined twice")
         ms.append(mac)
@@ -290,6 +302,12 @@ class FlagEnvironment:
     terminal: np.ndarray          # (S_E,) bool
     #: per event name: next-state index per state (deterministic rules)
     effects: dict[str, np.ndarray]
+    #: the first ``n_flags`` columns are flags, the rest counters
+    n_flags: int = 0
+
+    @property
+    def counters(self) -> tuple[str, ...]:
+        return self.columns[self.n_flags:]
 
     def state(self, **values: int) -> int:
         want = np.array([values[c] for c in self.columns])
@@ -328,7 +346,8 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
 
     ``rules``: ``{on: event, if: {flag: bool, counter: cond}, then: {flag: bool, counter:
     value or "+k"/"-k"}}``; an event applies the first rule whose condition holds and
-    otherwise changes nothing. ``terminal``: ``{all: [flags]}`` or ``{any: [flags]}``.
+    otherwise changes nothing. ``terminal``: ``{all: [flags]}``, ``{any: [flags]}`` or
+    ``{when: {flag or counter: condition}}`` (all conditions hold).
     """
     where = f"{name}.flags"
     cols: list[str] = [str(f) for f in flags]
@@ -392,8 +411,12 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
             i = col_index[c]
             if i < n_flags:
                 sets.append((i, "set", int(bool(v))))
-            elif isinstance(v, str) and v.strip()[:1] in "+-":
-                sets.append((i, "add", int(v)))
+            elif isinstance(v, str):
+                k_ = v.strip()
+                if k_[:1] not in ("+", "-") or not k_[1:].isdigit():
+                    raise InvalidTaskError(f"{w}.then.{c}: expected a value, '+k' or '-k', "
+                                           f"got {v!r}")
+                sets.append((i, "add", int(k_)))
             else:
                 sets.append((i, "set", _int(f"{w}.then.{c}", v, ranges[i][0], ranges[i][1] + 1)))
         parsed.setdefault(str(rule["on"]), []).append((w, conds, sets))
@@ -415,10 +438,23 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
         effects[ev] = out
     term = np.zeros(len(values), dtype=bool)
     if terminal:
-        if len(terminal) != 1 or next(iter(terminal)) not in ("all", "any"):
-            raise InvalidTaskError(f"{name}.terminal: expected {{all: [...]}} or {{any: [...]}}, "
-                                   f"got {terminal!r}")
+        if len(terminal) != 1 or next(iter(terminal)) not in ("all", "any", "when"):
+            raise InvalidTaskError(f"{name}.terminal: expected {{all: [...]}}, {{any: [...]}} or "
+                                   f"{{when: {{flag or counter: condition}}}}, got {terminal!r}")
         mode, members = next(iter(terminal.items()))
+        if mode == "when":
+            if not isinstance(members, Mapping) or not members:
+                raise InvalidTaskError(f"{name}.terminal.when: expected conditions, got "
+                                       f"{members!r}")
+            term = np.ones(len(values), dtype=bool)
+            for c, v in members.items():
+                if c not in col_index:
+                    raise InvalidTaskError(f"{name}.terminal.when: unknown flag or counter {c!r}")
+                i = col_index[c]
+                f = _cond(f"{name}.terminal.when.{c}", bool(v) if i < n_flags else v, *ranges[i])
+                term &= np.array([f(row[i]) for row in values])
+            return FlagEnvironment(names, values, tuple(cols), lookup[tuple(init)], term, effects,
+                                   n_flags)
         idx = []
         for f in members:
             if f not in col_index or col_index[f] >= n_flags:
@@ -426,4 +462,5 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
             idx.append(col_index[f])
         hit = values[:, idx] == 1
         term = hit.all(axis=1) if mode == "all" else hit.any(axis=1)
-    return FlagEnvironment(names, values, tuple(cols), lookup[tuple(init)], term, effects)
+    return FlagEnvironment(names, values, tuple(cols), lookup[tuple(init)], term, effects,
+                                   n_flags)

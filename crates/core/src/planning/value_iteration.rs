@@ -42,7 +42,8 @@ pub struct MdpSolution {
     /// there.
     pub error_bound: f64,
     /// The values were iterated down from a super-solution, so `values >= V*` exactly and
-    /// `values - error_bound <= V*` (a structured solver's answer, `Pomdp::solve_mdp`).
+    /// `values - error_bound <= V*` (a structured solver's answer, `Pomdp::solve_mdp`; the
+    /// robot POMDP's solver gives the second on the states its initial progress can reach).
     pub one_sided: bool,
 }
 

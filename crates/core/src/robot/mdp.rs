@@ -25,7 +25,9 @@
 //!
 //! After the sweeps each level gets one Jacobi pass, which gives the greedy policy and the
 //! residual `r = max |V - T V|`. Then `V* <= V` holds exactly and `V >= V* - eps` with
-//! `eps(level) = r / (1 - gamma) + max eps(next levels)`.
+//! `eps(level) = r / (1 - gamma) + max eps(next levels)`; the reported error bound is the
+//! largest `eps` of the swept levels (unreachable progress keeps the relaxed upper bound,
+//! which may lie far above `V*`).
 
 use super::chain::Chain;
 use super::pomdp::RobotPomdp;
