@@ -332,6 +332,36 @@ pub struct PyMdpBounds {
     seconds: f64,
     #[pyo3(get)]
     model_name: String,
+    lower: Option<Py<PyTabulatedPolicy>>,
+}
+
+/// An observation-only policy and a lower bound on its value per state: a default policy
+/// whose value is a table lookup (`DespotConfig(default_policy=bounds.observation_policy)`).
+#[pyclass(name = "TabulatedPolicy", module = "adacorl._core", frozen)]
+pub struct PyTabulatedPolicy {
+    values: Arc<Vec<f64>>,
+    policy: Arc<Vec<u32>>,
+}
+
+#[pymethods]
+impl PyTabulatedPolicy {
+    /// Lower bounds on the policy's value, shape `(num_states,)` (a copy).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.values.as_ref().clone().into_pyarray(py)
+    }
+    /// The policy's action per state, shape `(num_states,)` (a copy).
+    #[getter]
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        self.policy
+            .iter()
+            .map(|&a| a as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
+    }
+    fn __repr__(&self) -> String {
+        format!("TabulatedPolicy({} states)", self.values.len())
+    }
 }
 
 #[pymethods]
@@ -339,6 +369,11 @@ impl PyMdpBounds {
     #[getter]
     fn num_states(&self) -> usize {
         self.values.len()
+    }
+    /// The observation-only policy with its tabulated lower bound, or None.
+    #[getter]
+    fn observation_policy(&self, py: Python<'_>) -> Option<Py<PyTabulatedPolicy>> {
+        self.lower.as_ref().map(|l| l.clone_ref(py))
     }
     /// The iterated MDP values, shape `(num_states,)` (a copy).
     #[getter]
@@ -385,17 +420,19 @@ impl PyMdpBounds {
 /// Structured models report once per progress level: `progress(done, levels, sweeps,
 /// residual)` is called with the GIL held (a Python callback, never inside a sweep).
 #[pyfunction]
-#[pyo3(signature = (model, tolerance, max_iterations, progress=None))]
+#[pyo3(signature = (model, tolerance, max_iterations, progress=None, lower=false))]
 fn mdp_bounds(
     py: Python<'_>,
     model: &Bound<'_, PyAny>,
     tolerance: f64,
     max_iterations: usize,
     progress: Option<PyObject>,
+    lower: bool,
 ) -> PyResult<PyMdpBounds> {
     let opts = MdpOptions {
         tolerance,
         max_iterations,
+        observation_policy: lower,
     };
     let start = std::time::Instant::now();
     let sol = if let Ok(r) = model.downcast::<crate::robot::PyRobotPomdp>() {
@@ -423,9 +460,22 @@ fn mdp_bounds(
     } else {
         Arc::new(values.iter().map(|v| v + sol.error_bound).collect())
     };
+    let lower = sol
+        .lower
+        .map(|l| {
+            Py::new(
+                py,
+                PyTabulatedPolicy {
+                    values: Arc::new(l.values),
+                    policy: Arc::new(l.policy),
+                },
+            )
+        })
+        .transpose()?;
     Ok(PyMdpBounds {
         values,
         upper,
+        lower,
         policy: Arc::new(sol.policy),
         iterations: sol.iterations,
         residual: sol.residual,
@@ -449,6 +499,7 @@ fn value_iteration_table<'py>(
     let opts = MdpOptions {
         tolerance,
         max_iterations,
+        ..Default::default()
     };
     let sol = py
         .allow_threads(|| value_iteration::value_iteration_table(m.as_ref(), &opts, &interrupted));
@@ -468,6 +519,7 @@ fn py_value_iteration<'py>(
     let opts = MdpOptions {
         tolerance,
         max_iterations,
+        ..Default::default()
     };
     let sol = py.allow_threads(|| {
         if policy {
@@ -603,6 +655,19 @@ fn with_belief<R>(
 }
 
 fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyResult<BoundSpec> {
+    if let Ok(tp) = obj.downcast::<PyTabulatedPolicy>() {
+        if !int_is_action {
+            return err(CoreError::config(
+                name,
+                "an observation policy is a default policy (its values are a lower bound)",
+            ));
+        }
+        let tp = tp.get();
+        return Ok(BoundSpec::SharedTabulated {
+            policy: tp.policy.clone(),
+            values: tp.values.clone(),
+        });
+    }
     if let Ok(b) = obj.downcast::<PyMdpBounds>() {
         let b = b.get();
         return Ok(if int_is_action {
@@ -795,6 +860,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyExactBelief>()?;
     m.add_class::<PyDespot>()?;
     m.add_class::<PyMdpBounds>()?;
+    m.add_class::<PyTabulatedPolicy>()?;
     m.add_function(wrap_pyfunction!(mdp_bounds, m)?)?;
     m.add_function(wrap_pyfunction!(tiger, m)?)?;
     m.add_function(wrap_pyfunction!(rock_sample, m)?)?;

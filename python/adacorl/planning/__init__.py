@@ -2,7 +2,7 @@
 R-DESPOT and its interleaved variant, episode runner. All hot loops run in Rust."""
 
 from .belief import ExactBelief, ParticleBelief
-from .bounds import MdpBounds, bounds
+from .bounds import MdpBounds, TabulatedPolicy, bounds
 from .despot import DespotConfig, Planner, SearchInfo, solve
 from .episode import Episode, run_episode
 from .models import Pomdp, rock_sample, tabular_pomdp, tag, tiger
@@ -14,5 +14,5 @@ __all__ = [
     "ExactBelief", "ParticleBelief",
     "Pomdp", "rock_sample", "tabular_pomdp", "tag", "tiger",
     "MdpSolution", "policy_iteration", "value_iteration",
-    "MdpBounds", "bounds",
+    "MdpBounds", "TabulatedPolicy", "bounds",
 ]

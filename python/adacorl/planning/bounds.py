@@ -6,7 +6,9 @@ the mode-MDP default policy.
 ``DespotConfig(upper_bound=b, default_policy=b)`` or ``solve(config, model, bounds=b)``.
 A robot POMDP is solved by its structured solver (task progress swept in order, from a
 relaxed upper bound, in parallel): its values bound the optimal value from above at every
-sweep, so ``tolerance`` trades precomputation time for tightness only.
+sweep, so ``tolerance`` trades precomputation time for tightness only. It also evaluates a
+policy of the observed task state alone, whose tabulated value is a lower bound that costs
+the planner a lookup instead of a rollout.
 """
 
 from __future__ import annotations
@@ -14,13 +16,14 @@ from __future__ import annotations
 from .. import _core
 from .._validate import positive_float, positive_int
 
-__all__ = ["MdpBounds", "bounds"]
+__all__ = ["MdpBounds", "TabulatedPolicy", "bounds"]
 
 MdpBounds = _core.MdpBounds
+TabulatedPolicy = _core.TabulatedPolicy
 
 
 def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
-           verbose: int = 1) -> MdpBounds:
+           lower: bool | None = None, verbose: int = 1) -> MdpBounds:
     """Solve ``model``'s MDP once for the planner's bounds.
 
     Parameters
@@ -32,6 +35,12 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
         sweep falls below this.
     max_iterations : int
         Cap on sweeps (per level for a robot POMDP).
+    lower : bool or None
+        Also evaluate an observation-only policy (robot POMDPs: the best action on average
+        over the human's intents, per task state) and keep a lower bound on its value per
+        state: planners then read their default-policy value from this table instead of
+        rolling the default policy out (``bounds.observation_policy``). ``None``: yes for a
+        robot POMDP.
     verbose : int
         1: a progress bar over the progress levels of a robot POMDP; 0: silent.
 
@@ -44,8 +53,16 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
     """
     tol = positive_float("tolerance", tolerance)
     its = positive_int("max_iterations", max_iterations)
-    if not verbose or not isinstance(model, _core.RobotPomdp):
-        return _core.mdp_bounds(model, tol, its, None)
+    robot = isinstance(model, _core.RobotPomdp)
+    if lower is None:
+        lower = robot
+    if lower and not robot:
+        from ..errors import InvalidConfigError
+
+        raise InvalidConfigError("lower: an observation-only policy needs a robot POMDP "
+                                 f"(its structured solver), got {type(model).__name__}")
+    if not verbose or not robot:
+        return _core.mdp_bounds(model, tol, its, None, bool(lower))
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("MDP bounds"), BarColumn(), TextColumn("{task.completed}/"
@@ -57,4 +74,4 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
             bar.update(job, completed=done, total=levels,
                        info=f"{sweeps} sweeps, residual {residual:.1e}")
 
-        return _core.mdp_bounds(model, tol, its, report)
+        return _core.mdp_bounds(model, tol, its, report, bool(lower))

@@ -59,14 +59,16 @@ class DespotConfig:
         user's value per state (explicit models; it must bound the optimal value for the
         search to stay sound), or bounds computed once by :func:`~adacorl.planning.bounds`
         and shared between planners.
-    default_policy : "mode_mdp", "scenario_mdp", int, int array of shape (num_states,) or MdpBounds
+    default_policy : "mode_mdp", "scenario_mdp", int, int array (num_states,), MdpBounds or TabulatedPolicy
         Rollout policy for the lower bound: the MDP action at the scenarios' most likely
         state (mode-MDP, Sec. 5.5.1; the default), a fixed action, or ``"scenario_mdp"``:
         every scenario follows the MDP action at its own state. The last is cheaper but
         clairvoyant, so its value is optimistic, not a lower bound (on RockSample it equals
         the MDP upper bound and the search stops at once); kept for comparison only. A
         per-state action table (or an ``MdpBounds``' policy) is used as mode-MDP uses the
-        MDP policy.
+        MDP policy. A ``TabulatedPolicy`` (``bounds.observation_policy``) acts on the
+        observed state only and its value per state is a lower bound: a node's default value
+        is then a table lookup, not a rollout.
     random_state : None, int or numpy Generator
         Seeds the planner's generator (scenarios and their random streams).
     """
@@ -147,7 +149,7 @@ def _upper_bound(ub):
 
 
 def _default_policy(dp):
-    if isinstance(dp, _core.MdpBounds):
+    if isinstance(dp, (_core.MdpBounds, _core.TabulatedPolicy)):
         return dp
     t = _table("default_policy", dp, int)
     if t is not None:
@@ -216,7 +218,9 @@ def solve(config: DespotConfig, model, bounds=None) -> Planner:
     """Validate ``config``, resolve the bounds once (value iteration if needed), return a
     :class:`Planner`. ``bounds`` (an :class:`~adacorl.planning.MdpBounds` of ``model``)
     stands for the config's MDP upper bound and mode-MDP default policy, so planners of one
-    model share one solution."""
+    model share one solution; when it carries an observation-only policy
+    (``bounds.observation_policy``), that policy with its tabulated value is the default
+    policy."""
     if not isinstance(config, DespotConfig):
         raise InvalidConfigError(f"config: expected a DespotConfig, got {type(config).__name__}")
     if bounds is not None:
@@ -228,7 +232,8 @@ def solve(config: DespotConfig, model, bounds=None) -> Planner:
             config,
             upper_bound=bounds if isinstance(config.upper_bound, str) and config.upper_bound == "mdp"
             else config.upper_bound,
-            default_policy=bounds if isinstance(config.default_policy, str)
-            and config.default_policy == "mode_mdp" else config.default_policy)
+            default_policy=(bounds.observation_policy or bounds)
+            if isinstance(config.default_policy, str) and config.default_policy == "mode_mdp"
+            else config.default_policy)
     kwargs = config.validated()
     return Planner(config, model, _core.Despot(model, **kwargs))

@@ -37,6 +37,14 @@ pub enum DefaultPolicy {
     ScenarioMdp(Arc<Vec<u32>>),
     /// Per-scenario MDP with [`Pomdp::mdp_action`].
     ScenarioModelMdp,
+    /// A policy of the observed part only, with a lower bound on its value per state
+    /// ([`crate::planning::ObservationPolicy`]): a node's default value is the table's
+    /// average over its scenarios, no rollout. Its action at a belief is `policy[s]` of the
+    /// scenarios' most likely state.
+    Tabulated {
+        policy: Arc<Vec<u32>>,
+        values: Arc<Vec<f64>>,
+    },
 }
 
 /// What the user asked for; [`resolve`] turns it into the bounds above.
@@ -61,6 +69,23 @@ pub enum BoundSpec {
     SharedValues(Arc<Vec<f64>>),
     /// Default policy: a shared per-state policy, used as mode-MDP, shape `(num_states,)`.
     SharedPolicy(Arc<Vec<u32>>),
+    /// Default policy and its value: a shared observation-only policy and a lower bound on
+    /// its value per state ([`DefaultPolicy::Tabulated`]).
+    SharedTabulated {
+        policy: Arc<Vec<u32>>,
+        values: Arc<Vec<f64>>,
+    },
+}
+
+/// Every action of a per-state policy must be one of the model's.
+fn check_actions(pi: &[u32], na: usize) -> Result<()> {
+    if let Some(i) = pi.iter().position(|&a| a as usize >= na) {
+        return Err(CoreError::config(
+            "default_policy",
+            format!("action {} of state {i} is outside 0..{na}", pi[i]),
+        ));
+    }
+    Ok(())
 }
 
 /// The state count a per-state table must match: the model's explicit part's.
@@ -110,7 +135,9 @@ impl DefaultPolicy {
     ) -> usize {
         match self {
             DefaultPolicy::Fixed(a) => *a,
-            DefaultPolicy::ModeMdp(pi) => lookup(pi, model.mode_state_with(states, scratch)),
+            DefaultPolicy::ModeMdp(pi) | DefaultPolicy::Tabulated { policy: pi, .. } => {
+                lookup(pi, model.mode_state_with(states, scratch))
+            }
             DefaultPolicy::ModelModeMdp => model
                 .mdp_action(model.mode_state_with(states, scratch))
                 .unwrap_or(0),
@@ -134,7 +161,9 @@ impl DefaultPolicy {
     pub fn state_action(&self, model: &dyn Pomdp, s: State) -> usize {
         match self {
             DefaultPolicy::Fixed(a) => *a,
-            DefaultPolicy::ModeMdp(pi) | DefaultPolicy::ScenarioMdp(pi) => lookup(pi, s),
+            DefaultPolicy::ModeMdp(pi)
+            | DefaultPolicy::ScenarioMdp(pi)
+            | DefaultPolicy::Tabulated { policy: pi, .. } => lookup(pi, s),
             DefaultPolicy::ModelModeMdp | DefaultPolicy::ScenarioModelMdp => {
                 model.mdp_action(s).unwrap_or(0)
             }
@@ -216,22 +245,21 @@ pub fn resolve(
         }
         BoundSpec::StatePolicy(pi) => {
             table_len(model, "default_policy", pi.len())?;
-            if let Some(i) = pi.iter().position(|&a| a as usize >= na) {
-                return Err(CoreError::config(
-                    "default_policy",
-                    format!("action {} of state {i} is outside 0..{na}", pi[i]),
-                ));
-            }
+            check_actions(pi, na)?;
             DefaultPolicy::ModeMdp(Arc::new(pi.clone()))
+        }
+        BoundSpec::SharedTabulated { policy, values } => {
+            table_len(model, "default_policy", policy.len())?;
+            table_len(model, "default_policy", values.len())?;
+            check_actions(policy, na)?;
+            DefaultPolicy::Tabulated {
+                policy: policy.clone(),
+                values: values.clone(),
+            }
         }
         BoundSpec::SharedPolicy(pi) => {
             table_len(model, "default_policy", pi.len())?;
-            if let Some(i) = pi.iter().position(|&a| a as usize >= na) {
-                return Err(CoreError::config(
-                    "default_policy",
-                    format!("action {} of state {i} is outside 0..{na}", pi[i]),
-                ));
-            }
+            check_actions(pi, na)?;
             DefaultPolicy::ModeMdp(pi.clone())
         }
         other => {

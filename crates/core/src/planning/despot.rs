@@ -343,7 +343,16 @@ impl<'a> Search<'a> {
         scratch: &mut Scratch,
         cut: Option<Instant>,
     ) -> Option<(f64, f64)> {
-        let l0 = self.rollout(particles, depth, scratch, cut)?;
+        let l0 = match self.default {
+            DefaultPolicy::Tabulated { values, .. } => {
+                let sum: f64 = particles
+                    .iter()
+                    .map(|p| values.get(p.state as usize).copied().unwrap_or(0.0))
+                    .sum();
+                sum * self.discount_pow[depth] * self.inv_k
+            }
+            _ => self.rollout(particles, depth, scratch, cut)?,
+        };
         let u0 = if depth >= self.cfg.depth {
             l0
         } else {

@@ -18,4 +18,6 @@ pub use despot::{Despot, DespotConfig, SearchStats};
 pub use episode::{run_episode, BeliefKind, EpisodeOptions, EpisodeResult};
 pub use pomdp::{Explicit, MixedObservability, Obs, Pomdp, State, Step};
 pub use tabular::TabularPomdp;
-pub use value_iteration::{policy_iteration, value_iteration, MdpOptions, MdpSolution};
+pub use value_iteration::{
+    policy_iteration, value_iteration, MdpOptions, MdpSolution, ObservationPolicy,
+};

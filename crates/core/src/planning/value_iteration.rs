@@ -19,6 +19,9 @@ pub struct MdpOptions {
     /// Stop when the largest change of a sweep (Bellman residual) falls below this.
     pub tolerance: f64,
     pub max_iterations: usize,
+    /// Also evaluate an observation-only policy for a tabulated lower bound (structured
+    /// solvers of mixed-observability models; see [`ObservationPolicy`]).
+    pub observation_policy: bool,
 }
 
 impl Default for MdpOptions {
@@ -26,8 +29,19 @@ impl Default for MdpOptions {
         MdpOptions {
             tolerance: 1e-8,
             max_iterations: 100_000,
+            observation_policy: false,
         }
     }
+}
+
+/// A policy that acts on the observed part of the state only, and a lower bound on its
+/// value per state, shape `(num_states,)` each. Such a policy can be run from any belief,
+/// so `sum_s b(s) values[s]` bounds the belief's optimal value from below: a default-policy
+/// value that costs a table lookup instead of a rollout.
+#[derive(Debug, Clone)]
+pub struct ObservationPolicy {
+    pub values: Vec<f64>,
+    pub policy: Vec<u32>,
 }
 
 /// Result of [`value_iteration`] / [`policy_iteration`]; arrays have shape `(num_states,)`.
@@ -45,6 +59,8 @@ pub struct MdpSolution {
     /// `values - error_bound <= V*` (a structured solver's answer, `Pomdp::solve_mdp`; the
     /// robot POMDP's solver gives the second on the states its initial progress can reach).
     pub one_sided: bool,
+    /// With `MdpOptions::observation_policy`, where the solver supports it.
+    pub lower: Option<ObservationPolicy>,
 }
 
 impl MdpSolution {
@@ -259,6 +275,7 @@ pub fn value_iteration_table(
         residual,
         error_bound: bound(t.gamma, residual),
         one_sided: false,
+        lower: None,
     })
 }
 
@@ -306,6 +323,7 @@ pub fn policy_iteration(
         residual,
         error_bound: bound(t.gamma, residual),
         one_sided: false,
+        lower: None,
     })
 }
 
@@ -373,6 +391,7 @@ mod tests {
         let opts = MdpOptions {
             tolerance: 1e-300,
             max_iterations: 1000,
+            ..Default::default()
         };
         let err = value_iteration(&rs, &opts, &|| true).unwrap_err();
         assert_eq!(err, CoreError::Interrupted);

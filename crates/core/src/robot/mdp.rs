@@ -34,7 +34,7 @@ use super::pomdp::RobotPomdp;
 use super::relaxed::relaxed;
 use crate::error::{CoreError, Result};
 use crate::planning::pomdp::Explicit;
-use crate::planning::value_iteration::{check_options, MdpOptions, MdpSolution};
+use crate::planning::value_iteration::{check_options, MdpOptions, MdpSolution, ObservationPolicy};
 use rayon::prelude::*;
 
 /// Robot states per parallel block (fixed: results do not depend on the thread count).
@@ -81,6 +81,7 @@ struct EnvOut {
 }
 
 /// A level's fixed data.
+#[derive(Clone)]
 struct Level<'a> {
     m: &'a RobotPomdp,
     k: usize,
@@ -150,15 +151,20 @@ impl Level<'_> {
     /// `T V` of row `(le, r)` for every `(h, x)`: values into `best`, actions into `arg`.
     /// Per action the `(h, x)` vector is built with whole-range updates: the human states of
     /// one robot context form contiguous runs, and a successor's `Y` applies to all of them.
+    ///
+    /// `fixed` (one action per `s_H`) evaluates that policy instead of maximising; `qsum`
+    /// (`S_H x A_R`) receives `sum_x Q(h, x, a)`.
     #[allow(clippy::too_many_arguments)]
     fn backup(
         &self,
         le: usize,
         r: usize,
         reads: Reads,
+        fixed: Option<&[u32]>,
         best: &mut [f64],
         arg: &mut [u32],
         q: &mut [f64],
+        mut qsum: Option<&mut [f64]>,
     ) {
         let t = self.m.task();
         let (k, nar, hx) = (self.k, self.nar, self.hx());
@@ -167,6 +173,9 @@ impl Level<'_> {
         let robot = t.robot();
         let prox = &self.prox_t[r * self.sh..(r + 1) * self.sh];
         for a in 0..nar {
+            if fixed.is_some_and(|f| !f.contains(&(a as u32))) {
+                continue;
+            }
             let cid = self.chain_of[e * nar + a];
             let cp = self.level_pos[cid];
             let chain = &self.chains[cid];
@@ -206,7 +215,19 @@ impl Level<'_> {
                     }
                 }
             }
-            if a == 0 {
+            if let Some(qs) = qsum.as_deref_mut() {
+                for h in 0..self.sh {
+                    qs[h * nar + a] = q[h * k..(h + 1) * k].iter().sum();
+                }
+            }
+            if let Some(f) = fixed {
+                for (h, &fa) in f.iter().enumerate() {
+                    if fa as usize == a {
+                        best[h * k..(h + 1) * k].copy_from_slice(&q[h * k..(h + 1) * k]);
+                        arg[h * k..(h + 1) * k].fill(a as u32);
+                    }
+                }
+            } else if a == 0 {
                 best[..hx].copy_from_slice(&q[..hx]);
                 arg[..hx].fill(0);
             } else {
@@ -218,6 +239,143 @@ impl Level<'_> {
                 }
             }
         }
+    }
+
+    /// Sweep the level from `cur` until the change falls below the tolerance, then a Jacobi
+    /// pass (residual `max |V - T V|`, greedy or `fixed` actions into `arg`, `qsum` filled).
+    /// `fixed` (one action per row and `s_H`) evaluates that policy. Returns `(sweeps,
+    /// residual)`.
+    fn solve(
+        &self,
+        cur: &mut [f64],
+        arg: &mut [u32],
+        fixed: Option<&[u32]>,
+        opts: &MdpOptions,
+        interrupt: &dyn Fn() -> bool,
+        qsum: Option<&mut [f64]>,
+    ) -> Result<(usize, f64)> {
+        let (hx, sr) = (self.hx(), self.sr);
+        let slots = self.slots();
+        let rows = self.live.len() * sr;
+        let mut ycur = vec![0.0; rows * slots * hx];
+        ycur.par_chunks_mut(slots * hx)
+            .zip(cur.par_chunks(hx))
+            .enumerate()
+            .for_each(|(row, (y, v))| self.refresh_y(row / sr, v, y));
+        let mut yprev = ycur.clone();
+        let mut sweeps = 0;
+        while sweeps < opts.max_iterations {
+            if sweeps % 4 == 3 && interrupt() {
+                return Err(CoreError::Interrupted);
+            }
+            yprev.copy_from_slice(&ycur);
+            let dir = sweeps % 2 == 0;
+            let residual = self.sweep(cur, arg, &mut ycur, &yprev, fixed, dir, INNER, opts, None);
+            sweeps += 1;
+            if residual < opts.tolerance {
+                break;
+            }
+        }
+        // The Jacobi pass reads the fresh Y of every row.
+        yprev.copy_from_slice(&ycur);
+        let r_j = self.sweep(cur, arg, &mut ycur, &yprev, fixed, true, 0, opts, qsum);
+        Ok((sweeps, r_j))
+    }
+
+    /// One sweep; `local` iterates each robot state on its own up to that many times (0:
+    /// the Jacobi pass, which evaluates T V from the previous values). Returns max |change|
+    /// (the Jacobi pass: max |V - T V|).
+    #[allow(clippy::too_many_arguments)]
+    fn sweep(
+        &self,
+        cur: &mut [f64],
+        arg: &mut [u32],
+        ycur: &mut [f64],
+        yprev: &[f64],
+        fixed: Option<&[u32]>,
+        forward: bool,
+        local: usize,
+        opts: &MdpOptions,
+        qsum: Option<&mut [f64]>,
+    ) -> f64 {
+        let (hx, sh, nar) = (self.hx(), self.sh, self.nar);
+        let slots = self.slots();
+        let jacobi = local == 0;
+        let want_q = qsum.is_some();
+        let blocks = cur.len().div_ceil(BLOCK * hx);
+        let mut dummy = vec![0.0; blocks];
+        let (qbuf, qchunk): (&mut [f64], usize) = match qsum {
+            Some(q) => (q, BLOCK * sh * nar),
+            None => (&mut dummy, 1),
+        };
+        cur.par_chunks_mut(BLOCK * hx)
+            .zip(arg.par_chunks_mut(BLOCK * hx))
+            .zip(ycur.par_chunks_mut(BLOCK * slots * hx))
+            .zip(qbuf.par_chunks_mut(qchunk))
+            .enumerate()
+            .map(|(bi, (((vals, acts), ys), qpart))| {
+                let (mut best, mut q) = (vec![0.0; hx], vec![0.0; hx]);
+                let mut res: f64 = 0.0;
+                let n_rows = vals.len() / hx;
+                let own_lo = bi * BLOCK * slots * hx;
+                for i in 0..n_rows {
+                    let row = if forward { i } else { n_rows - 1 - i };
+                    let gr = bi * BLOCK + row;
+                    let (le, r) = (gr / self.sr, gr % self.sr);
+                    let fx = fixed.map(|f| &f[gr * sh..(gr + 1) * sh]);
+                    let start: Vec<f64> = vals[row * hx..(row + 1) * hx].to_vec();
+                    for it in 0..local.max(1) {
+                        let own: &[f64] = if jacobi { &[] } else { ys };
+                        let qs = if want_q {
+                            Some(&mut qpart[row * sh * nar..(row + 1) * sh * nar])
+                        } else {
+                            None
+                        };
+                        self.backup(
+                            le,
+                            r,
+                            Reads {
+                                own,
+                                own_lo,
+                                prev: yprev,
+                            },
+                            fx,
+                            &mut best,
+                            &mut acts[row * hx..(row + 1) * hx],
+                            &mut q,
+                            qs,
+                        );
+                        let v = &mut vals[row * hx..(row + 1) * hx];
+                        let mut change: f64 = 0.0;
+                        for j in 0..hx {
+                            // Both are >= the fixed point: the smaller keeps the iteration
+                            // monotone under rounding.
+                            let nv = v[j].min(best[j]);
+                            change = change.max((v[j] - nv).abs());
+                            if jacobi {
+                                res = res.max((v[j] - best[j]).abs());
+                            }
+                            v[j] = nv;
+                        }
+                        if jacobi {
+                            break;
+                        }
+                        let yrow = &mut ys[row * slots * hx..(row + 1) * slots * hx];
+                        self.refresh_y(le, v, yrow);
+                        if change < 0.25 * opts.tolerance || it + 1 >= local {
+                            break;
+                        }
+                    }
+                    if !jacobi {
+                        let v = &vals[row * hx..(row + 1) * hx];
+                        for j in 0..hx {
+                            res = res.max((start[j] - v[j]).abs());
+                        }
+                    }
+                }
+                res
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Recompute the same-level `Y` of one row from its values `v` (`S_H * K`).
@@ -320,6 +478,24 @@ pub fn solve(
         }
     }
     let reach = t.reachable_progress();
+    // The observation-only policy's value: 0 at terminal progress, the trivial bound
+    // min(0, r_min) / (1 - gamma) where progress is unreachable (never sampled).
+    let mut lower = opts.observation_policy.then(|| {
+        let floor = if gamma < 1.0 {
+            t.reward_range().0.min(0.0) / (1.0 - gamma)
+        } else {
+            f64::NEG_INFINITY
+        };
+        let mut v = vec![0.0; m.num_states()];
+        for e in (0..se).filter(|&e| !t.env_terminal(e)) {
+            v[e * stride..(e + 1) * stride].fill(floor);
+        }
+        Lower {
+            values: v,
+            policy: vec![0u32; m.num_states()],
+            eps: vec![0.0; se],
+        }
+    });
     let mut eps_of = vec![0.0f64; se];
     let (mut total_sweeps, mut max_residual) = (0usize, 0.0f64);
     for (li, level) in levels.iter().enumerate() {
@@ -390,23 +566,10 @@ pub fn solve(
                 }
             }
         }
-        let n_next = next_env.len();
-        let mut ynext = vec![Vec::new(); n_chain * neh * n_next];
-        for (cid, &cp) in level_pos.iter().enumerate() {
-            if cp == usize::MAX {
-                continue;
-            }
-            for eps in 0..neh {
-                for (j, &e2) in next_env.iter().enumerate() {
-                    let src = &values[e2 * stride..(e2 + 1) * stride];
-                    let mut y = vec![0.0; stride];
-                    y.par_chunks_mut(hx)
-                        .zip(src.par_chunks(hx))
-                        .for_each(|(o, v)| chains[cid].apply(eps, v, o));
-                    ynext[(cp * neh + eps) * n_next + j] = y;
-                }
-            }
-        }
+        let next = NextLevels {
+            level_pos: &level_pos,
+            next_env: &next_env,
+        };
         let lv = Level {
             m,
             k,
@@ -419,120 +582,32 @@ pub fn solve(
             live: live.clone(),
             chains: &chains,
             chain_of: &chain_of,
-            level_pos,
+            level_pos: level_pos.clone(),
             n_chain,
-            env,
-            ynext,
-            n_next,
+            env: env.clone(),
+            ynext: next.ys(&chains, &values, stride, hx, neh),
+            n_next: next_env.len(),
             prox_t: &prox_t,
             runs: &runs,
         };
-        let rows = live.len() * sr;
-        let slots = lv.slots();
-        let mut cur: Vec<f64> = live
-            .iter()
-            .flat_map(|&e| values[e * stride..(e + 1) * stride].iter().copied())
-            .collect();
-        let mut arg = vec![0u32; cur.len()];
-        let mut ycur = vec![0.0; rows * slots * hx];
-        ycur.par_chunks_mut(slots * hx)
-            .zip(cur.par_chunks(hx))
-            .enumerate()
-            .for_each(|(row, (y, v))| lv.refresh_y(row / sr, v, y));
-        let mut yprev = ycur.clone();
-        // One sweep over the level; `local` iterates each robot state on its own, `jacobi`
-        // evaluates T V without updating (the check pass). Returns max |change|.
-        let sweep = |cur: &mut [f64],
-                     arg: &mut [u32],
-                     ycur: &mut [f64],
-                     yprev: &[f64],
-                     forward: bool,
-                     local: usize,
-                     jacobi: bool|
-         -> f64 {
-            cur.par_chunks_mut(BLOCK * hx)
-                .zip(arg.par_chunks_mut(BLOCK * hx))
-                .zip(ycur.par_chunks_mut(BLOCK * slots * hx))
-                .enumerate()
-                .map(|(bi, ((vals, acts), ys))| {
-                    let (mut best, mut q) = (vec![0.0; hx], vec![0.0; hx]);
-                    let mut res: f64 = 0.0;
-                    let n_rows = vals.len() / hx;
-                    let own_lo = bi * BLOCK * slots * hx;
-                    for i in 0..n_rows {
-                        let row = if forward { i } else { n_rows - 1 - i };
-                        let gr = bi * BLOCK + row;
-                        let (le, r) = (gr / sr, gr % sr);
-                        let start: Vec<f64> = vals[row * hx..(row + 1) * hx].to_vec();
-                        for it in 0..local.max(1) {
-                            let own: &[f64] = if jacobi { &[] } else { ys };
-                            lv.backup(
-                                le,
-                                r,
-                                Reads {
-                                    own,
-                                    own_lo,
-                                    prev: yprev,
-                                },
-                                &mut best,
-                                &mut acts[row * hx..(row + 1) * hx],
-                                &mut q,
-                            );
-                            let v = &mut vals[row * hx..(row + 1) * hx];
-                            let mut change: f64 = 0.0;
-                            for j in 0..hx {
-                                // Both are >= V*: the smaller keeps the iteration monotone
-                                // under rounding.
-                                let nv = v[j].min(best[j]);
-                                change = change.max((v[j] - nv).abs());
-                                if jacobi {
-                                    res = res.max((v[j] - best[j]).abs());
-                                }
-                                v[j] = nv;
-                            }
-                            if jacobi {
-                                break;
-                            }
-                            let yrow = &mut ys[row * slots * hx..(row + 1) * slots * hx];
-                            lv.refresh_y(le, v, yrow);
-                            if change < 0.25 * opts.tolerance || it + 1 >= local {
-                                break;
-                            }
-                        }
-                        if !jacobi {
-                            let v = &vals[row * hx..(row + 1) * hx];
-                            for j in 0..hx {
-                                res = res.max((start[j] - v[j]).abs());
-                            }
-                        }
-                    }
-                    res
-                })
-                .reduce(|| 0.0, f64::max)
+        let gather = |src: &[f64]| -> Vec<f64> {
+            live.iter()
+                .flat_map(|&e| src[e * stride..(e + 1) * stride].iter().copied())
+                .collect()
         };
-        let mut sweeps = 0;
-        while sweeps < opts.max_iterations {
-            if sweeps % 4 == 3 && interrupt() {
-                return Err(CoreError::Interrupted);
-            }
-            yprev.copy_from_slice(&ycur);
-            let residual = sweep(
-                &mut cur,
-                &mut arg,
-                &mut ycur,
-                &yprev,
-                sweeps % 2 == 0,
-                INNER,
-                false,
-            );
-            sweeps += 1;
-            if residual < opts.tolerance {
-                break;
-            }
-        }
-        // The Jacobi pass reads the fresh Y of every row.
-        yprev.copy_from_slice(&ycur);
-        let r_j = sweep(&mut cur, &mut arg, &mut ycur, &yprev, true, 1, true);
+        let mut cur = gather(&values);
+        let mut arg = vec![0u32; cur.len()];
+        let mut qsum = opts
+            .observation_policy
+            .then(|| vec![0.0; live.len() * sr * sh * nar]);
+        let (sweeps, r_j) = lv.solve(
+            &mut cur,
+            &mut arg,
+            None,
+            opts,
+            interrupt,
+            qsum.as_deref_mut(),
+        )?;
         total_sweeps += sweeps + 1;
         max_residual = max_residual.max(r_j);
         let succ_eps = next_env.iter().map(|&e2| eps_of[e2]).fold(0.0, f64::max);
@@ -547,6 +622,59 @@ pub fn solve(
             policy[e * stride..(e + 1) * stride]
                 .copy_from_slice(&arg[i * stride..(i + 1) * stride]);
             eps_of[e] = level_eps;
+        }
+        if let (Some(qs), Some(low)) = (qsum, lower.as_mut()) {
+            // The observation-only policy: the best action on average over the intents.
+            let pi0: Vec<u32> = qs
+                .chunks_exact(nar)
+                .map(|row| {
+                    let mut b = 0;
+                    for a in 1..nar {
+                        if row[a] > row[b] {
+                            b = a;
+                        }
+                    }
+                    b as u32
+                })
+                .collect();
+            let lv0 = Level {
+                ynext: next.ys(&chains, &low.values, stride, hx, neh),
+                ..lv
+            };
+            let mut lcur = cur.clone();
+            let mut larg = vec![0u32; lcur.len()];
+            // A default-policy value needs less precision than the upper bound: ten times
+            // the tolerance (its error is subtracted, so it stays a lower bound).
+            let eval_opts = MdpOptions {
+                tolerance: 10.0 * opts.tolerance,
+                ..*opts
+            };
+            let (s0, r0) = lv0.solve(
+                &mut lcur,
+                &mut larg,
+                Some(&pi0),
+                &eval_opts,
+                interrupt,
+                None,
+            )?;
+            total_sweeps += s0 + 1;
+            let succ = next_env.iter().map(|&e2| low.eps[e2]).fold(0.0, f64::max);
+            let eps0 = if gamma < 1.0 {
+                r0 / (1.0 - gamma) + succ
+            } else {
+                f64::INFINITY
+            };
+            for (i, &e) in live.iter().enumerate() {
+                let (lo, hi) = (e * stride, (e + 1) * stride);
+                for (dst, &v) in low.values[lo..hi]
+                    .iter_mut()
+                    .zip(&lcur[i * stride..(i + 1) * stride])
+                {
+                    *dst = v - eps0;
+                }
+                low.policy[lo..hi].copy_from_slice(&larg[i * stride..(i + 1) * stride]);
+                low.eps[e] = eps0;
+            }
         }
         report(LevelReport {
             done: li + 1,
@@ -563,5 +691,54 @@ pub fn solve(
         residual: max_residual,
         error_bound,
         one_sided: true,
+        lower: lower.map(|l| ObservationPolicy {
+            values: l.values,
+            policy: l.policy,
+        }),
     })
+}
+
+/// The lower bound under construction.
+struct Lower {
+    values: Vec<f64>,
+    policy: Vec<u32>,
+    eps: Vec<f64>,
+}
+
+/// The finished successor levels of a level, and the chains it uses.
+struct NextLevels<'a> {
+    level_pos: &'a [usize],
+    next_env: &'a [usize],
+}
+
+impl NextLevels<'_> {
+    /// `Y = P^eps V(., ., e')` of every successor level from `src`, per (chain, event).
+    fn ys(
+        &self,
+        chains: &[Chain],
+        src: &[f64],
+        stride: usize,
+        hx: usize,
+        neh: usize,
+    ) -> Vec<Vec<f64>> {
+        let n_chain = self.level_pos.iter().filter(|&&c| c != usize::MAX).count();
+        let n_next = self.next_env.len();
+        let mut out = vec![Vec::new(); n_chain * neh * n_next];
+        for (cid, &cp) in self.level_pos.iter().enumerate() {
+            if cp == usize::MAX {
+                continue;
+            }
+            for eps in 0..neh {
+                for (j, &e2) in self.next_env.iter().enumerate() {
+                    let v = &src[e2 * stride..(e2 + 1) * stride];
+                    let mut y = vec![0.0; stride];
+                    y.par_chunks_mut(hx)
+                        .zip(v.par_chunks(hx))
+                        .for_each(|(o, v)| chains[cid].apply(eps, v, o));
+                    out[(cp * neh + eps) * n_next + j] = y;
+                }
+            }
+        }
+        out
+    }
 }

@@ -211,6 +211,7 @@ fn structured_mdp_equals_table_value_iteration_and_bounds_from_above() {
     let tight = MdpOptions {
         tolerance: 1e-12,
         max_iterations: 100_000,
+        ..Default::default()
     };
     let table = value_iteration_table(&m, &tight, &|| false).unwrap();
     let ours = value_iteration(&m, &tight, &|| false).unwrap();
@@ -223,6 +224,7 @@ fn structured_mdp_equals_table_value_iteration_and_bounds_from_above() {
     let loose = MdpOptions {
         tolerance: 10.0,
         max_iterations: 1,
+        ..Default::default()
     };
     let early = solve_mdp(&m, &loose, &|| false, &mut |_| {}).unwrap();
     for s in 0..m.num_states() {
@@ -296,4 +298,68 @@ fn sizes_that_do_not_fit_are_refused() {
     let m = model();
     let err = ExactBelief::new(&m, 1_000, vec![0.5, 0.5]).unwrap_err();
     assert!(err.to_string().contains("observed"), "{err}");
+}
+
+/// The value of a fixed policy by iterating its Bellman equation over the flattened model.
+fn policy_value(m: &RobotPomdp, policy: &[u32]) -> Vec<f64> {
+    let n = m.num_states();
+    let mut v = vec![0.0; n];
+    let mut row = Vec::new();
+    for _ in 0..5000 {
+        let mut next = vec![0.0; n];
+        for s in 0..n {
+            if m.is_terminal(s as u64) {
+                continue;
+            }
+            let a = policy[s] as usize;
+            m.transitions(s as u64, a, &mut row);
+            next[s] = m.reward(s as u64, a)
+                + 0.9 * row.iter().map(|&(s2, p)| p * v[s2 as usize]).sum::<f64>();
+        }
+        v = next;
+    }
+    v
+}
+
+#[test]
+fn observation_policy_bounds_the_optimum_from_below_and_ignores_the_intent() {
+    let m = model();
+    let opts = MdpOptions {
+        tolerance: 1e-12,
+        max_iterations: 100_000,
+        observation_policy: true,
+    };
+    let sol = solve_mdp(&m, &opts, &|| false, &mut |_| {}).unwrap();
+    let low = sol.lower.as_ref().expect("asked for");
+    let vstar = value_iteration_table(&m, &opts, &|| false).unwrap().values;
+    let exact = policy_value(&m, &low.policy);
+    let k = m.num_latent();
+    for s in 0..m.num_states() {
+        assert!(low.values[s] <= vstar[s] + 1e-9, "state {s}");
+        assert!(
+            low.values[s] <= exact[s] + 1e-9,
+            "state {s}: not below the policy's value"
+        );
+        assert!(
+            (low.values[s] - exact[s]).abs() < 1e-6,
+            "state {s}: tight at 1e-12"
+        );
+        assert_eq!(
+            low.policy[s],
+            low.policy[s - s % k],
+            "state {s}: acts on the intent"
+        );
+    }
+    // A loose evaluation is still below the policy's value (the error bound is subtracted).
+    let loose = MdpOptions {
+        tolerance: 1.0,
+        max_iterations: 2,
+        observation_policy: true,
+    };
+    let early = solve_mdp(&m, &loose, &|| false, &mut |_| {}).unwrap();
+    let el = early.lower.unwrap();
+    let exact = policy_value(&m, &el.policy);
+    for (s, (v, x)) in el.values.iter().zip(&exact).enumerate() {
+        assert!(*v <= x + 1e-9, "state {s}");
+    }
 }
