@@ -131,6 +131,59 @@ reproduce_table_4_3 = _nonparametric_command(
     "Thesis Table 4.3: MaxEnt IRL and iAMM learning (Unsup / Semi-Sup / Hybrid) on the Highway.")
 
 
+# --- reproduce table-5.1 / table-5.2 ---------------------------------------------------
+def _closed_loop_command(name: str, module: str, domain: str, doc: str):
+    """Register ``adacorl reproduce <name>`` (Tables 5.1 and 5.2 share their options)."""
+
+    def command(
+        size: str = typer.Option("full", help="Task size: full (the thesis's) or small."),
+        models: int = typer.Option(10, help="Models learned per approach (best test error kept)."),
+        episodes: int = typer.Option(32, help="Closed-loop episodes per approach."),
+        budget: float = typer.Option(0.3, help="Seconds a decision (0: use --max-trials)."),
+        max_trials: int = typer.Option(0, help="Trials a decision (0: no cap); with --budget 0 "
+                                       "the table does not depend on the machine."),
+        K: int = typer.Option(500, "--K", help="R-DESPOT scenarios."),
+        approaches: str = typer.Option(",".join(_APPROACHES), help="Comma-separated approaches."),
+        workers: int = typer.Option(0, help="Episode processes (0: every core)."),
+        seed: int = typer.Option(0, help="Master seed."),
+        out: Path = typer.Option(Path(f"results/{name}"), help="Run folder (resumed if present)."),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    ) -> None:
+        import importlib
+
+        from .errors import AdacorlError
+        from .experiments.closed_loop import Config
+
+        try:
+            config = Config(domain=domain, size=size, n_models=models, episodes=episodes,
+                            budget=budget or None, max_trials=max_trials or None, K=K,
+                            approaches=tuple(a.strip() for a in approaches.split(",")
+                                             if a.strip()),
+                            workers=workers, seed=seed)
+        except AdacorlError as exc:
+            from rich.console import Console
+
+            Console().print(f"[red]error:[/red] {exc}")
+            raise typer.Exit(2) from None
+        mod = importlib.import_module(f".experiments.{module}", __package__)
+        _report(lambda: mod.run(config, out=out, verbose=0 if quiet else 1), out)
+
+    command.__name__ = command.__qualname__ = f"reproduce_{module}"
+    command.__doc__ = doc
+    return reproduce_app.command(name)(command)
+
+
+_APPROACHES = ("Hand-crafted", "Supervised", "Hybrid-A", "Hybrid-B")
+reproduce_table_5_1 = _closed_loop_command(
+    "table-5.1", "table_5_1", "shared_workspace",
+    "Thesis Table 5.1: human models (hand-crafted, supervised, hybrid) in closed loop, "
+    "shared workspace.")
+reproduce_table_5_2 = _closed_loop_command(
+    "table-5.2", "table_5_2", "handover",
+    "Thesis Table 5.2: human models (hand-crafted, supervised, hybrid) in closed loop, "
+    "handover task.")
+
+
 def main() -> None:  # entry point of the `adacorl` script
     app()
 

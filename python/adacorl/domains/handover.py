@@ -66,10 +66,12 @@ HELD_OUT_RECIPE = ((0, 0, 0, 0, 1), (0, 0, 0, 1, 0), (0, 0, 0, 0, 1), _ANY_CABIN
 
 
 def _handover_human() -> SandwichTask:
-    # Cabinets take 8-14 steps, cooking 16-24; five sandwiches make a trace of ~200 steps.
+    # Fetching takes 10-16 steps, cooking 6-10: the handover window at a stove is short, so
+    # the robot has to be there when the human arrives. Seven sandwiches make a trace of
+    # ~200 steps.
     return SandwichTask(width=4, height=4, stations=_STATIONS, recipe=FULL_RECIPE,
-                        finishing=(3, 4), n_sandwiches=5,
-                        durations=((8, 14), (8, 14), (8, 14), (16, 24), (16, 24)))
+                        finishing=(3, 4), n_sandwiches=7,
+                        durations=((10, 16), (10, 16), (10, 16), (6, 10), (6, 10)))
 
 
 @dataclass(frozen=True)
