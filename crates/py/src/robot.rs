@@ -5,7 +5,7 @@ use crate::errors::core;
 use crate::planning::PyPomdp;
 use crate::task::PyFactoredTask;
 use adacorl_core::planning::Pomdp;
-use adacorl_core::robot::{HumanAmm, ObservedMap, RobotPomdp};
+use adacorl_core::robot::{HumanAmm, ObservedMap, Responses, RobotPomdp};
 use adacorl_core::CoreError;
 use numpy::{PyReadonlyArray1, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -74,23 +74,29 @@ impl PyRobotPomdp {
     /// Compile the robot POMDP of `task` with the AMM `(b_x, T_x, pi)` (full shapes) and
     /// the optional `g` table.
     #[new]
-    #[pyo3(signature = (task, b_x, t_x, pi, g=None))]
+    #[pyo3(signature = (task, b_x, t_x, pi, g=None, responses=None))]
     fn new(
         task: &PyFactoredTask,
         b_x: PyReadonlyArray1<'_, f64>,
         t_x: PyReadonlyArray4<'_, f64>,
         pi: PyReadonlyArray3<'_, f64>,
         g: Option<PyReadonlyArray3<'_, u32>>,
+        responses: Option<(Vec<bool>, f64, f64, f64)>,
     ) -> PyResult<PyClassInitializer<Self>> {
         let human = human_amm(&b_x, &t_x, &pi)?;
         let g = g
             .map(|g| observed_map(&g, &task.inner, human.num_states()))
             .transpose()?;
-        let robot = Arc::new(core(RobotPomdp::new(
-            task.inner.clone(),
-            Arc::new(human),
-            g,
-        ))?);
+        let mut model = core(RobotPomdp::new(task.inner.clone(), Arc::new(human), g))?;
+        if let Some((asks, p_r, p_t, p_a)) = responses {
+            model = core(model.with_responses(Responses {
+                asks,
+                p_r,
+                p_t,
+                p_a,
+            }))?;
+        }
+        let robot = Arc::new(model);
         let inner: Arc<dyn Pomdp> = robot.clone();
         Ok(PyClassInitializer::from(PyPomdp { inner }).add_subclass(PyRobotPomdp { robot }))
     }
@@ -104,6 +110,24 @@ impl PyRobotPomdp {
     #[getter]
     fn num_latent(&self) -> usize {
         self.robot.num_latent()
+    }
+    /// Whether observations carry the human's communication (`observed * (K + 1) + said`).
+    #[getter]
+    fn hears(&self) -> bool {
+        self.robot.responses().is_some()
+    }
+    /// The observation of task state `observed` after the human said `said` (None: nothing).
+    #[pyo3(signature = (observed, said=None))]
+    fn observation(&self, observed: u64, said: Option<usize>) -> PyResult<u64> {
+        if let Some(x) = said {
+            if x >= self.robot.num_latent() {
+                return err(CoreError::data(
+                    "said",
+                    format!("intent {x} is outside 0..{}", self.robot.num_latent()),
+                ));
+            }
+        }
+        Ok(self.robot.observe(observed, said.map_or(0, |x| x + 1)))
     }
     /// `s_A = g(s, a_R)` for the human state `h`, progress `e` and robot action `a_R`.
     fn observed_human(

@@ -6,7 +6,9 @@ use crate::planning::PyDespot;
 use crate::robot::{human_amm, observed_map, PyRobotPomdp};
 use crate::task::PyFactoredTask;
 use adacorl_core::robot::{HumanAmm, ObservedMap};
-use adacorl_core::sim::{self, AmmHuman, IntentHuman, IntentSpec, SimHuman, WorldOptions};
+use adacorl_core::sim::{
+    self, AmmHuman, Effect, IntentHuman, IntentSpec, SimHuman, Talk, World, WorldOptions,
+};
 use adacorl_core::CoreError;
 use numpy::{
     IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4,
@@ -26,7 +28,7 @@ fn interrupted() -> bool {
 
 #[derive(Clone)]
 enum Proto {
-    Amm(Arc<HumanAmm>),
+    Amm(Arc<HumanAmm>, Option<Talk>),
     Intent(IntentHuman),
 }
 
@@ -39,7 +41,16 @@ pub struct PySimHuman {
 impl PySimHuman {
     fn make(&self) -> Box<dyn SimHuman> {
         match &self.proto {
-            Proto::Amm(a) => Box::new(AmmHuman::new(a.clone())),
+            Proto::Amm(a, talk) => {
+                let h = AmmHuman::new(a.clone());
+                match talk {
+                    // Checked when the prototype was made.
+                    Some(t) => {
+                        Box::new(h.with_talk(*t).unwrap_or_else(|_| AmmHuman::new(a.clone())))
+                    }
+                    None => Box::new(h),
+                }
+            }
             Proto::Intent(h) => Box::new(h.clone()),
         }
     }
@@ -56,24 +67,54 @@ impl PySimHuman {
     #[getter]
     fn kind(&self) -> &'static str {
         match self.proto {
-            Proto::Amm(_) => "amm",
+            Proto::Amm(..) => "amm",
             Proto::Intent(_) => "intent",
         }
     }
 }
 
+fn talk_of(talk: Option<(f64, f64, f64)>) -> Option<Talk> {
+    talk.map(|(p_r, p_t, p_a)| Talk { p_r, p_t, p_a })
+}
+
 #[pyfunction]
+#[pyo3(signature = (b_x, t_x, pi, talk=None))]
 fn amm_human(
     b_x: PyReadonlyArray1<'_, f64>,
     t_x: PyReadonlyArray4<'_, f64>,
     pi: PyReadonlyArray3<'_, f64>,
+    talk: Option<(f64, f64, f64)>,
 ) -> PyResult<PySimHuman> {
+    let amm = Arc::new(human_amm(&b_x, &t_x, &pi)?);
+    let talk = talk_of(talk);
+    if let Some(t) = talk {
+        core(AmmHuman::new(amm.clone()).with_talk(t))?;
+    }
     Ok(PySimHuman {
-        proto: Proto::Amm(Arc::new(human_amm(&b_x, &t_x, &pi)?)),
+        proto: Proto::Amm(amm, talk),
     })
 }
 
+/// One context's effect: `(kind, target, when, avoid, p)` with kind "none", "redirect" or
+/// "avoid".
+type EffectIn = (String, usize, Vec<bool>, Vec<bool>, f64);
+
+fn effect_of(e: EffectIn) -> PyResult<Effect> {
+    let (kind, target, when, avoid, p) = e;
+    match kind.as_str() {
+        "none" => Ok(Effect::None),
+        "redirect" => Ok(Effect::Redirect { target, when, p }),
+        "avoid" => Ok(Effect::Avoid { avoid, p }),
+        other => err(CoreError::model(
+            "effects",
+            format!("unknown kind {other:?} (none, redirect, avoid)"),
+        )),
+    }
+}
+
 #[pyfunction]
+#[pyo3(signature = (pi, b_x, landmark, duration, next, counts, effects=None, talk=None))]
+#[allow(clippy::too_many_arguments)]
 fn intent_human(
     pi: PyReadonlyArray3<'_, f64>,
     b_x: PyReadonlyArray1<'_, f64>,
@@ -81,6 +122,8 @@ fn intent_human(
     duration: PyReadonlyArray2<'_, u32>,
     next: PyReadonlyArray2<'_, f64>,
     counts: PyReadonlyArray1<'_, bool>,
+    effects: Option<Vec<EffectIn>>,
+    talk: Option<(f64, f64, f64)>,
 ) -> PyResult<PySimHuman> {
     let ps = pi.shape();
     if duration.shape()[1] != 2 {
@@ -98,6 +141,12 @@ fn intent_human(
         duration: (0..d.shape()[0]).map(|i| (d[[i, 0]], d[[i, 1]])).collect(),
         next: next.as_array().iter().copied().collect(),
         counts: counts.as_array().to_vec(),
+        contexts: effects.as_ref().map_or(1, |e| e.len()),
+        effects: match effects {
+            Some(e) => e.into_iter().map(effect_of).collect::<PyResult<Vec<_>>>()?,
+            None => vec![Effect::None],
+        },
+        talk: talk_of(talk),
     };
     Ok(PySimHuman {
         proto: Proto::Intent(core(IntentHuman::new(spec))?),
@@ -143,7 +192,7 @@ fn run_world<'py>(
     g: Option<PyReadonlyArray3<'py, u32>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let robot = model.get().robot.clone();
-    let mut h = human.make();
+    let h = human.make();
     let g = human_map(robot.task(), h.as_ref(), g)?;
     let opts = WorldOptions {
         max_steps,
@@ -153,9 +202,7 @@ fn run_world<'py>(
     };
     let mut planner = planner.borrow_mut();
     let p = &mut planner.inner;
-    let rec = core(
-        py.allow_threads(|| sim::run_episode(&robot, p, h.as_mut(), &g, &opts, &interrupted)),
-    )?;
+    let rec = core(py.allow_threads(|| sim::run_episode(&robot, p, h, &g, &opts, &interrupted)))?;
     let d = PyDict::new(py);
     d.set_item("human", rec.human.into_pyarray(py))?;
     d.set_item("robot", rec.robot.into_pyarray(py))?;
@@ -167,6 +214,7 @@ fn run_world<'py>(
     d.set_item("robot_executed", rec.robot_executed.into_pyarray(py))?;
     d.set_item("reward", rec.reward.into_pyarray(py))?;
     d.set_item("safety_stop", rec.safety_stop.into_pyarray(py))?;
+    d.set_item("said", rec.said.into_pyarray(py))?;
     d.set_item("belief_reset", rec.belief_reset.into_pyarray(py))?;
     d.set_item("trials", rec.trials.into_pyarray(py))?;
     d.set_item("gap", rec.gap.into_pyarray(py))?;
@@ -211,7 +259,75 @@ fn human_traces<'py>(
     ))
 }
 
+/// The world, one step at a time (`adacorl.sim.World`).
+#[pyclass(name = "World", module = "adacorl._core")]
+pub struct PyWorld {
+    inner: World,
+}
+
+#[pymethods]
+impl PyWorld {
+    #[new]
+    #[pyo3(signature = (task, human, seed, safety_stop=true, asks=None, g=None))]
+    fn new(
+        task: &PyFactoredTask,
+        human: &PySimHuman,
+        seed: u64,
+        safety_stop: bool,
+        asks: Option<Vec<bool>>,
+        g: Option<PyReadonlyArray3<'_, u32>>,
+    ) -> PyResult<Self> {
+        let h = human.make();
+        let g = human_map(&task.inner, h.as_ref(), g)?;
+        let w = World::new(
+            task.inner.clone(),
+            h,
+            g,
+            safety_stop,
+            asks.unwrap_or_default(),
+            seed,
+        );
+        Ok(PyWorld { inner: core(w)? })
+    }
+    /// `(s_H, s_R, s_E)`.
+    #[getter]
+    fn state(&self) -> (usize, usize, usize) {
+        self.inner.state()
+    }
+    /// The task state's joint index.
+    #[getter]
+    fn observed(&self) -> u64 {
+        self.inner.observed()
+    }
+    #[getter]
+    fn latent(&self) -> usize {
+        self.inner.latent()
+    }
+    #[getter]
+    fn done(&self) -> bool {
+        self.inner.done()
+    }
+    #[getter]
+    fn stop_engaged(&self) -> bool {
+        self.inner.stop_engaged()
+    }
+    /// Execute `action`: `(executed, stopped, human_action, said or None, reward, terminal)`.
+    #[allow(clippy::type_complexity)]
+    fn step(&mut self, action: usize) -> PyResult<(usize, bool, usize, Option<usize>, f64, bool)> {
+        let o = core(self.inner.step(action))?;
+        Ok((
+            o.executed,
+            o.stopped,
+            o.human_action,
+            o.said,
+            o.reward,
+            o.terminal,
+        ))
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyWorld>()?;
     m.add_class::<PySimHuman>()?;
     m.add_function(wrap_pyfunction!(amm_human, m)?)?;
     m.add_function(wrap_pyfunction!(intent_human, m)?)?;

@@ -23,7 +23,8 @@ class EpisodeRecord:
     latent state when acting) have ``steps + 1`` entries and ``belief`` has shape
     ``(steps + 1, K)`` (the robot's belief over ``x_H`` before each step); the others have
     ``steps``: ``human_action``, ``robot_action`` (planned), ``robot_executed`` (what the
-    robot did: its no-op under the safety stop), ``reward``, ``safety_stop``,
+    robot did: its no-op under the safety stop), ``reward``, ``safety_stop``, ``said`` (the
+    intent the human named after the step, -1 for nothing),
     ``belief_reset`` (the observation was impossible under the robot's model), and per
     decision ``trials``, ``gap``, ``decision_s``, ``reused_tree``.
     """
@@ -38,6 +39,7 @@ class EpisodeRecord:
     robot_executed: np.ndarray
     reward: np.ndarray
     safety_stop: np.ndarray
+    said: np.ndarray
     belief_reset: np.ndarray
     trials: np.ndarray
     gap: np.ndarray
@@ -79,7 +81,8 @@ class EpisodeRecord:
         }
         for name, kind in (("human_action", pa.int32()), ("robot_action", pa.int32()),
                            ("robot_executed", pa.int32()), ("reward", pa.float64()),
-                           ("safety_stop", pa.bool_()), ("belief_reset", pa.bool_()),
+                           ("safety_stop", pa.bool_()), ("said", pa.int32()),
+                           ("belief_reset", pa.bool_()),
                            ("trials", pa.int64()), ("gap", pa.float64()),
                            ("decision_s", pa.float64()), ("reused_tree", pa.bool_())):
             cols[name] = pad(getattr(self, name), kind)

@@ -940,14 +940,17 @@ mod tests {
             0.0,
             "no history, no margin"
         );
-        for _ in 0..5 {
+        for _ in 0..4 {
             p.plan(&b, &|| false).unwrap();
         }
+        // The margin of a decision comes from the overruns recorded before it.
+        let before: Vec<f64> = p.overruns.iter().copied().collect();
+        p.plan(&b, &|| false).unwrap();
         let st = p.last_stats().unwrap();
         // With fewer than 511 decisions the margin is the largest recorded overrun, never
         // more than half the budget.
-        let worst = p.overruns.iter().copied().fold(0.0, f64::max);
-        assert!(!p.overruns.is_empty());
+        let worst = before.iter().copied().fold(0.0, f64::max);
+        assert!(!before.is_empty());
         assert!(
             st.margin_s == worst.min(0.5 * budget),
             "{st:?} {:?}",

@@ -216,3 +216,77 @@ mod tests {
         assert_eq!(ObservedMap::identity(4).get(3, 2, 7), 2);
     }
 }
+
+/// The human's communication as the robot observes it (thesis Sec. 6.8): after a step, the
+/// human says "I am going to <intent>" or nothing. Asked (the robot's action was an ask), it
+/// answers with probability `p_r` (responsivity); unasked, it tells with probability `p_a`;
+/// what it says is its new intent with probability `p_t` (truthfulness), else one of the
+/// other intents uniformly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Responses {
+    /// Which robot actions ask, shape `(A_R,)`.
+    pub asks: Vec<bool>,
+    pub p_r: f64,
+    pub p_t: f64,
+    pub p_a: f64,
+}
+
+impl Responses {
+    pub fn validate(&self, num_actions: usize, k: usize) -> Result<()> {
+        if self.asks.len() != num_actions {
+            return Err(CoreError::model(
+                "responses.asks",
+                format!(
+                    "has {} entries, the robot has {num_actions} actions",
+                    self.asks.len()
+                ),
+            ));
+        }
+        for (name, p) in [("p_r", self.p_r), ("p_t", self.p_t), ("p_a", self.p_a)] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(CoreError::model(
+                    format!("responses.{name}"),
+                    format!("must lie in [0, 1], got {p}"),
+                ));
+            }
+        }
+        if k < 2 && self.p_t < 1.0 {
+            return Err(CoreError::model(
+                "responses.p_t",
+                "an untruthful answer needs at least two intents",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `Pr(said | x', action)`; `said` is `0` (nothing) or `1 + intent`.
+    #[inline]
+    pub fn prob(&self, said: usize, x2: usize, action: usize, k: usize) -> f64 {
+        let speak = if self.asks[action] {
+            self.p_r
+        } else {
+            self.p_a
+        };
+        if said == 0 {
+            return 1.0 - speak;
+        }
+        if said - 1 == x2 {
+            speak * self.p_t
+        } else {
+            speak * (1.0 - self.p_t) / (k - 1).max(1) as f64
+        }
+    }
+
+    /// Draw what the human says with the uniform `u`.
+    #[inline]
+    pub fn draw(&self, x2: usize, action: usize, k: usize, u: f64) -> usize {
+        let mut acc = 0.0;
+        for said in 0..=k {
+            acc += self.prob(said, x2, action, k);
+            if u < acc {
+                return said;
+            }
+        }
+        1 + x2
+    }
+}

@@ -10,6 +10,6 @@ mod relaxed;
 #[cfg(test)]
 mod tests;
 
-pub use human::{HumanAmm, ObservedMap};
+pub use human::{HumanAmm, ObservedMap, Responses};
 pub use mdp::{solve as solve_mdp, LevelReport};
 pub use pomdp::RobotPomdp;

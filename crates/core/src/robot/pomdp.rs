@@ -15,7 +15,7 @@
 //! was built from, so a 9-million-state model costs the memory of its factors.
 //! States are indexed `s * K + x` with `s` the task's joint index.
 
-use super::human::{HumanAmm, ObservedMap};
+use super::human::{HumanAmm, ObservedMap, Responses};
 use super::mdp;
 use crate::error::{CoreError, Result};
 use crate::planning::pomdp::{mode_by_sort, Explicit, MixedObservability, Obs, Pomdp, State, Step};
@@ -31,6 +31,8 @@ pub struct RobotPomdp {
     human: Arc<HumanAmm>,
     g: ObservedMap,
     k: usize,
+    /// The human's communication (thesis Sec. 6.8), observed beside the task state.
+    responses: Option<Responses>,
 }
 
 impl RobotPomdp {
@@ -79,7 +81,50 @@ impl RobotPomdp {
                 ),
             ));
         }
-        Ok(RobotPomdp { task, human, g, k })
+        Ok(RobotPomdp {
+            task,
+            human,
+            g,
+            k,
+            responses: None,
+        })
+    }
+
+    /// The same model observing the human's communication too: an observation is then
+    /// `observed * (K + 1) + said` with `said` 0 (nothing) or `1 + intent`.
+    pub fn with_responses(mut self, responses: Responses) -> Result<Self> {
+        responses.validate(self.task.robot_actions(), self.k)?;
+        self.responses = Some(responses);
+        Ok(self)
+    }
+
+    pub fn responses(&self) -> Option<&Responses> {
+        self.responses.as_ref()
+    }
+
+    /// The observation of landing in `next` after `action` when the human said `said`.
+    #[inline]
+    pub fn observation(&self, next: State, said: usize) -> Obs {
+        let o = next / self.k as u64;
+        match self.responses {
+            Some(_) => o * (self.k as u64 + 1) + said as u64,
+            None => o,
+        }
+    }
+
+    /// The observation of the observed task state `observed` when the human said `said`.
+    #[inline]
+    pub fn observe(&self, observed: u64, said: usize) -> Obs {
+        self.observation(observed * self.k as u64, said)
+    }
+
+    /// The observed task state of an observation.
+    #[inline]
+    pub fn observed_of(&self, obs: Obs) -> u64 {
+        match self.responses {
+            Some(_) => obs / (self.k as u64 + 1),
+            None => obs,
+        }
     }
 
     pub fn task(&self) -> &Arc<FactoredTask> {
@@ -143,7 +188,7 @@ impl Pomdp for RobotPomdp {
         if self.task.env_terminal(e) {
             return Step {
                 next: state,
-                obs: o,
+                obs: self.observation(state, 0),
                 reward: 0.0,
                 terminal: true,
             };
@@ -151,22 +196,38 @@ impl Pomdp for RobotPomdp {
         let sa = self.observed_human(h, e, action);
         let (ah, u1) = draw_dense(self.human.pi_row(x, sa), u);
         let st = self.task.step(h, r, e, ah, action, u1);
-        let (x2, _) = draw_dense(self.human.t_x_row(x, sa, ah), st.rest);
+        let (x2, u2) = draw_dense(self.human.t_x_row(x, sa, ah), st.rest);
         let o2 = self
             .task
             .join(st.human as usize, st.robot as usize, st.env as usize);
+        let next = self.join(o2, x2);
+        let said = match &self.responses {
+            Some(resp) => resp.draw(x2, action, self.k, u2),
+            None => 0,
+        };
+        let _ = o;
         Step {
-            next: self.join(o2, x2),
-            obs: o2,
+            next,
+            obs: self.observation(next, said),
             reward: st.reward,
             terminal: st.terminal,
         }
     }
-    fn obs_prob(&self, obs: Obs, next: State, _action: usize) -> f64 {
-        if next / self.k as u64 == obs {
-            1.0
-        } else {
-            0.0
+    fn obs_prob(&self, obs: Obs, next: State, action: usize) -> f64 {
+        let k = self.k as u64;
+        match &self.responses {
+            None => f64::from(u8::from(next / k == obs)),
+            Some(resp) => {
+                if next / k != obs / (k + 1) {
+                    return 0.0;
+                }
+                resp.prob(
+                    (obs % (k + 1)) as usize,
+                    (next % k) as usize,
+                    action,
+                    self.k,
+                )
+            }
         }
     }
     fn initial_particles(&self, n: usize, rng: &mut dyn RngCore) -> Vec<State> {

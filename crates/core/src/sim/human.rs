@@ -7,7 +7,10 @@
 //!   the intent's interval `[lo, hi]` (steps at the landmark, whatever the action), then the
 //!   next intent follows the task's structure `next[x, x']`. Its time at a landmark is
 //!   bounded, so its behaviour is not Markovian; the hand-crafted AMM is its Markovian
-//!   version (a geometric stay with the same mean).
+//!   version (a geometric stay with the same mean). With communication (thesis Sec. 6.7-6.8)
+//!   it observes `s_A = s_H * C + c` with `c` the context of the robot's latest message:
+//!   finishing an activity, it follows a command or avoids the robot's announced subgoal
+//!   with its compliance, and it answers questions ([`Talk`]).
 
 use crate::error::{CoreError, Result};
 use crate::robot::human::check_rows;
@@ -18,7 +21,7 @@ use std::sync::Arc;
 
 /// A human acting in the world: observes its decision factor `s_A`, acts, keeps its own
 /// latent state.
-pub trait SimHuman: Send {
+pub trait SimHuman: Send + Sync {
     /// Start an episode; returns the initial latent state.
     fn reset(&mut self, rng: &mut dyn RngCore) -> usize;
     /// The action at observable state `s_a`.
@@ -31,9 +34,50 @@ pub trait SimHuman: Send {
     fn finished(&self) -> usize {
         0
     }
+    /// After a step in which the robot asked (`asked`) or not: `Some(intent)` when the human
+    /// says "I am going to <intent>".
+    fn say(&mut self, _asked: bool, _rng: &mut dyn RngCore) -> Option<usize> {
+        None
+    }
     fn num_states(&self) -> usize;
     fn num_actions(&self) -> usize;
     fn num_latent(&self) -> usize;
+}
+
+/// How a simulated human talks (thesis Sec. 6.8): answers a question with probability
+/// `p_r`, tells unasked with `p_a`, truthfully (its current intent) with `p_t`, else names
+/// another intent uniformly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Talk {
+    pub p_r: f64,
+    pub p_t: f64,
+    pub p_a: f64,
+}
+
+impl Talk {
+    fn check(&self) -> Result<()> {
+        for (name, p) in [("p_r", self.p_r), ("p_t", self.p_t), ("p_a", self.p_a)] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(CoreError::model(
+                    format!("talk.{name}"),
+                    format!("must lie in [0, 1], got {p}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn say(&self, x: usize, k: usize, asked: bool, rng: &mut dyn RngCore) -> Option<usize> {
+        let speak = if asked { self.p_r } else { self.p_a };
+        if rng.gen::<f64>() >= speak {
+            return None;
+        }
+        if k < 2 || rng.gen::<f64>() < self.p_t {
+            return Some(x);
+        }
+        let other = (rng.gen::<f64>() * (k - 1) as f64).floor() as usize;
+        Some(if other >= x { other + 1 } else { other }.min(k - 1))
+    }
 }
 
 /// A human sampled from an AMM.
@@ -41,11 +85,22 @@ pub trait SimHuman: Send {
 pub struct AmmHuman {
     amm: Arc<HumanAmm>,
     x: usize,
+    talk: Option<Talk>,
 }
 
 impl AmmHuman {
     pub fn new(amm: Arc<HumanAmm>) -> Self {
-        AmmHuman { amm, x: 0 }
+        AmmHuman {
+            amm,
+            x: 0,
+            talk: None,
+        }
+    }
+    /// The same human, talking as `talk` says.
+    pub fn with_talk(mut self, talk: Talk) -> Result<Self> {
+        talk.check()?;
+        self.talk = Some(talk);
+        Ok(self)
     }
 }
 
@@ -62,6 +117,10 @@ impl SimHuman for AmmHuman {
     }
     fn latent(&self) -> usize {
         self.x
+    }
+    fn say(&mut self, asked: bool, rng: &mut dyn RngCore) -> Option<usize> {
+        let k = self.amm.num_latent();
+        self.talk.and_then(|t| t.say(self.x, k, asked, rng))
     }
     fn num_states(&self) -> usize {
         self.amm.num_states()
@@ -91,6 +150,31 @@ pub struct IntentSpec {
     pub next: Vec<f64>,
     /// Intents whose completion counts towards [`SimHuman::finished`], shape `(K,)`.
     pub counts: Vec<bool>,
+    /// Communication contexts `C` (1 without communication): the human observes
+    /// `s_A = s * C + c`, `pi` and `landmark` refer to `s`.
+    pub contexts: usize,
+    /// What each context does when an activity ends, length `C`.
+    pub effects: Vec<Effect>,
+    pub talk: Option<Talk>,
+}
+
+/// A communication's effect on the intent that follows a finished activity (thesis Sec.
+/// 6.7.2, indirect compliance).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Effect {
+    None,
+    /// Commanded: go to `target` next with probability `p`, where `when[s]` holds.
+    Redirect {
+        target: usize,
+        when: Vec<bool>,
+        p: f64,
+    },
+    /// Informed of the robot's subgoal: with probability `p` pick the next intent among
+    /// those not in `avoid` (the model's choice otherwise, or when all are avoided).
+    Avoid {
+        avoid: Vec<bool>,
+        p: f64,
+    },
 }
 
 /// The non-Markovian ground-truth human (module docs).
@@ -127,6 +211,40 @@ impl IntentHuman {
                 ));
             }
         }
+        if spec.contexts == 0 || spec.effects.len() != spec.contexts {
+            return Err(CoreError::model(
+                "effects",
+                format!(
+                    "expected one per context ({}), got {}",
+                    spec.contexts,
+                    spec.effects.len()
+                ),
+            ));
+        }
+        for (c, e) in spec.effects.iter().enumerate() {
+            let (p, len, want) = match e {
+                Effect::None => continue,
+                Effect::Redirect { target, when, p } => {
+                    if *target >= k {
+                        return Err(CoreError::model(
+                            "effects",
+                            format!("context {c}: target intent {target} is outside 0..{k}"),
+                        ));
+                    }
+                    (*p, when.len(), s)
+                }
+                Effect::Avoid { avoid, p } => (*p, avoid.len(), k),
+            };
+            if !(0.0..=1.0).contains(&p) || len != want {
+                return Err(CoreError::model(
+                    "effects",
+                    format!("context {c}: compliance {p} must lie in [0, 1] over {want} entries, got {len}"),
+                ));
+            }
+        }
+        if let Some(t) = &spec.talk {
+            t.check()?;
+        }
         check_rows("pi", &spec.pi, &[k, s, a])?;
         check_rows("b_x", &spec.b_x, &[k])?;
         check_rows("next", &spec.next, &[k, k])?;
@@ -161,6 +279,30 @@ impl IntentHuman {
         })
     }
 
+    /// The intent after finishing the current one at `cell`, in communication context `ctx`.
+    fn next_intent(&self, cell: usize, ctx: usize, rng: &mut dyn RngCore) -> usize {
+        let k = self.spec.sizes.0;
+        let row = &self.spec.next[self.x * k..(self.x + 1) * k];
+        match &self.spec.effects[ctx] {
+            Effect::Redirect { target, when, p } if when[cell] && rng.gen::<f64>() < *p => *target,
+            Effect::Avoid { avoid, p } if rng.gen::<f64>() < *p => {
+                let kept: Vec<f64> = row
+                    .iter()
+                    .zip(avoid)
+                    .map(|(&q, &no)| if no { 0.0 } else { q })
+                    .collect();
+                let z: f64 = kept.iter().sum();
+                if z > 0.0 {
+                    let norm: Vec<f64> = kept.iter().map(|q| q / z).collect();
+                    draw_dense(&norm, rng.gen::<f64>()).0
+                } else {
+                    draw_dense(row, rng.gen::<f64>()).0
+                }
+            }
+            _ => draw_dense(row, rng.gen::<f64>()).0,
+        }
+    }
+
     fn draw_need(&self, rng: &mut dyn RngCore) -> u32 {
         let (lo, hi) = self.spec.duration[self.x];
         lo + (rng.gen::<f64>() * f64::from(hi - lo + 1))
@@ -179,23 +321,26 @@ impl SimHuman for IntentHuman {
     }
     fn act(&mut self, s_a: usize, rng: &mut dyn RngCore) -> usize {
         let (_, s, a) = self.spec.sizes;
-        let lo = (self.x * s + s_a) * a;
+        let lo = (self.x * s + s_a / self.spec.contexts) * a;
         draw_dense(&self.spec.pi[lo..lo + a], rng.gen::<f64>()).0
     }
     fn advance(&mut self, s_a: usize, _a: usize, rng: &mut dyn RngCore) {
-        if s_a == self.spec.landmark[self.x] as usize {
+        let (cell, ctx) = (s_a / self.spec.contexts, s_a % self.spec.contexts);
+        if cell == self.spec.landmark[self.x] as usize {
             self.work += 1;
         }
         if self.work >= self.need {
             if self.spec.counts[self.x] {
                 self.finished += 1;
             }
-            let k = self.spec.sizes.0;
-            let row = &self.spec.next[self.x * k..(self.x + 1) * k];
-            self.x = draw_dense(row, rng.gen::<f64>()).0;
+            self.x = self.next_intent(cell, ctx, rng);
             self.work = 0;
             self.need = self.draw_need(rng);
         }
+    }
+    fn say(&mut self, asked: bool, rng: &mut dyn RngCore) -> Option<usize> {
+        let k = self.spec.sizes.0;
+        self.spec.talk.and_then(|t| t.say(self.x, k, asked, rng))
     }
     fn latent(&self) -> usize {
         self.x
@@ -204,7 +349,7 @@ impl SimHuman for IntentHuman {
         self.finished
     }
     fn num_states(&self) -> usize {
-        self.spec.sizes.1
+        self.spec.sizes.1 * self.spec.contexts
     }
     fn num_actions(&self) -> usize {
         self.spec.sizes.2

@@ -6,5 +6,7 @@ pub mod human;
 mod tests;
 pub mod world;
 
-pub use human::{AmmHuman, IntentHuman, IntentSpec, SimHuman};
-pub use world::{human_traces, run_episode, EpisodeRecord, HumanTraces, WorldOptions};
+pub use human::{AmmHuman, Effect, IntentHuman, IntentSpec, SimHuman, Talk};
+pub use world::{
+    human_traces, run_episode, EpisodeRecord, HumanTraces, Outcome, World, WorldOptions,
+};

@@ -29,6 +29,43 @@ fn opts(seed: u64) -> WorldOptions {
     }
 }
 
+#[test]
+fn a_talking_human_is_heard_through_the_observation() {
+    use super::human::Talk;
+    use crate::robot::Responses;
+    // Every robot action asks; the human always answers truthfully.
+    let resp = Responses {
+        asks: vec![true; 3],
+        p_r: 1.0,
+        p_t: 1.0,
+        p_a: 0.0,
+    };
+    let model = Arc::new(
+        RobotPomdp::new(tiny_task(), tiny_human(), None)
+            .unwrap()
+            .with_responses(resp)
+            .unwrap(),
+    );
+    let g = ObservedMap::identity(3);
+    let talk = Talk {
+        p_r: 1.0,
+        p_t: 1.0,
+        p_a: 0.0,
+    };
+    let human = Box::new(AmmHuman::new(tiny_human()).with_talk(talk).unwrap());
+    let mut p = planner(&model, 1);
+    let rec = run_episode(&model, &mut p, human, &g, &opts(2), &|| false).unwrap();
+    // After every step the human named its intent, and the exact belief knows it.
+    for t in 0..rec.reward.len() {
+        assert_eq!(rec.said[t], rec.latent[t + 1] as i32, "step {t}");
+        let b = &rec.belief[(t + 1) * 2..(t + 2) * 2];
+        assert!(
+            (b[rec.latent[t + 1] as usize] - 1.0).abs() < 1e-12,
+            "step {t}: {b:?}"
+        );
+    }
+}
+
 /// A human that always steps left: it never reaches the cup's side (cell 2) once it left.
 struct Still;
 impl SimHuman for Still {
@@ -59,8 +96,8 @@ fn same_seed_same_episode_and_records_fit() {
     let g = ObservedMap::identity(3);
     let run = |seed| {
         let mut p = planner(&model, 3);
-        let mut human = AmmHuman::new(tiny_human());
-        run_episode(&model, &mut p, &mut human, &g, &opts(seed), &|| false).unwrap()
+        let human = Box::new(AmmHuman::new(tiny_human()));
+        run_episode(&model, &mut p, human, &g, &opts(seed), &|| false).unwrap()
     };
     let (a, mut b) = (run(5), run(5));
     b.decision_s.clone_from(&a.decision_s); // wall time is the one thing a seed does not fix
@@ -89,7 +126,7 @@ fn a_human_outside_the_safety_radius_causes_no_stop() {
     let g = ObservedMap::identity(3);
     for seed in 0..10 {
         let mut p = planner(&model, seed);
-        let rec = run_episode(&model, &mut p, &mut Still, &g, &opts(seed), &|| false).unwrap();
+        let rec = run_episode(&model, &mut p, Box::new(Still), &g, &opts(seed), &|| false).unwrap();
         let first_away = rec.human.iter().position(|&h| h != 2).unwrap();
         assert!(
             rec.safety_stop[first_away..].iter().all(|&s| !s),
@@ -126,6 +163,9 @@ fn intent_human_works_within_its_interval() {
         duration: vec![(2, 4), (3, 3)],
         next: vec![0.0, 1.0, 1.0, 0.0],
         counts: vec![false, true],
+        contexts: 1,
+        effects: vec![Effect::None],
+        talk: None,
     };
     let mut human = IntentHuman::new(spec).unwrap();
     let g = ObservedMap::identity(3);
@@ -163,6 +203,9 @@ fn intent_human_works_within_its_interval() {
         duration: vec![(1, 1)],
         next: vec![1.0],
         counts: vec![true],
+        contexts: 1,
+        effects: vec![Effect::None],
+        talk: None,
     };
     assert!(IntentHuman::new(bad)
         .unwrap_err()

@@ -47,6 +47,8 @@ pub struct EpisodeRecord {
     pub robot_executed: Vec<u32>,
     pub reward: Vec<f64>,
     pub safety_stop: Vec<bool>,
+    /// What the human said after each step: an intent, or -1 for nothing.
+    pub said: Vec<i32>,
     /// The observation had probability 0 under the robot's model: its belief was reset to
     /// uniform over `x_H` at the observed state.
     pub belief_reset: Vec<bool>,
@@ -91,11 +93,150 @@ fn observe(g: &ObservedMap, e: usize, h: usize, ar: usize, human: &dyn SimHuman)
     Ok(s_a)
 }
 
-/// Run one closed-loop episode of `planner` (which must plan on `model`) with `human`.
+/// The world, one step at a time: the task's state, the simulated human, the safety stop.
+/// [`run_episode`] drives it with a planner; a Python loop (the communication baselines,
+/// Gymnasium wrappers) can drive it with anything.
+pub struct World {
+    task: Arc<FactoredTask>,
+    human: Box<dyn SimHuman>,
+    g: ObservedMap,
+    safety_stop: bool,
+    wait: usize,
+    /// Robot actions that ask the human (its answer follows the step).
+    asks: Vec<bool>,
+    rng: Pcg64,
+    state: (usize, usize, usize),
+}
+
+/// What one world step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// The robot's action as executed (its no-op under the safety stop).
+    pub executed: usize,
+    pub stopped: bool,
+    pub human_action: usize,
+    /// The human said "I am going to <intent>".
+    pub said: Option<usize>,
+    pub reward: f64,
+    pub terminal: bool,
+}
+
+impl World {
+    /// Check `human` and `g` against `task`, draw the initial state from `seed`, reset the
+    /// human. `asks` (empty, or one flag per robot action) marks the actions that ask.
+    pub fn new(
+        task: Arc<FactoredTask>,
+        mut human: Box<dyn SimHuman>,
+        g: ObservedMap,
+        safety_stop: bool,
+        asks: Vec<bool>,
+        seed: u64,
+    ) -> Result<Self> {
+        let (sh, _, se) = task.sizes();
+        check_actions(&task, human.as_ref())?;
+        let gs = g.shape();
+        if gs[1] != sh || (gs[0] != 1 && gs[0] != se) {
+            return Err(CoreError::model("g", "does not fit the task"));
+        }
+        let ar = task.robot_actions();
+        if !asks.is_empty() && asks.len() != ar {
+            return Err(CoreError::model(
+                "asks",
+                format!("has {} entries, the robot has {ar} actions", asks.len()),
+            ));
+        }
+        let wait = match (safety_stop, task.robot_wait()) {
+            (true, None) => {
+                return Err(CoreError::model(
+                    "robot_wait",
+                    "the safety stop needs the robot's no-op action (robot_wait)",
+                ))
+            }
+            (_, w) => w.unwrap_or(0),
+        };
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let state = task.initial_state(&mut rng);
+        human.reset(&mut rng);
+        Ok(World {
+            task,
+            human,
+            g,
+            safety_stop,
+            wait,
+            asks: if asks.is_empty() {
+                vec![false; ar]
+            } else {
+                asks
+            },
+            rng,
+            state,
+        })
+    }
+
+    pub fn task(&self) -> &Arc<FactoredTask> {
+        &self.task
+    }
+    /// `(s_H, s_R, s_E)`.
+    pub fn state(&self) -> (usize, usize, usize) {
+        self.state
+    }
+    /// The task state's joint index (what the robot observes).
+    pub fn observed(&self) -> u64 {
+        let (h, r, e) = self.state;
+        self.task.join(h, r, e)
+    }
+    /// The simulated human's latent state.
+    pub fn latent(&self) -> usize {
+        self.human.latent()
+    }
+    pub fn done(&self) -> bool {
+        self.task.env_terminal(self.state.2)
+    }
+    /// Whether the safety stop holds the robot now.
+    pub fn stop_engaged(&self) -> bool {
+        let (h, r, _) = self.state;
+        self.safety_stop && self.task.near(h, r)
+    }
+
+    /// Execute the robot's `action` (held by the safety stop when engaged) beside the
+    /// simulated human's own.
+    pub fn step(&mut self, action: usize) -> Result<Outcome> {
+        let ar = self.task.robot_actions();
+        if action >= ar {
+            return Err(CoreError::data(
+                "action",
+                format!("{action} is outside 0..{ar}"),
+            ));
+        }
+        let (h, r, e) = self.state;
+        if self.task.env_terminal(e) {
+            return Err(CoreError::data("action", "the task is already done"));
+        }
+        let stopped = self.stop_engaged();
+        let executed = if stopped { self.wait } else { action };
+        let s_a = observe(&self.g, e, h, executed, self.human.as_ref())?;
+        let ah = self.human.act(s_a, &mut self.rng);
+        self.human.advance(s_a, ah, &mut self.rng);
+        let st = self.task.step(h, r, e, ah, executed, self.rng.gen::<f64>());
+        let said = self.human.say(self.asks[executed], &mut self.rng);
+        self.state = (st.human as usize, st.robot as usize, st.env as usize);
+        Ok(Outcome {
+            executed,
+            stopped,
+            human_action: ah,
+            said,
+            reward: st.reward,
+            terminal: st.terminal,
+        })
+    }
+}
+
+/// Run one closed-loop episode of `planner` (which must plan on `model`) in a world of
+/// `model`'s task with `human`.
 pub fn run_episode(
     model: &Arc<RobotPomdp>,
     planner: &mut Despot,
-    human: &mut dyn SimHuman,
+    human: Box<dyn SimHuman>,
     g: &ObservedMap,
     opts: &WorldOptions,
     interrupt: &dyn Fn() -> bool,
@@ -113,37 +254,31 @@ pub fn run_episode(
     if opts.max_steps == 0 {
         return Err(CoreError::config("max_steps", "must be >= 1, got 0"));
     }
-    let task: &FactoredTask = model.task();
-    let (sh, _, se) = task.sizes();
-    check_actions(task, human)?;
-    let gs = g.shape();
-    if gs[1] != sh || (gs[0] != 1 && gs[0] != se) {
-        return Err(CoreError::model("g", "does not fit the task"));
-    }
-    let wait = match (opts.safety_stop, task.robot_wait()) {
-        (true, None) => {
-            return Err(CoreError::model(
-                "robot_wait",
-                "the safety stop needs the robot's no-op action (robot_wait)",
-            ))
-        }
-        (_, w) => w.unwrap_or(0),
-    };
+    let asks = model
+        .responses()
+        .map(|r| r.asks.clone())
+        .unwrap_or_default();
+    let mut world = World::new(
+        model.task().clone(),
+        human,
+        g.clone(),
+        opts.safety_stop,
+        asks,
+        opts.seed,
+    )?;
     let k = model.num_latent();
-    let mut rng = Pcg64::seed_from_u64(opts.seed);
-    let (mut h, mut r, mut e) = task.initial_state(&mut rng);
-    human.reset(&mut rng);
     let mut belief = ExactBelief::new(
         model.as_ref(),
-        task.join(h, r, e),
+        world.observed(),
         model.human().b_x().to_vec(),
     )?;
     let mut rec = EpisodeRecord::default();
-    let push_state = |rec: &mut EpisodeRecord, h, r, e, x: usize, b: &ExactBelief| {
+    let push_state = |rec: &mut EpisodeRecord, w: &World, b: &ExactBelief| {
+        let (h, r, e) = w.state();
         rec.human.push(h as u32);
         rec.robot.push(r as u32);
         rec.env.push(e as u32);
-        rec.latent.push(x as u32);
+        rec.latent.push(w.latent() as u32);
         rec.belief.extend_from_slice(b.probs());
     };
     let push_stats = |rec: &mut EpisodeRecord, p: &Despot| {
@@ -153,39 +288,42 @@ pub fn run_episode(
         rec.decision_s.push(st.time_s);
         rec.reused_tree.push(st.reused_tree);
     };
-    let gamma = task.discount();
+    let gamma = model.task().discount();
     let mut discount = 1.0;
     let mut action = planner.plan(&belief, interrupt)?;
+    // The belief's own random numbers (the exact update draws none, kept for the API).
+    let mut brng = Pcg64::seed_from_u64(opts.seed ^ 0x5EED_BE11_EF00_0001);
     for t in 0..opts.max_steps {
-        push_state(&mut rec, h, r, e, human.latent(), &belief);
+        push_state(&mut rec, &world, &belief);
         push_stats(&mut rec, planner);
-        let stop = opts.safety_stop && task.near(h, r);
-        let executed = if stop { wait } else { action };
+        let executed = if world.stop_engaged() {
+            world.wait
+        } else {
+            action
+        };
         if opts.interleaved && t + 1 < opts.max_steps {
             planner.plan_during(&belief, executed, interrupt)?;
         }
-        let s_a = observe(g, e, h, executed, human)?;
-        let ah = human.act(s_a, &mut rng);
-        human.advance(s_a, ah, &mut rng);
-        let st = task.step(h, r, e, ah, executed, rng.gen::<f64>());
-        rec.human_action.push(ah as u32);
+        let out = world.step(action)?;
+        rec.human_action.push(out.human_action as u32);
         rec.robot_action.push(action as u32);
-        rec.robot_executed.push(executed as u32);
-        rec.reward.push(st.reward);
-        rec.safety_stop.push(stop);
-        rec.total_reward += st.reward;
-        rec.discounted_return += discount * st.reward;
+        rec.robot_executed.push(out.executed as u32);
+        rec.reward.push(out.reward);
+        rec.safety_stop.push(out.stopped);
+        rec.said.push(out.said.map_or(-1, |x| x as i32));
+        rec.total_reward += out.reward;
+        rec.discounted_return += discount * out.reward;
         discount *= gamma;
-        (h, r, e) = (st.human as usize, st.robot as usize, st.env as usize);
-        let obs = task.join(h, r, e);
+        let said = out.said.map_or(0, |x| x + 1);
+        let obs = model.observe(world.observed(), said);
         let reset = belief
-            .update(model.as_ref(), executed, obs, &mut rng)
+            .update(model.as_ref(), out.executed, obs, &mut brng)
             .is_err();
         if reset {
-            belief = ExactBelief::new(model.as_ref(), obs, vec![1.0 / k as f64; k])?;
+            belief = ExactBelief::new(model.as_ref(), world.observed(), vec![1.0 / k as f64; k])?;
         }
         rec.belief_reset.push(reset);
-        if st.terminal {
+        if out.terminal {
             rec.done = true;
             break;
         }
@@ -198,7 +336,7 @@ pub fn run_episode(
             planner.plan(&belief, interrupt)?
         };
     }
-    push_state(&mut rec, h, r, e, human.latent(), &belief);
+    push_state(&mut rec, &world, &belief);
     Ok(rec)
 }
 
