@@ -48,13 +48,16 @@ def _check_g(g, task: Task, n_observed: int) -> np.ndarray:
 class RobotPomdp(_core.RobotPomdp):
     """The robot's POMDP (a :class:`~adacorl.planning.Pomdp`: every planner, belief and
     value-iteration function takes it). ``task``, ``human`` and ``g`` are what it was
-    compiled from; states are ``s * K + x`` with ``s`` the task's joint index."""
+    compiled from; states are ``s * K + x`` with ``s`` the task's joint index.
+    ``responses`` ``(asks, p_r, p_t, p_a)`` makes the robot hear the human (thesis Sec.
+    6.8): observations become ``observed * (K + 1) + said`` (see
+    :func:`adacorl.comm.compile_comm`)."""
 
     task: Task
     human: AgentMarkovModel
     g: np.ndarray | None
 
-    def __new__(cls, task: Task, human: AgentMarkovModel, g=None):
+    def __new__(cls, task: Task, human: AgentMarkovModel, g=None, responses=None):
         if not isinstance(task, Task):
             raise InvalidModelError(f"task: expected an adacorl.task.Task, got "
                                     f"{type(task).__name__}")
@@ -84,7 +87,7 @@ class RobotPomdp(_core.RobotPomdp):
             g_arr = _check_g(g, task, human.n_states)
         T_x = np.ascontiguousarray(human.T_x_full(), dtype=np.float64)
         self = super().__new__(cls, task.core, np.ascontiguousarray(human.b_x), T_x,
-                               np.ascontiguousarray(human.pi), g_arr)
+                               np.ascontiguousarray(human.pi), g_arr, responses)
         self.task = task
         self.human = human
         self.g = g_arr

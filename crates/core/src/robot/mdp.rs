@@ -106,6 +106,8 @@ struct Level<'a> {
     prox_t: &'a [f64],
     /// Per robot context: the `(h, x)` ranges `[lo, hi)` of its human states.
     runs: &'a [Vec<(usize, usize)>],
+    /// Per local environment state: the chains its same-level predecessors apply to it.
+    need: Vec<Vec<usize>>,
 }
 
 impl Level<'_> {
@@ -380,9 +382,10 @@ impl Level<'_> {
 
     /// Recompute the same-level `Y` of one row from its values `v` (`S_H * K`).
     fn refresh_y(&self, le: usize, v: &[f64], yrow: &mut [f64]) {
+        // The chains of this row's predecessors: each observes its own context (its s_A)
+        // and applies its chain to this row's values.
         let hx = self.hx();
-        let e = self.live[le];
-        for cid in self.level_chains(e) {
+        for &cid in &self.need[le] {
             let cp = self.level_pos[cid];
             for eps in 0..self.neh {
                 let at = (cp * self.neh + eps) * hx;
@@ -390,15 +393,34 @@ impl Level<'_> {
             }
         }
     }
+}
 
-    /// The distinct chains the robot's actions select at progress `e`.
-    fn level_chains(&self, e: usize) -> impl Iterator<Item = usize> + '_ {
-        let row = &self.chain_of[e * self.nar..(e + 1) * self.nar];
-        row.iter()
-            .enumerate()
-            .filter(move |(i, c)| !row[..*i].contains(c))
-            .map(|(_, &c)| c)
+/// For each local environment state of a level, the chains of the level's states that can
+/// step into it (their backups read its `Y` under their own chain).
+fn need_chains(
+    live: &[usize],
+    env: &[Vec<EnvOut>],
+    chain_of: &[usize],
+    nar: usize,
+    neh: usize,
+    ner: usize,
+) -> Vec<Vec<usize>> {
+    let mut need: Vec<Vec<usize>> = vec![Vec::new(); live.len()];
+    for (le, &e) in live.iter().enumerate() {
+        let mine: Vec<usize> = (0..nar).map(|a| chain_of[e * nar + a]).collect();
+        for outs in &env[le * neh * ner..(le + 1) * neh * ner] {
+            for o in outs {
+                if let Target::Same(le2) = o.target {
+                    for &c in &mine {
+                        if !need[le2].contains(&c) {
+                            need[le2].push(c);
+                        }
+                    }
+                }
+            }
+        }
     }
+    need
 }
 
 /// The human's chains: one per distinct column `s_A = g(e, ., a_R)`, and the chain of every
@@ -589,6 +611,7 @@ pub fn solve(
             n_next: next_env.len(),
             prox_t: &prox_t,
             runs: &runs,
+            need: need_chains(&live, &env, &chain_of, nar, neh, ner),
         };
         let gather = |src: &[f64]| -> Vec<f64> {
             live.iter()
