@@ -184,6 +184,35 @@ reproduce_table_5_2 = _closed_loop_command(
     "handover task.")
 
 
+@reproduce_app.command("table-6.1")
+def reproduce_table_6_1(
+    participants: int = typer.Option(15, help="Simulated participants (the thesis: 15 people)."),
+    repetitions: int = typer.Option(2, help="Repetitions of each condition per participant."),
+    budget: float = typer.Option(0.3, help="Seconds a decision (0: use --max-trials)."),
+    max_trials: int = typer.Option(0, help="Trials a decision (0: no cap)."),
+    K: int = typer.Option(500, "--K", help="R-DESPOT scenarios."),
+    workers: int = typer.Option(0, help="Episode processes (0: every core)."),
+    seed: int = typer.Option(0, help="Master seed (participants, worlds, planners)."),
+    out: Path = typer.Option(Path("results/table-6.1"), help="Run folder (resumed if present)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Thesis Table 6.1: Silent / Hand-crafted / POMDP-based communication with simulated
+    participants (the thesis's figures are from human participants)."""
+    from .errors import AdacorlError
+    from .experiments import table_6_1
+
+    try:
+        config = table_6_1.Config(participants=participants, repetitions=repetitions,
+                                  budget=budget or None, max_trials=max_trials or None, K=K,
+                                  workers=workers, seed=seed)
+    except AdacorlError as exc:
+        from rich.console import Console
+
+        Console().print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    _report(lambda: table_6_1.run(config, out=out, verbose=0 if quiet else 1), out)
+
+
 def main() -> None:  # entry point of the `adacorl` script
     app()
 

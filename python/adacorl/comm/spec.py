@@ -115,13 +115,15 @@ class Override:
 class CostModel:
     """Eq. 6.1 with ``rho_a <= rho_b`` and an interruption interval of ``h`` steps (the
     thesis: rho_a = 1, rho_b = 15, 3 s = 10 steps at 0.3 s); ``per_type`` overrides
-    ``(rho_a, rho_b)`` for "inform", "ask" or "command"."""
+    ``(rho_a, rho_b)`` for "inform", "ask" or "command". The commitment reward of an
+    inform kept (the thesis gives no value) stays below ``rho_a``, so that announcing pays
+    only through its effect on the human, never by itself."""
 
     rho_a: float = 1.0
     rho_b: float = 15.0
     h: int = 10
-    commitment_reward: float = 5.0
-    commitment_penalty: float = -10.0
+    commitment_reward: float = 0.5
+    commitment_penalty: float = -5.0
     per_type: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:

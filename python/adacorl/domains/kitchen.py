@@ -307,6 +307,110 @@ class SharedWorkspace(KitchenTask):
         return {"safety_stops": record.safety_stops,
                 "cups": 0 if cups == "-" else len(cups.split("+"))}
 
+    # ------------------------------------------------------------------ communication
+    def cup_blockers(self, k: int) -> list[str]:
+        """The stations whose use blocks cup ``k`` (1-based): its own and its neighbours'."""
+        stations = STATION_NAMES[1:]
+        return [stations[j] for j in (k - 2, k - 1, k) if 0 <= j < len(stations)]
+
+    def comm_spec(self, *, p_command: float = 0.8, p_inform: float = 0.8, responses=None,
+                  cost=None):
+        """The communication capability of thesis Sec. 6.4.2 for this kitchen: "I am going
+        to pour at cup k" (the human then avoids the stations that block cup k, with
+        ``p_inform``), "Where are you going?", and "Please make the next sandwich at <cooking
+        station>" (followed with ``p_command`` when the human is at the pantry)."""
+        from ..comm import Ask, Command, CommSpec, CostModel, Inform, Responses
+
+        msgs: list = [Inform(f"inform_cup{k}", event=f"poured_cup{k}",
+                             avoid=tuple(self.cup_blockers(k)), compliance=p_inform)
+                      for k in range(1, self.n_cups + 1)]
+        msgs.append(Ask("ask"))
+        msgs += [Command(f"command_{st}", target=st, when_human_in=("pantry",),
+                         compliance=p_command) for st in ("cook_ketchup", "cook_mustard")]
+        return CommSpec(messages=tuple(msgs), cost=cost or CostModel(),
+                        responses=responses or Responses())
+
+    def compile_comm(self, interim: AgentMarkovModel, spec=None):
+        """The joint POMDP of this kitchen with ``spec`` (default :meth:`comm_spec`)."""
+        from ..comm import compile_comm
+
+        return compile_comm(self.task, interim, spec or self.comm_spec(),
+                            intents=STATION_NAMES)
+
+    def participant(self, cm, *, speed: float = 1.0, p_command: float = 0.8,
+                    p_inform: float = 0.8, p_r: float = 0.9, p_t: float = 0.9,
+                    p_a: float = 0.01):
+        """A simulated study participant for the communication model ``cm``: the ground
+        truth with its activities ``speed`` times as long, its own compliance with commands
+        and informs, and its own responsivity and truthfulness."""
+        from dataclasses import replace
+
+        from ..sim import IntentHuman
+
+        h = self.human
+        dur = tuple((max(1, round(lo * speed)), max(1, round(hi * speed)))
+                    for lo, hi in h.durations)
+        h2 = replace(h, durations=dur)
+        K = h.n_latent
+        pantry = np.zeros(h.n_states, dtype=bool)
+        pantry[h.station_states[0]] = True
+        effects = []
+        for ctx in cm.contexts:
+            if ctx.startswith("inform:"):
+                k = int(ctx.split("cup")[-1])
+                avoid = np.zeros(K, dtype=bool)
+                avoid[[STATION_NAMES.index(s) for s in self.cup_blockers(k)]] = True
+                effects.append(("avoid", avoid, p_inform))
+            elif ctx.startswith("command:"):
+                target = STATION_NAMES.index(ctx.split("command_")[-1])
+                effects.append(("redirect", target, pantry, p_command))
+            else:
+                effects.append(None)
+        b_x = np.zeros(K)
+        b_x[0] = 1.0
+        counts = np.zeros(K, dtype=bool)
+        counts[list(h.finishing)] = True
+        return IntentHuman(pi=h2.pi, b_x=b_x, landmark=h2.station_states,
+                           duration=np.array(h2.durations), next=h2.next_intent(),
+                           counts=counts, effects=effects, talk=(p_r, p_t, p_a))
+
+    def comm_rules(self, cm, threshold: float = 0.6):
+        """The hand-crafted communication policy's rules for this kitchen (thesis Sec.
+        6.11.1; :class:`adacorl.comm.policies.HandCraftedRules`)."""
+        from ..comm.policies import HandCraftedRules
+
+        robot = self.task.robot
+        near = np.full(robot.n_states, -1)
+        poses = {k: self.cup_pose(k - 1) for k in range(1, self.n_cups + 1)}
+        for r, name in enumerate(robot.states):
+            if name.startswith("q"):
+                q = [int(v) for v in name[1:].split(".")]
+                for k, pose in poses.items():
+                    if sum(abs(a - b) for a, b in zip(q, pose)) <= 2:
+                        near[r] = k
+            elif name.startswith("pour_cup"):
+                near[r] = int(name.split("@")[0][len("pour_cup"):])
+        env_names = self.task.environment.states
+
+        def unfilled(e: int) -> list:
+            full = env_names[e].split("|")[0]
+            have = set() if full == "-" else {int(c[3:]) for c in full.split("+")}
+            return [k for k in range(1, self.n_cups + 1) if k not in have]
+
+        blocks = {STATION_NAMES.index(st): [k for k in range(1, self.n_cups + 1)
+                                            if st in self.cup_blockers(k)]
+                  for st in STATION_NAMES[1:]}
+        P = self.human.next_intent()
+        next_of = {x: [j for j in range(len(P)) if P[x, j] > 0] for x in range(len(P))}
+        pantry = {int(self.human.station_states[0])}
+        commands = {}
+        for st in ("cook_ketchup", "cook_mustard"):
+            tgt = STATION_NAMES.index(st)
+            commands[f"command_{st}"] = (pantry, blocks[tgt], tgt)
+        inform_at = {f"inform_cup{k}": k for k in range(1, self.n_cups + 1)}
+        return HandCraftedRules(threshold, inform_at, commands, blocks, next_of, unfilled,
+                                lambda r: None if near[r] < 0 else int(near[r]))
+
     def __repr__(self) -> str:
         return (f"SharedWorkspace(joints={self.joints}, cups={self.n_cups}, pour={self.pour_steps},"
                 f" refill={self.refill_steps})")

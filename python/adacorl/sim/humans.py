@@ -22,16 +22,31 @@ __all__ = ["SimHuman", "AmmHuman", "IntentHuman"]
 SimHuman = _core.SimHuman
 
 
-def AmmHuman(model: AgentMarkovModel) -> SimHuman:
-    """A simulated human that follows ``model`` (``x_0 ~ b_x``, ``a ~ pi``, ``x' ~ T_x``)."""
+def _talk(talk):
+    if talk is None:
+        return None
+    try:
+        p_r, p_t, p_a = (float(v) for v in talk)
+    except (TypeError, ValueError):
+        raise InvalidModelError(f"talk: expected (p_r, p_t, p_a), got {talk!r}") from None
+    for name, v in (("p_r", p_r), ("p_t", p_t), ("p_a", p_a)):
+        if not 0.0 <= v <= 1.0:
+            raise InvalidModelError(f"talk.{name}: must lie in [0, 1], got {v!r}")
+    return (p_r, p_t, p_a)
+
+
+def AmmHuman(model: AgentMarkovModel, *, talk=None) -> SimHuman:
+    """A simulated human that follows ``model`` (``x_0 ~ b_x``, ``a ~ pi``, ``x' ~ T_x``).
+    ``talk = (p_r, p_t, p_a)`` makes it answer and tell its intent (thesis Sec. 6.8)."""
     if not isinstance(model, AgentMarkovModel):
         raise InvalidModelError(f"model: expected an AgentMarkovModel, got {type(model).__name__}")
     return _core.amm_human(np.ascontiguousarray(model.b_x),
                            np.ascontiguousarray(model.T_x_full(), dtype=np.float64),
-                           np.ascontiguousarray(model.pi))
+                           np.ascontiguousarray(model.pi), _talk(talk))
 
 
-def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None) -> SimHuman:
+def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None, effects=None,
+                talk=None) -> SimHuman:
     """The non-Markovian ground truth (module docs).
 
     Parameters
@@ -48,6 +63,14 @@ def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None) -> SimHuman:
         ``next[x, x']``: the intent after ``x`` is finished.
     counts : bool array (K,), optional
         Intents whose completion counts as a finished job (traces can stop after some).
+    effects : list, optional
+        Communication (thesis Sec. 6.7.2): one entry per context ``c`` of the robot's latest
+        message, the human then observing ``s_A = s * C + c``: ``None`` (no effect),
+        ``("redirect", target, when, p)`` (finishing where ``when[s]`` holds, go to
+        ``target`` with probability ``p``) or ``("avoid", avoid, p)`` (with probability ``p``
+        pick the next intent outside the ``avoid`` mask).
+    talk : (p_r, p_t, p_a), optional
+        Answer questions / tell unasked / truthfully (Sec. 6.8).
     """
     pi = probability_table("pi", pi, (None, None, None))
     K = pi.shape[0]
@@ -64,7 +87,28 @@ def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None) -> SimHuman:
     c = np.zeros(K, dtype=bool) if counts is None else np.asarray(counts, dtype=bool)
     if c.shape != (K,):
         raise InvalidModelError(f"counts: expected shape ({K},), got {c.shape}")
+    eff = None
+    if effects is not None:
+        eff = []
+        S = pi.shape[1]
+        for i, e in enumerate(effects):
+            if e is None:
+                eff.append(("none", 0, [], [], 0.0))
+            elif e[0] == "redirect" and len(e) == 4:
+                when = np.asarray(e[2], dtype=bool)
+                if when.shape != (S,):
+                    raise InvalidModelError(f"effects[{i}]: 'when' needs shape ({S},)")
+                eff.append(("redirect", int(e[1]), when.tolist(), [], float(e[3])))
+            elif e[0] == "avoid" and len(e) == 3:
+                avoid = np.asarray(e[1], dtype=bool)
+                if avoid.shape != (K,):
+                    raise InvalidModelError(f"effects[{i}]: 'avoid' needs shape ({K},)")
+                eff.append(("avoid", 0, [], avoid.tolist(), float(e[2])))
+            else:
+                raise InvalidModelError(f"effects[{i}]: expected None, ('redirect', target, "
+                                        f"when, p) or ('avoid', avoid, p), got {e!r}")
     return _core.intent_human(np.ascontiguousarray(pi), np.ascontiguousarray(b_x),
                               np.ascontiguousarray(lm, dtype=np.uint32),
                               np.ascontiguousarray(dur, dtype=np.uint32),
-                              np.ascontiguousarray(nxt), np.ascontiguousarray(c))
+                              np.ascontiguousarray(nxt), np.ascontiguousarray(c), eff,
+                              _talk(talk))

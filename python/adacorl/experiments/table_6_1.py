@@ -1,0 +1,312 @@
+"""Thesis Table 6.1 with simulated participants (Sec. 6.11): deciding if, when and what to
+communicate in the shared-workspace task.
+
+The thesis measured 15 people; here 15 simulated participants (by default), each the
+non-Markovian ground-truth human with its own speed, compliance with commands and informs,
+responsivity and truthfulness, drawn from the run's seed. Each does every condition twice
+in a row, in an order counterbalanced over the six orders of the three conditions:
+
+* **Silent** -- the robot POMDP without communication;
+* **Hand-crafted** -- the silent POMDP for actions, rules for messages;
+* **POMDP-based** -- actions and messages planned jointly (:mod:`adacorl.comm`).
+
+The robot's models are the same for every participant: the task (the small shared
+workspace, 40,320 task states, the size of the study's 39,816), an interim human model
+learned by supervised AMM learning from 16 traces without communication, and the
+developer's communication spec (compliance 0.8, responses 0.9 / 0.9 / 0.01). Columns:
+reward, task time (steps x 0.3 s) and robot messages, mean +- s.e. over participants (each
+the mean of its two repetitions); the Friedman test over conditions and pairwise Wilcoxon
+signed-rank tests as in Sec. 6.11.2 (scipy.stats). Every episode lands in the run folder,
+written atomically; a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_json, atomic_write_text
+from .._validate import positive_float, positive_int
+from ..errors import InvalidConfigError
+
+__all__ = ["Config", "THESIS_TABLE_6_1", "run", "participants"]
+
+CONDITIONS = ("silent", "hand-crafted", "pomdp")
+LABELS = {"silent": "Silent", "hand-crafted": "Hand-crafted", "pomdp": "POMDP-based"}
+
+# Unhelkar (2020), Table 6.1: human participants (N = 15), shared workspace task.
+THESIS_TABLE_6_1 = {
+    "silent": {"reward": (-292.2, 24.4), "time_s": (95.4, 4.0), "messages": (0.0, 0.0)},
+    "hand-crafted": {"reward": (-312.2, 19.5), "time_s": (98.7, 3.8), "messages": (4.4, 0.1)},
+    "pomdp": {"reward": (-236.4, 11.2), "time_s": (88.4, 2.8), "messages": (5.4, 0.3)},
+}
+THESIS_FRIEDMAN = {"chi2": 9.09, "p": 0.01}
+
+
+@dataclass(frozen=True)
+class Config:
+    """A run's settings (written to ``config.json``; a resumed run must match)."""
+
+    participants: int = 15
+    repetitions: int = 2
+    budget: float | None = 0.3
+    max_trials: int | None = None
+    K: int = 500
+    n_train: int = 16
+    seed: int = 0
+    step_seconds: float = 0.3
+    max_steps: int = 300
+    bounds_tolerance: float = 1e-3
+    size: str = "small"
+    workers: int = 0
+
+    def __post_init__(self) -> None:
+        for n in ("participants", "repetitions", "K", "n_train", "max_steps"):
+            positive_int(n, getattr(self, n))
+        positive_int("workers", self.workers, minimum=0)
+        if self.budget is None and self.max_trials is None:
+            raise InvalidConfigError("budget: None needs max_trials to bound the search")
+        if self.budget is not None:
+            positive_float("budget", self.budget)
+        if self.max_trials is not None:
+            positive_int("max_trials", self.max_trials)
+        positive_float("step_seconds", self.step_seconds)
+        if self.size not in ("small", "tiny"):
+            raise InvalidConfigError(f"size: expected 'small' (the study's size) or 'tiny' "
+                                     f"(tests), got {self.size!r}")
+
+    def identity(self) -> dict:
+        d = asdict(self)
+        d.pop("workers")
+        return d
+
+    def kitchen(self):
+        from ..domains.kitchen import SharedWorkspace
+
+        if self.size == "tiny":
+            return SharedWorkspace.small(joints=(4, 3, 1), n_cups=2, pour_steps=2,
+                                         refill_steps=1)
+        return SharedWorkspace.small()
+
+
+def _seed(*parts: int) -> int:
+    ss = np.random.SeedSequence([int(p) for p in parts])
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def participants(config: Config) -> list[dict[str, float]]:
+    """The simulated participants' parameters, drawn from the run's seed."""
+    rng = np.random.default_rng(_seed(config.seed, 61))
+    out = []
+    for i in range(config.participants):
+        out.append({"speed": float(rng.uniform(0.8, 1.25)),
+                    "p_command": float(rng.uniform(0.6, 1.0)),
+                    "p_inform": float(rng.uniform(0.5, 1.0)),
+                    "p_r": float(rng.uniform(0.7, 1.0)),
+                    "p_t": float(rng.uniform(0.85, 1.0)), "p_a": 0.01})
+    return out
+
+
+def schedule(config: Config) -> list[tuple[int, int, str, int]]:
+    """``(participant, slot, condition, repetition)``: conditions in a counterbalanced order
+    (the six permutations in turn), each repeated ``repetitions`` times in a row."""
+    orders = list(itertools.permutations(CONDITIONS))
+    jobs = []
+    for p in range(config.participants):
+        slot = 0
+        for cond in orders[p % len(orders)]:
+            for rep in range(config.repetitions):
+                jobs.append((p, slot, cond, rep))
+                slot += 1
+    return jobs
+
+
+_CACHE: dict = {}
+
+
+def _models(config: Config):
+    key = json.dumps(config.identity(), sort_keys=True)
+    if key not in _CACHE:
+        from ..amm.learn import AMMLearner
+        from ..planning import bounds
+        from ..robot import compile
+
+        k = config.kitchen()
+        train = k.traces(config.n_train, seed=_seed(config.seed, 62))
+        learner = AMMLearner(k.human.n_latent, init="kmeans", tx_depends_on=("x", "s"),
+                             random_state=_seed(config.seed, 63))
+        learner.fit(train, k.task.human_T_s())  # supervised (all labels), Sec. 6.7.2
+        interim = learner.model_
+        cm = k.compile_comm(interim)
+        silent = compile(k.task, interim)
+        _CACHE.clear()
+        _CACHE[key] = (k, cm, silent, bounds(cm.pomdp, tolerance=config.bounds_tolerance,
+                                             verbose=0),
+                       bounds(silent, tolerance=config.bounds_tolerance, verbose=0))
+    return _CACHE[key]
+
+
+def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int) -> dict:
+    """One episode: its summary (also written to ``out/episodes``)."""
+    from ..comm.policies import run_comm_episode
+    from ..planning import DespotConfig, solve
+
+    config = Config(**config_dict)
+    path = Path(out) / "episodes" / f"p{p:02d}_s{slot}_{cond}_{rep}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    k, cm, silent, b_comm, b_silent = _models(config)
+    params = participants(config)[p]
+    human = k.participant(cm, **params)
+    model, b = (cm.pomdp, b_comm) if cond == "pomdp" else (silent, b_silent)
+    planner = solve(DespotConfig(K=config.K, time_budget=config.budget,
+                                 max_trials=config.max_trials,
+                                 random_state=_seed(config.seed, 64, p, slot)), model, bounds=b)
+    t0 = time.perf_counter()
+    ep = run_comm_episode(cond, cm, planner=planner, silent=silent, human=human,
+                          random_state=_seed(config.seed, 65, p, slot),
+                          max_steps=config.max_steps, rules=k.comm_rules(cm))
+    rec = {"participant": p, "slot": slot, "condition": cond, "repetition": rep,
+           "reward": ep.reward, "steps": ep.steps, "time_s": ep.steps * config.step_seconds,
+           "done": ep.done, "messages": ep.messages, "answers": ep.answers,
+           "safety_stops": ep.safety_stops, "wall_s": time.perf_counter() - t0,
+           "said_messages": [a for a in ep.actions if cm.is_message(cm.actions.index(a))],
+           **{f"participant_{k_}": v for k_, v in params.items()}}
+    atomic_write_json(path, rec)
+    return rec
+
+
+def _worker_init() -> None:
+    os.environ["RAYON_NUM_THREADS"] = "1"
+
+
+@dataclass(frozen=True)
+class Table61Result:
+    config: Config
+    rows: dict
+    tests: dict
+    episodes: list
+    seconds: float
+
+    def to_dict(self) -> dict:
+        from ._common import clean
+
+        return clean({"experiment": "table-6.1", "config": asdict(self.config),
+                      "rows": self.rows, "tests": self.tests, "thesis": {
+                          c: {k: list(v) for k, v in d.items()}
+                          for c, d in THESIS_TABLE_6_1.items()},
+                      "thesis_friedman": THESIS_FRIEDMAN, "seconds": self.seconds})
+
+    def print(self, console=None) -> None:
+        from rich.table import Table
+
+        from ._common import print_table
+
+        t = Table(title=f"Table 6.1: {self.config.participants} simulated participants x "
+                        f"{self.config.repetitions} repetitions (thesis: 15 people, marked *)")
+        for col in ("condition", "reward", "task time (s)", "robot messages"):
+            t.add_column(col, justify="left" if col == "condition" else "right")
+        for c in CONDITIONS:
+            r, th = self.rows[c], THESIS_TABLE_6_1[c]
+            t.add_row(LABELS[c], *[f"{r[m][0]:.1f} ± {r[m][1]:.1f} ({th[m][0]:.1f} ± "
+                                   f"{th[m][1]:.1f}*)" for m in ("reward", "time_s",
+                                                                 "messages")])
+        print_table(t, console)
+        f = self.tests["friedman_reward"]
+        w = self.tests["wilcoxon_reward"]
+        print(f"Friedman on reward: chi2 = {f['chi2']:.2f}, p = {f['p']:.3g} (thesis*: chi2 = "
+              f"{THESIS_FRIEDMAN['chi2']}, p = {THESIS_FRIEDMAN['p']}); Wilcoxon POMDP vs "
+              f"Silent p = {w['pomdp_vs_silent']:.3g}, vs Hand-crafted p = "
+              f"{w['pomdp_vs_hand-crafted']:.3g}")
+
+
+def _stats(episodes: list[dict], n_participants: int) -> tuple[dict, dict]:
+    from scipy import stats
+
+    per = {c: {m: np.zeros(n_participants) for m in ("reward", "time_s", "messages")}
+           for c in CONDITIONS}
+    for c in CONDITIONS:
+        for m in ("reward", "time_s", "messages"):
+            for p in range(n_participants):
+                vals = [e[m] for e in episodes if e["participant"] == p and e["condition"] == c]
+                per[c][m][p] = float(np.mean(vals))
+    rows = {c: {m: (float(v.mean()), float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1
+                    else 0.0) for m, v in d.items()} for c, d in per.items()}
+    tests: dict[str, Any] = {}
+    rew = [per[c]["reward"] for c in CONDITIONS]
+    if n_participants >= 2:
+        chi2, p = stats.friedmanchisquare(*rew)
+        tests["friedman_reward"] = {"chi2": float(chi2), "p": float(p)}
+        tests["wilcoxon_reward"] = {}
+        for other in ("silent", "hand-crafted"):
+            d = per["pomdp"]["reward"] - per[other]["reward"]
+            pv = float(stats.wilcoxon(per["pomdp"]["reward"], per[other]["reward"]).pvalue) \
+                if np.any(d != 0) else 1.0
+            tests["wilcoxon_reward"][f"pomdp_vs_{other}"] = pv
+    else:
+        tests["friedman_reward"] = {"chi2": float("nan"), "p": float("nan")}
+        tests["wilcoxon_reward"] = {"pomdp_vs_silent": float("nan"),
+                                    "pomdp_vs_hand-crafted": float("nan")}
+    return rows, tests
+
+
+def run(config: Config | None = None, out: str | Path = "results/table-6.1",
+        verbose: int = 1) -> Table61Result:
+    """Reproduce Table 6.1 with simulated participants into the run folder ``out``."""
+    config = config or Config()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidConfigError(f"out: {str(out)!r} is a file, not a folder")
+    cfg = out / "config.json"
+    if cfg.exists():
+        old = json.loads(cfg.read_text())
+        old.pop("workers", None)
+        if old != json.loads(json.dumps(config.identity())):
+            raise InvalidConfigError(f"out: {str(out)!r} holds a run with another "
+                                     "configuration; use a new folder or delete it")
+    else:
+        atomic_write_json(cfg, asdict(config))
+    t0 = time.perf_counter()
+    jobs = schedule(config)
+    todo = [j for j in jobs if not (out / "episodes" /
+                                    f"p{j[0]:02d}_s{j[1]}_{j[2]}_{j[3]}.json").exists()]
+    workers = config.workers or os.cpu_count() or 1
+    from rich.progress import Progress
+
+    with Progress(disable=not verbose) as bar:
+        tid = bar.add_task("Table 6.1 episodes", total=len(jobs), completed=len(jobs) - len(todo))
+        if workers == 1 or len(todo) <= 1:
+            for j in todo:
+                run_job(asdict(config), str(out), *j)
+                bar.advance(tid)
+        else:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
+                                        initializer=_worker_init) as pool:
+                futs = [pool.submit(run_job, asdict(config), str(out), *j) for j in todo]
+                for f in cf.as_completed(futs):
+                    f.result()
+                    bar.advance(tid)
+    episodes = [json.loads((out / "episodes" / f"p{p:02d}_s{s}_{c}_{r}.json").read_text())
+                for p, s, c, r in jobs]
+    rows, tests = _stats(episodes, config.participants)
+    res = Table61Result(config, rows, tests, episodes, time.perf_counter() - t0)
+    atomic_write_text(out / "table-6.1.json",
+                      json.dumps(res.to_dict(), indent=2, sort_keys=True, allow_nan=False) + "\n")
+    lines = ["condition,metric,mean,se,thesis_mean,thesis_se"]
+    for c in CONDITIONS:
+        for m in ("reward", "time_s", "messages"):
+            th = THESIS_TABLE_6_1[c][m]
+            lines.append(f"{c},{m},{rows[c][m][0]!r},{rows[c][m][1]!r},{th[0]},{th[1]}")
+    atomic_write_text(out / "table-6.1.csv", "\n".join(lines) + "\n")
+    return res
