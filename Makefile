@@ -14,10 +14,11 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-# Python dependencies (pinned in pyproject.toml) are installed once per change of pyproject.
-$(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet "maturin==1.16.0"
-	$(PY) -m pip install --quiet $$($(PY) -c "import tomllib;p=tomllib.load(open('pyproject.toml','rb'))['project'];print(' '.join(d for d in p['dependencies']+p['optional-dependencies']['test']))")
+# Python dependencies: the ranges of pyproject.toml at the exact versions of constraints.txt,
+# installed once per change of either.
+$(STAMP): pyproject.toml constraints.txt | $(PY)
+	$(PY) -m pip install --quiet -c constraints.txt maturin
+	$(PY) tools/install_deps.py test
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -43,7 +44,7 @@ test-python: build
 test: build lint test-rust test-python
 
 bench: build
-	$(PY) -m pip install --quiet $$($(PY) -c "import tomllib;p=tomllib.load(open('pyproject.toml','rb'))['project'];print(' '.join(d for d in p['optional-dependencies']['bench']))")
+	$(PY) tools/install_deps.py bench
 	$(PY) benchmarks/run_all.py
 
 clean:

@@ -1,0 +1,36 @@
+"""Install adacorl's dependencies for the given extras at the versions of constraints.txt.
+
+Usage: python tools/install_deps.py [EXTRA ...]   (e.g. ``test``, ``bench``)
+
+pyproject.toml declares compatible ranges (what a user installs adacorl against); the
+constraints file pins the exact versions our make targets use, so every run is the same.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(extras: list[str]) -> int:
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    optional = project.get("optional-dependencies", {})
+    unknown = [e for e in extras if e not in optional]
+    if unknown:
+        print(f"install_deps: unknown extra(s) {unknown}; known: {sorted(optional)}",
+              file=sys.stderr)
+        return 2
+    reqs = list(project["dependencies"])
+    for e in extras:
+        reqs += optional[e]
+    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "-c",
+           str(ROOT / "constraints.txt"), *reqs]
+    return subprocess.call(cmd)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
