@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.deps-stamp
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(HOME)/.cargo/bin:$(PATH)
 
-.PHONY: all install build demo test test-rust test-python lint bench clean
+.PHONY: all install build demo test test-rust test-python lint bench fuzz clean
 
 all: build
 
@@ -42,6 +42,10 @@ test-python: build
 	$(PY) -m pytest
 
 test: build lint test-rust test-python
+
+# The property-based suites (tests/test_property_*.py) with many examples.
+fuzz: build
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/test_property_*.py
 
 bench: build
 	$(PY) tools/install_deps.py bench
