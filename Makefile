@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.deps-stamp
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(HOME)/.cargo/bin:$(PATH)
 
-.PHONY: all install build demo test test-rust test-python lint bench fuzz clean
+.PHONY: all install build browser demo test test-rust test-python lint bench fuzz clean
 
 all: build
 
@@ -18,7 +18,7 @@ $(PY):
 # installed once per change of either.
 $(STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet -c constraints.txt maturin
-	$(PY) tools/install_deps.py test
+	$(PY) tools/install_deps.py test envs dask
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -38,7 +38,15 @@ lint:
 test-rust:
 	cargo test --workspace --quiet
 
-test-python: build
+# The report's browser test drives the system's Chromium (browser downloads cannot work
+# here); installed from the system's packages when missing and we may.
+browser:
+	@command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || \
+	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+	  { echo "the report's browser test needs Chromium: install the system package 'chromium'"; exit 1; }
+
+test-python: build browser
 	$(PY) -m pytest
 
 test: build lint test-rust test-python

@@ -1,0 +1,130 @@
+// adacorl episode replay: draws the kitchen of one episode's frames as SVG and steps or
+// plays through them. Data: a <script type="application/json" class="replay-data"> next
+// to each <div class="replay"> container (written by adacorl.viz.report).
+(function () {
+  "use strict";
+  const NS = "http://www.w3.org/2000/svg";
+  const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+    "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
+
+  function el(tag, attrs, parent) {
+    const e = document.createElementNS(NS, tag);
+    for (const k in attrs) e.setAttribute(k, attrs[k]);
+    if (parent) parent.appendChild(e);
+    return e;
+  }
+
+  function Replay(root, data) {
+    const L = data.layout, cell = 72, pad = 12, tableH = 120;
+    const W = L.cols * cell + 2 * pad, H = tableH + L.rows * cell + 2 * pad;
+    const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, width: W, height: H, class: "kitchen" });
+    root.querySelector(".replay-stage").appendChild(svg);
+    // The table along the top, the robot's side beyond it; the human's grid below.
+    el("rect", { x: pad, y: pad, width: L.cols * cell, height: tableH - 16, class: "table" }, svg);
+    const gridY = pad + tableH;
+    const stop = el("g", {}, svg);
+    for (let r = 0; r < L.rows; r++) {
+      for (let c = 0; c < L.cols; c++) {
+        el("rect", { x: pad + c * cell, y: gridY + r * cell, width: cell, height: cell,
+          class: "cell" }, svg);
+      }
+    }
+    for (const b of L.blocked) {
+      el("rect", { x: pad + b[1] * cell, y: gridY + b[0] * cell, width: cell, height: cell,
+        class: "blocked" }, svg);
+    }
+    for (const m of L.landmarks) {
+      const t = el("text", { x: pad + (m.c + 0.5) * cell, y: gridY + m.r * cell + 12,
+        class: "landmark" }, svg);
+      t.textContent = m.name;
+    }
+    const Y = L.joints[0], R = L.joints[1], Hh = L.joints[2];
+    const armX = (q) => pad + ((q[0] + 0.5) / Y) * L.cols * cell;
+    const armY = (q) => pad + 8 + (q[1] / Math.max(1, R - 1)) * (tableH - 34);
+    // A pose "at_X" marks the place of X (a cup): filled once the progress holds X.
+    const marks = {};
+    for (const name in L.poses) {
+      const q = L.poses[name];
+      marks[name] = el("circle", { cx: armX(q), cy: armY(q), r: 8, class: "pose" }, svg);
+      const t = el("text", { x: armX(q), y: armY(q) + 18, class: "pose-label" }, svg);
+      t.textContent = name;
+    }
+    const base = [pad + (L.cols * cell) / 2, pad];
+    const arm = el("line", { x1: base[0], y1: base[1], class: "arm" }, svg);
+    const hand = el("circle", { r: 9, class: "hand" }, svg);
+    const human = el("circle", { r: cell * 0.3, class: "human" }, svg);
+    const bubble = el("text", { class: "bubble" }, svg);
+
+    const info = root.querySelector(".replay-info");
+    const bars = root.querySelector(".replay-belief");
+    const slider = root.querySelector(".replay-slider");
+    slider.max = data.frames.length - 1;
+    const rows = data.latent_names.map((n, k) => {
+      const row = document.createElement("div");
+      row.className = "belief-row";
+      row.innerHTML = `<span class="belief-name"></span>` +
+        `<span class="belief-track"><span class="belief-bar"></span></span>` +
+        `<span class="belief-value"></span>`;
+      row.querySelector(".belief-name").textContent = n;
+      row.querySelector(".belief-bar").style.background = COLORS[k % COLORS.length];
+      bars.appendChild(row);
+      return row;
+    });
+
+    let t = 0, timer = null;
+    function show(i) {
+      t = Math.max(0, Math.min(data.frames.length - 1, i));
+      const f = data.frames[t], q = f.arm;
+      const x = armX(q), y = armY(q);
+      arm.setAttribute("x2", x); arm.setAttribute("y2", y);
+      hand.setAttribute("cx", x); hand.setAttribute("cy", y);
+      hand.setAttribute("r", 6 + 8 * (q[2] + 1) / Hh);  // higher arm: larger disc
+      const hx = pad + (f.human[1] + 0.5) * cell, hy = gridY + (f.human[0] + 0.5) * cell;
+      human.setAttribute("cx", hx); human.setAttribute("cy", hy);
+      const stopped = !!f.stop;
+      stop.innerHTML = "";
+      if (stopped) {
+        el("circle", { cx: hx, cy: hy, r: cell * 0.75, class: "safety" }, stop);
+      }
+      hand.classList.toggle("stopped", stopped);
+      const flags = new Set(String(f.env).split("|")[0].split("+"));
+      for (const name in marks) {
+        marks[name].classList.toggle("done", name.startsWith("at_") && flags.has(name.slice(3)));
+      }
+      const words = [];
+      if (f.message) words.push("robot: " + f.message);
+      if (f.said) words.push("human: " + f.said);
+      bubble.textContent = words.join("  ·  ");
+      bubble.setAttribute("x", pad); bubble.setAttribute("y", H - 2);
+      info.textContent = `t = ${f.t} (${f.time_s} s)  ·  human ${f.human_action || "-"}` +
+        `  ·  robot ${f.robot_action || "-"}${stopped ? " (safety stop)" : ""}` +
+        `  ·  progress ${f.env}  ·  reward so far ${f.total_reward}` +
+        `  ·  true intent ${data.latent_names[f.latent] || "-"}`;
+      f.belief.forEach((p, k) => {
+        rows[k].querySelector(".belief-bar").style.width = (100 * p).toFixed(1) + "%";
+        rows[k].querySelector(".belief-value").textContent = p.toFixed(2);
+        rows[k].classList.toggle("truth", k === f.latent);
+      });
+      slider.value = t;
+      root.dataset.t = String(t);
+    }
+    function play() {
+      if (timer) { clearInterval(timer); timer = null; root.dataset.playing = "false"; return; }
+      root.dataset.playing = "true";
+      timer = setInterval(() => {
+        if (t >= data.frames.length - 1) { play(); return; }
+        show(t + 1);
+      }, 1000 * data.dt / Number(root.querySelector(".replay-speed").value || 1));
+    }
+    root.querySelector(".step-back").addEventListener("click", () => show(t - 1));
+    root.querySelector(".step-forward").addEventListener("click", () => show(t + 1));
+    root.querySelector(".play").addEventListener("click", play);
+    slider.addEventListener("input", () => show(Number(slider.value)));
+    show(0);
+  }
+
+  document.querySelectorAll(".replay").forEach((root) => {
+    const data = JSON.parse(root.querySelector(".replay-data").textContent);
+    Replay(root, data);
+  });
+})();
