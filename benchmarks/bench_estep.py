@@ -20,22 +20,17 @@ replaces this benchmark's section of ``benchmarks/RESULTS.md``.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import re
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from _results import machine, write_section
 
-from adacorl._io import atomic_write_text
 from adacorl.amm import AgentMarkovModel
 from adacorl.amm.inference import forward_backward
 
 I, N, K, S, A = 1000, 200, 5, 50, 100
-START, END = "<!-- bench_estep:start -->", "<!-- bench_estep:end -->"
 
 
 def _rows(rng, shape, conc=1.0):
@@ -54,16 +49,6 @@ def _best(fn, repeats):
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     return statistics.median(wall), min(wall), statistics.median(cpu)
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main(argv: list[str]) -> int:
@@ -170,21 +155,16 @@ def main(argv: list[str]) -> int:
     if "dynamax" in ref:
         ratios.append("dynamax hmm_smoother / ours, both with T_x per (s, a): "
                       + ratio(ref["dynamax"], t_ours))
-    threads = os.environ.get("RAYON_NUM_THREADS", f"all ({os.cpu_count()})")
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    machine = (f"{os.cpu_count()} CPUs, {_cpu_model()}; rayon threads: {threads}; "
-               f"load average at the end of the run: {load:.1f}")
+    mach = machine()
     text = "\n".join(lines + [""] + [f"- {r}" for r in ratios])
-    print(f"E-step, {I} traces x {N} steps, K={K}, S={S}, A={A}; {machine}")
+    print(f"E-step, {I} traces x {N} steps, K={K}, S={S}, A={A}; {mach}")
     print(text)
     if args.write:
-        path = Path(__file__).resolve().parent / "RESULTS.md"
-        body = path.read_text() if path.exists() else "# Benchmark results\n"
-        section = "\n".join([
-            START, "## AMM E-step (`bench_estep.py`)", "",
+        write_section("bench_estep", [
+            "## AMM E-step (`bench_estep.py`)", "",
             f"One E-step over {I} traces x {N} steps, K = {K}, S = {S}, A = {A} "
             f"(ratios on median wall, min wall and CPU time).",
-            f"Machine: {machine}. Command: `.venv/bin/python benchmarks/bench_estep.py --write`.",
+            f"Machine: {mach}. Command: `.venv/bin/python benchmarks/bench_estep.py --write`.",
             "", text, "",
             "Notes: hmmlearn runs single-threaded, adacorl on every rayon thread; on a shared "
             "machine the wall times move with the load (see the load average above), the CPU "
@@ -192,11 +172,7 @@ def main(argv: list[str]) -> int:
             "(the (K, 1, 1, K) row of ours); its E-step is the per-sequence `_do_estep`. dynamax "
             "receives pre-gathered (N-1, K, K) transition matrices and per-step log-likelihoods "
             "(gathering excluded from its time) and returns marginals and pairwise marginals; "
-            "ours also sums the expected counts of b_x, T_x and pi.", END])
-        pattern = re.compile(re.escape(START) + ".*?" + re.escape(END), re.S)
-        body = pattern.sub(lambda _: section, body) if pattern.search(body) else (
-            body.rstrip("\n") + "\n\n" + section + "\n")
-        atomic_write_text(path, body)
+            "ours also sums the expected counts of b_x, T_x and pi."])
     return 0
 
 
