@@ -30,6 +30,8 @@ def probability_table(name: str, value: Any, shape: tuple[int | None, ...] | Non
     ``shape`` entries of ``None`` are free. Raises ``error`` naming ``name`` on a wrong
     shape, a non-finite or negative entry, or a row whose sum is not 1 within ``atol``.
     """
+    if np.iscomplexobj(value):
+        raise error(f"{name}: expected real probabilities, got complex values")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -96,15 +98,38 @@ def positive_int(name: str, value: Any, *, minimum: int = 1,
 
 def positive_float(name: str, value: Any, *, allow_zero: bool = False,
                    error: type[Exception] = InvalidConfigError) -> float:
-    """Return ``value`` as a finite float ``> 0`` (or ``>= 0`` with ``allow_zero``)."""
+    """Return ``value`` as a finite float ``> 0`` (or ``>= 0`` with ``allow_zero``).
+    Strings and booleans are refused, not converted."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise error(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise error(f"{name}: expected a number, got {value!r}") from None
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise error(f"{name}: must be finite and {bound}, got {value!r}")
     return v
+
+
+def flag(name: str, value: Any, *, error: type[Exception] = InvalidConfigError) -> bool:
+    """Return ``value`` (a Python or numpy bool) as a bool; ``"no"`` or ``2`` is refused
+    rather than read as true."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise error(f"{name}: expected True or False, got {value!r}")
+    return bool(value)
+
+
+def real_number(name: str, value: Any, *, error: type[Exception] = InvalidModelError) -> float:
+    """Return ``value`` (an int or float, Python or numpy; never a bool or a string) as a
+    float; its range is the caller's to check."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise error(f"{name}: expected a real number, got {value!r}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise error(f"{name}: {value!r} is not representable as a float") from None
 
 
 def open_probability(name: str, value: Any) -> float:

@@ -10,6 +10,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
+use crate::args::{self, Kind};
 use crate::errors::PyCoreError;
 
 type Idx<'py> = PyReadonlyArray1<'py, i64>;
@@ -159,8 +160,9 @@ fn amm_ffbs<'py>(
     log_b_x: PyReadonlyArray1<'py, f64>,
     log_T_x: PyReadonlyArray4<'py, f64>,
     log_pi: PyReadonlyArray3<'py, f64>,
-    seed: u64,
+    seed: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let seed = args::seed("seed", seed)?;
     let inp = inputs(&s, &a, &offsets, &x, &c, p_c, &log_b_x, &log_T_x, &log_pi)?;
     let res = py
         .allow_threads(|| amm::ffbs(&inp.traces, &inp.params, seed))
@@ -185,10 +187,13 @@ fn amm_sample<'py>(
     T_s: PyReadonlyArray3<'py, f64>,
     pi: PyReadonlyArray3<'py, f64>,
     b_s: PyReadonlyArray1<'py, f64>,
-    n_traces: usize,
-    length: usize,
-    seed: u64,
+    n_traces: &Bound<'py, PyAny>,
+    length: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
 ) -> PyResult<SampleOut<'py>> {
+    let n_traces = args::size("n_traces", n_traces, Kind::Config)?;
+    let length = args::size("length", length, Kind::Config)?;
+    let seed = args::seed("seed", seed)?;
     let p = ModelParams {
         b_x: slice("b_x", &b_x)?,
         t_x: slice("T_x", &T_x)?,

@@ -4,6 +4,7 @@
 use pyo3::prelude::*;
 
 mod amm;
+mod args;
 mod errors;
 mod planning;
 mod robot;

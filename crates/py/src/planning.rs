@@ -1,14 +1,17 @@
 //! Bindings of `adacorl_core::planning`: models, beliefs, value iteration, R-DESPOT and the
-//! episode runner. Long calls release the GIL and poll for Ctrl-C.
+//! episode runner. Long calls release the GIL and poll for Ctrl-C. Every index, count,
+//! seed and number is read by `args.rs` (adacorl errors naming the argument); ranges that
+//! depend on a model are checked by the core (`check_state`, `check_action`, `check_obs`).
 
+use crate::args::{self, Kind};
 use crate::errors::core;
-use adacorl_core::planning::belief::{Belief, ExactBelief, ParticleBelief};
+use adacorl_core::planning::belief::{check_particle_count, Belief, ExactBelief, ParticleBelief};
 use adacorl_core::planning::bounds::BoundSpec;
 use adacorl_core::planning::despot::{Despot, DespotConfig, SearchStats};
 use adacorl_core::planning::episode::{run_episode, BeliefKind, EpisodeOptions};
 use adacorl_core::planning::problems::{RockSample, Tag, Tiger};
 use adacorl_core::planning::value_iteration::{self, MdpOptions, MdpSolution};
-use adacorl_core::planning::{Explicit, Pomdp, TabularPomdp};
+use adacorl_core::planning::{check_action, check_obs, check_state, Explicit, Pomdp, TabularPomdp};
 use adacorl_core::CoreError;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
@@ -57,13 +60,14 @@ impl PyPomdp {
         self.inner.mixed().map(|m| m.num_hidden())
     }
     /// `(next, obs, reward, terminal)` of the determinised step.
-    fn step(&self, state: u64, action: usize, u: f64) -> PyResult<(u64, u64, f64, bool)> {
-        if action >= self.inner.num_actions() {
-            return err(CoreError::data(
-                "action",
-                format!("{action} is outside 0..{}", self.inner.num_actions()),
-            ));
-        }
+    fn step(
+        &self,
+        state: &Bound<'_, PyAny>,
+        action: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
+    ) -> PyResult<(u64, u64, f64, bool)> {
+        let (state, action) = self.state_action(state, action)?;
+        let u = args::real("u", u, Kind::Data)?;
         if !(0.0..1.0).contains(&u) {
             return err(CoreError::data("u", format!("must lie in [0, 1), got {u}")));
         }
@@ -75,37 +79,56 @@ impl PyPomdp {
     fn transitions<'py>(
         &self,
         py: Python<'py>,
-        state: u64,
-        action: usize,
+        state: &Bound<'py, PyAny>,
+        action: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<u64>>, Bound<'py, PyArray1<f64>>)> {
-        let ex = self.explicit_checked(state, action)?;
+        let (ex, state, action) = self.explicit_checked(state, action)?;
         let mut row = Vec::new();
         ex.transitions(state, action, &mut row);
         let (n, p): (Vec<u64>, Vec<f64>) = row.into_iter().unzip();
         Ok((n.into_pyarray(py), p.into_pyarray(py)))
     }
     /// Expected immediate reward `R(state, action)` (explicit models).
-    fn reward(&self, state: u64, action: usize) -> PyResult<f64> {
-        let ex = self.explicit_checked(state, action)?;
+    fn reward(&self, state: &Bound<'_, PyAny>, action: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let (ex, state, action) = self.explicit_checked(state, action)?;
         Ok(ex.reward(state, action))
     }
-    fn obs_prob(&self, obs: u64, next: u64, action: usize) -> f64 {
-        self.inner.obs_prob(obs, next, action)
+    /// `Pr(obs | next, action)`; each argument must be in the model's range.
+    fn obs_prob(
+        &self,
+        obs: &Bound<'_, PyAny>,
+        next: &Bound<'_, PyAny>,
+        action: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let (next, action) = self.state_action_named("next", next, action)?;
+        let obs = args::state("obs", obs)?;
+        core(check_obs(self.inner.as_ref(), "obs", obs))?;
+        Ok(self.inner.obs_prob(obs, next, action))
     }
-    fn is_terminal(&self, state: u64) -> bool {
-        self.inner.is_terminal(state)
+    fn is_terminal(&self, state: &Bound<'_, PyAny>) -> PyResult<bool> {
+        let state = self.checked_state("state", state)?;
+        Ok(self.inner.is_terminal(state))
     }
-    fn mdp_upper_bound(&self, state: u64) -> Option<f64> {
-        self.inner.mdp_upper_bound(state)
+    fn mdp_upper_bound(&self, state: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+        let state = self.checked_state("state", state)?;
+        Ok(self.inner.mdp_upper_bound(state))
     }
+    /// `n` particles of the initial belief, `1 <= n <= 2^24`.
     fn initial_particles<'py>(
         &self,
         py: Python<'py>,
-        n: usize,
-        seed: u64,
-    ) -> Bound<'py, PyArray1<u64>> {
-        let mut rng = Pcg64::seed_from_u64(seed);
-        self.inner.initial_particles(n, &mut rng).into_pyarray(py)
+        n: &Bound<'py, PyAny>,
+        seed: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<u64>>> {
+        let n = args::size("n", n, Kind::Config)?;
+        core(check_particle_count("n", n))?;
+        let mut rng = Pcg64::seed_from_u64(args::seed("seed", seed)?);
+        Ok(self.inner.initial_particles(n, &mut rng).into_pyarray(py))
+    }
+    /// Number of observations, or None when the model does not bound them.
+    #[getter]
+    fn num_observations(&self) -> Option<u64> {
+        self.inner.num_observations()
     }
     fn __repr__(&self) -> String {
         format!("Pomdp({})", self.inner.name())
@@ -113,27 +136,44 @@ impl PyPomdp {
 }
 
 impl PyPomdp {
-    /// The explicit part, with `state` and `action` checked against it.
-    fn explicit_checked(&self, state: u64, action: usize) -> PyResult<&dyn Explicit> {
+    /// A state argument, read and checked against the model.
+    fn checked_state(&self, name: &str, state: &Bound<'_, PyAny>) -> PyResult<u64> {
+        let s = args::state(name, state)?;
+        core(check_state(self.inner.as_ref(), name, s))?;
+        Ok(s)
+    }
+    fn state_action_named(
+        &self,
+        name: &str,
+        state: &Bound<'_, PyAny>,
+        action: &Bound<'_, PyAny>,
+    ) -> PyResult<(u64, usize)> {
+        let s = self.checked_state(name, state)?;
+        let a = args::action("action", action)?;
+        core(check_action(self.inner.as_ref(), "action", a))?;
+        Ok((s, a))
+    }
+    fn state_action(
+        &self,
+        state: &Bound<'_, PyAny>,
+        action: &Bound<'_, PyAny>,
+    ) -> PyResult<(u64, usize)> {
+        self.state_action_named("state", state, action)
+    }
+    /// The explicit part, with `state` and `action` read and checked against it.
+    fn explicit_checked(
+        &self,
+        state: &Bound<'_, PyAny>,
+        action: &Bound<'_, PyAny>,
+    ) -> PyResult<(&dyn Explicit, u64, usize)> {
         let Some(ex) = self.inner.explicit() else {
             return err(CoreError::model(
                 "model",
                 format!("{} has no explicit part", self.inner.name()),
             ));
         };
-        if state as u128 >= ex.num_states() as u128 {
-            return err(CoreError::data(
-                "state",
-                format!("{state} is outside 0..{}", ex.num_states()),
-            ));
-        }
-        if action >= self.inner.num_actions() {
-            return err(CoreError::data(
-                "action",
-                format!("{action} is outside 0..{}", self.inner.num_actions()),
-            ));
-        }
-        Ok(ex)
+        let (s, a) = self.state_action(state, action)?;
+        Ok((ex, s, a))
     }
 }
 
@@ -142,8 +182,13 @@ fn wrap(m: impl Pomdp + 'static) -> PyPomdp {
 }
 
 #[pyfunction]
-#[pyo3(signature = (accuracy=0.85, discount=0.95))]
-fn tiger(accuracy: f64, discount: f64) -> PyResult<PyPomdp> {
+#[pyo3(signature = (accuracy=None, discount=None))]
+fn tiger(
+    accuracy: Option<&Bound<'_, PyAny>>,
+    discount: Option<&Bound<'_, PyAny>>,
+) -> PyResult<PyPomdp> {
+    let accuracy = args::opt_real("accuracy", accuracy, Kind::Model)?.unwrap_or(0.85);
+    let discount = args::opt_real("discount", discount, Kind::Model)?.unwrap_or(0.95);
     if !(0.0..=1.0).contains(&accuracy) {
         return err(CoreError::model(
             "accuracy",
@@ -160,7 +205,9 @@ fn tiger(accuracy: f64, discount: f64) -> PyResult<PyPomdp> {
 }
 
 #[pyfunction]
-fn rock_sample(n: usize, k: usize) -> PyResult<PyPomdp> {
+fn rock_sample(n: &Bound<'_, PyAny>, k: &Bound<'_, PyAny>) -> PyResult<PyPomdp> {
+    let n = args::size("n", n, Kind::Model)?;
+    let k = args::size("k", k, Kind::Model)?;
     Ok(wrap(core(RockSample::new(n, k))?))
 }
 
@@ -177,10 +224,12 @@ fn tabular_pomdp(
     o: PyReadonlyArray3<f64>,
     r: PyReadonlyArray2<f64>,
     b0: PyReadonlyArray1<f64>,
-    discount: f64,
+    discount: &Bound<'_, PyAny>,
     terminal: Option<PyReadonlyArray1<bool>>,
-    num_hidden: Option<usize>,
+    num_hidden: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyPomdp> {
+    let discount = args::real("discount", discount, Kind::Model)?;
+    let num_hidden = args::opt_size("num_hidden", num_hidden, Kind::Model)?;
     let (ta, oa) = (t.as_array(), o.as_array());
     let (ts, os) = (ta.shape(), oa.shape());
     let dims = (ts[0], ts[1], os[2]);
@@ -225,22 +274,28 @@ fn csr_rows(
     }
     let mut out = Vec::with_capacity(rows);
     for r in 0..rows {
-        let (a, b) = (indptr[r], indptr[r + 1]);
-        if a < 0 || b < a || b as usize > data.len() {
+        let bounds = (usize::try_from(indptr[r]), usize::try_from(indptr[r + 1]));
+        let (Ok(a), Ok(b)) = bounds else {
+            return err(CoreError::model(
+                name,
+                format!("row pointers are not monotone at row {r}"),
+            ));
+        };
+        if b < a || b > data.len() {
             return err(CoreError::model(
                 name,
                 format!("row pointers are not monotone at row {r}"),
             ));
         }
-        let mut row = Vec::with_capacity((b - a) as usize);
-        for k in a as usize..b as usize {
-            if indices[k] < 0 {
+        let mut row = Vec::with_capacity(b - a);
+        for k in a..b {
+            let Ok(col) = u64::try_from(indices[k]) else {
                 return err(CoreError::model(
                     name,
                     format!("row {r} has column {}", indices[k]),
                 ));
-            }
-            row.push((indices[k] as u64, data[k]));
+            };
+            row.push((col, data[k]));
         }
         out.push(row);
     }
@@ -253,7 +308,7 @@ fn csr_rows(
 #[pyo3(signature = (dims, t_csr, o_csr, r, b0, discount, terminal=None, num_hidden=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn tabular_pomdp_sparse(
-    dims: (usize, usize, usize),
+    dims: (Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>),
     t_csr: (
         PyReadonlyArray1<i64>,
         PyReadonlyArray1<i64>,
@@ -266,11 +321,24 @@ fn tabular_pomdp_sparse(
     ),
     r: PyReadonlyArray2<f64>,
     b0: PyReadonlyArray1<f64>,
-    discount: f64,
+    discount: &Bound<'_, PyAny>,
     terminal: Option<PyReadonlyArray1<bool>>,
-    num_hidden: Option<usize>,
+    num_hidden: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyPomdp> {
+    let discount = args::real("discount", discount, Kind::Model)?;
+    let num_hidden = args::opt_size("num_hidden", num_hidden, Kind::Model)?;
+    let dims = (
+        args::size("num_states", &dims.0, Kind::Model)?,
+        args::size("num_actions", &dims.1, Kind::Model)?,
+        args::size("num_obs", &dims.2, Kind::Model)?,
+    );
     let (ns, na, _) = dims;
+    let Some(rows_n) = ns.checked_mul(na) else {
+        return err(CoreError::model(
+            "T",
+            format!("{ns} states x {na} actions overflow"),
+        ));
+    };
     let rows = |name,
                 csr: &(
         PyReadonlyArray1<i64>,
@@ -278,7 +346,7 @@ fn tabular_pomdp_sparse(
         PyReadonlyArray1<f64>,
     )| {
         let (p, i, d) = (csr.0.as_array(), csr.1.as_array(), csr.2.as_array());
-        csr_rows(name, ns * na, &p.to_vec(), &i.to_vec(), &d.to_vec())
+        csr_rows(name, rows_n, &p.to_vec(), &i.to_vec(), &d.to_vec())
     };
     let (trans, obs) = (rows("T", &t_csr)?, rows("O", &o_csr)?);
     let term = terminal.as_ref().map(|m| m.as_array().to_vec());
@@ -332,6 +400,8 @@ pub struct PyMdpBounds {
     seconds: f64,
     #[pyo3(get)]
     model_name: String,
+    /// The model's fingerprint: a planner of another model refuses these bounds.
+    fingerprint: u64,
     lower: Option<Py<PyTabulatedPolicy>>,
 }
 
@@ -341,6 +411,8 @@ pub struct PyMdpBounds {
 pub struct PyTabulatedPolicy {
     values: Arc<Vec<f64>>,
     policy: Arc<Vec<u32>>,
+    model_name: String,
+    fingerprint: u64,
 }
 
 #[pymethods]
@@ -395,15 +467,15 @@ impl PyMdpBounds {
             .into_pyarray(py)
     }
     /// The value and action of one state.
-    fn at(&self, state: u64) -> PyResult<(f64, f64, usize)> {
-        let i = state as usize;
-        if state as u128 >= self.values.len() as u128 {
-            return err(CoreError::data(
+    fn at(&self, state: &Bound<'_, PyAny>) -> PyResult<(f64, f64, usize)> {
+        let s = args::size("state", state, Kind::Data)?;
+        match (self.values.get(s), self.upper.get(s), self.policy.get(s)) {
+            (Some(&v), Some(&u), Some(&a)) => Ok((v, u, a as usize)),
+            _ => err(CoreError::data(
                 "state",
-                format!("{state} is outside 0..{}", self.values.len()),
-            ));
+                format!("{s} is outside 0..{}", self.values.len()),
+            )),
         }
-        Ok((self.values[i], self.upper[i], self.policy[i] as usize))
     }
     fn __repr__(&self) -> String {
         format!(
@@ -424,11 +496,17 @@ impl PyMdpBounds {
 fn mdp_bounds(
     py: Python<'_>,
     model: &Bound<'_, PyAny>,
-    tolerance: f64,
-    max_iterations: usize,
+    tolerance: &Bound<'_, PyAny>,
+    max_iterations: &Bound<'_, PyAny>,
     progress: Option<PyObject>,
     lower: bool,
 ) -> PyResult<PyMdpBounds> {
+    let (name, fingerprint) = {
+        let m = args::pomdp("model", model)?;
+        (m.name(), m.fingerprint())
+    };
+    let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
+    let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
     let opts = MdpOptions {
         tolerance,
         max_iterations,
@@ -449,11 +527,10 @@ fn mdp_bounds(
             adacorl_core::robot::solve_mdp(&robot, &opts, &interrupted, &mut report)
         })
     } else {
-        let m = model.downcast::<PyPomdp>()?.get().inner.clone();
+        let m = args::pomdp("model", model)?;
         py.allow_threads(|| value_iteration::value_iteration(m.as_ref(), &opts, &interrupted))
     };
     let sol = core(sol)?;
-    let name = model.downcast::<PyPomdp>()?.get().inner.name();
     let values = Arc::new(sol.values);
     let upper = if sol.one_sided {
         values.clone()
@@ -468,6 +545,8 @@ fn mdp_bounds(
                 PyTabulatedPolicy {
                     values: Arc::new(l.values),
                     policy: Arc::new(l.policy),
+                    model_name: name.clone(),
+                    fingerprint,
                 },
             )
         })
@@ -483,6 +562,7 @@ fn mdp_bounds(
         one_sided: sol.one_sided,
         seconds: start.elapsed().as_secs_f64(),
         model_name: name,
+        fingerprint,
     })
 }
 
@@ -491,11 +571,13 @@ fn mdp_bounds(
 #[pyfunction]
 fn value_iteration_table<'py>(
     py: Python<'py>,
-    model: &PyPomdp,
-    tolerance: f64,
-    max_iterations: usize,
+    model: &Bound<'py, PyAny>,
+    tolerance: &Bound<'py, PyAny>,
+    max_iterations: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = model.inner.clone();
+    let m = args::pomdp("model", model)?;
+    let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
+    let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
     let opts = MdpOptions {
         tolerance,
         max_iterations,
@@ -510,12 +592,14 @@ fn value_iteration_table<'py>(
 #[pyo3(name = "value_iteration")]
 fn py_value_iteration<'py>(
     py: Python<'py>,
-    model: &PyPomdp,
-    tolerance: f64,
-    max_iterations: usize,
+    model: &Bound<'py, PyAny>,
+    tolerance: &Bound<'py, PyAny>,
+    max_iterations: &Bound<'py, PyAny>,
     policy: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = model.inner.clone();
+    let m = args::pomdp("model", model)?;
+    let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
+    let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
     let opts = MdpOptions {
         tolerance,
         max_iterations,
@@ -531,6 +615,19 @@ fn py_value_iteration<'py>(
     solution_dict(py, core(sol)?)
 }
 
+/// `belief.update(action, obs)` of either class: the arguments read, the fallback's name.
+fn update(
+    belief: &mut dyn Belief,
+    model: &dyn Pomdp,
+    rng: &mut Pcg64,
+    action: &Bound<'_, PyAny>,
+    obs: &Bound<'_, PyAny>,
+) -> PyResult<&'static str> {
+    let action = args::action("action", action)?;
+    let obs = args::state("obs", obs)?;
+    Ok(core(belief.update(model, action, obs, rng))?.as_str())
+}
+
 #[pyclass(name = "ParticleBelief", module = "adacorl._core")]
 pub struct PyParticleBelief {
     inner: ParticleBelief,
@@ -542,17 +639,30 @@ pub struct PyParticleBelief {
 impl PyParticleBelief {
     /// Particles given explicitly (`particles`), or `num_particles` from the initial belief.
     #[new]
-    #[pyo3(signature = (model, num_particles=None, particles=None, seed=0))]
+    #[pyo3(signature = (model, num_particles=None, particles=None, seed=None))]
     fn new(
-        model: &PyPomdp,
-        num_particles: Option<usize>,
-        particles: Option<Vec<u64>>,
-        seed: u64,
+        model: &Bound<'_, PyAny>,
+        num_particles: Option<&Bound<'_, PyAny>>,
+        particles: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let model = args::pomdp("model", model)?;
+        let num_particles = args::opt_size("num_particles", num_particles, Kind::Config)?;
+        let particles = particles.filter(|p| !p.is_none());
+        let seed = args::opt_index("seed", seed, Kind::Config)?.unwrap_or(0);
         let mut rng = Pcg64::seed_from_u64(seed);
         let inner = match (particles, num_particles) {
-            (Some(p), _) => core(ParticleBelief::new(p))?,
-            (None, Some(n)) => core(ParticleBelief::initial(model.inner.as_ref(), n, &mut rng))?,
+            (Some(_), Some(n)) => {
+                return err(CoreError::config(
+                    "num_particles",
+                    format!("give num_particles ({n}) or particles, not both"),
+                ))
+            }
+            (Some(p), None) => {
+                let p = args::index_list("particles", p, Kind::Data)?;
+                core(ParticleBelief::new(model.as_ref(), p))?
+            }
+            (None, Some(n)) => core(ParticleBelief::initial(model.as_ref(), n, &mut rng))?,
             (None, None) => {
                 return err(CoreError::config(
                     "num_particles",
@@ -560,19 +670,21 @@ impl PyParticleBelief {
                 ))
             }
         };
-        Ok(PyParticleBelief {
-            inner,
-            model: model.inner.clone(),
-            rng,
-        })
+        Ok(PyParticleBelief { inner, model, rng })
     }
     /// Bayes update; returns the fallback used: "none", "proposal" or "unweighted".
-    fn update(&mut self, action: usize, obs: u64) -> PyResult<&'static str> {
-        let fb = core(
-            self.inner
-                .update(self.model.as_ref(), action, obs, &mut self.rng),
-        )?;
-        Ok(fb.as_str())
+    fn update(
+        &mut self,
+        action: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+    ) -> PyResult<&'static str> {
+        update(
+            &mut self.inner,
+            self.model.as_ref(),
+            &mut self.rng,
+            action,
+            obs,
+        )
     }
     #[getter]
     fn particles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
@@ -591,17 +703,24 @@ pub struct PyExactBelief {
 impl PyExactBelief {
     /// The model's exact initial belief, or (`observed`, `probs`) given explicitly.
     #[new]
-    #[pyo3(signature = (model, observed=None, probs=None, seed=0))]
+    #[pyo3(signature = (model, observed=None, probs=None, seed=None))]
     fn new(
-        model: &PyPomdp,
-        observed: Option<u64>,
-        probs: Option<Vec<f64>>,
-        seed: u64,
+        model: &Bound<'_, PyAny>,
+        observed: Option<&Bound<'_, PyAny>>,
+        probs: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let model = args::pomdp("model", model)?;
+        let observed = args::opt_index("observed", observed, Kind::Data)?;
+        let probs = probs
+            .filter(|p| !p.is_none())
+            .map(|p| args::real_list("probs", p, Kind::Data))
+            .transpose()?;
+        let seed = args::opt_index("seed", seed, Kind::Config)?.unwrap_or(0);
         let mut rng = Pcg64::seed_from_u64(seed);
         let inner = match (observed, probs) {
-            (Some(o), Some(p)) => core(ExactBelief::new(model.inner.as_ref(), o, p))?,
-            (None, None) => core(ExactBelief::initial(model.inner.as_ref(), &mut rng))?,
+            (Some(o), Some(p)) => core(ExactBelief::new(model.as_ref(), o, p))?,
+            (None, None) => core(ExactBelief::initial(model.as_ref(), &mut rng))?,
             _ => {
                 return err(CoreError::data(
                     "probs",
@@ -609,18 +728,21 @@ impl PyExactBelief {
                 ))
             }
         };
-        Ok(PyExactBelief {
-            inner,
-            model: model.inner.clone(),
-            rng,
-        })
+        Ok(PyExactBelief { inner, model, rng })
     }
-    fn update(&mut self, action: usize, obs: u64) -> PyResult<&'static str> {
-        let fb = core(
-            self.inner
-                .update(self.model.as_ref(), action, obs, &mut self.rng),
-        )?;
-        Ok(fb.as_str())
+    /// Exact Bayes update; an observation the belief cannot explain is an error.
+    fn update(
+        &mut self,
+        action: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+    ) -> PyResult<&'static str> {
+        update(
+            &mut self.inner,
+            self.model.as_ref(),
+            &mut self.rng,
+            action,
+            obs,
+        )
     }
     #[getter]
     fn observed(&self) -> u64 {
@@ -654,7 +776,27 @@ fn with_belief<R>(
     ))
 }
 
-fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyResult<BoundSpec> {
+/// Bounds computed for one model are refused by a planner of another.
+fn same_model(name: &str, of: (&str, u64), model: &dyn Pomdp) -> PyResult<()> {
+    if of.1 != model.fingerprint() {
+        return err(CoreError::config(
+            name,
+            format!(
+                "was computed for {}, not for the planner's model {}",
+                of.0,
+                model.name()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn parse_bound(
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+    int_is_action: bool,
+    model: &dyn Pomdp,
+) -> PyResult<BoundSpec> {
     if let Ok(tp) = obj.downcast::<PyTabulatedPolicy>() {
         if !int_is_action {
             return err(CoreError::config(
@@ -663,6 +805,7 @@ fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyRes
             ));
         }
         let tp = tp.get();
+        same_model(name, (&tp.model_name, tp.fingerprint), model)?;
         return Ok(BoundSpec::SharedTabulated {
             policy: tp.policy.clone(),
             values: tp.values.clone(),
@@ -670,6 +813,7 @@ fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyRes
     }
     if let Ok(b) = obj.downcast::<PyMdpBounds>() {
         let b = b.get();
+        same_model(name, (&b.model_name, b.fingerprint), model)?;
         return Ok(if int_is_action {
             BoundSpec::SharedPolicy(b.policy.clone())
         } else {
@@ -684,22 +828,43 @@ fn parse_bound(name: &str, obj: &Bound<'_, PyAny>, int_is_action: bool) -> PyRes
             other => err(CoreError::config(name, format!("unknown option {other:?}"))),
         };
     }
+    let scalar = obj
+        .getattr("ndim")
+        .map_or(true, |d| d.extract::<usize>().ok() == Some(0))
+        && obj.try_iter().is_err();
     if int_is_action {
-        if let Ok(a) = obj.extract::<usize>() {
-            return Ok(BoundSpec::FixedAction(a));
+        if scalar {
+            return Ok(BoundSpec::FixedAction(args::size(name, obj, Kind::Config)?));
         }
-        if let Ok(pi) = obj.extract::<Vec<u32>>() {
-            return Ok(BoundSpec::StatePolicy(pi));
+        if let Ok(a) = obj.extract::<numpy::PyReadonlyArray1<u32>>() {
+            return Ok(BoundSpec::StatePolicy(a.as_array().to_vec()));
         }
-    } else {
-        if let Ok(c) = obj.extract::<f64>() {
-            return Ok(BoundSpec::Constant(c));
-        }
-        if let Ok(v) = obj.extract::<Vec<f64>>() {
-            return Ok(BoundSpec::StateValues(v));
-        }
+        let pi = args::index_list(name, obj, Kind::Config)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, a)| {
+                u32::try_from(a).map_err(|_| {
+                    args::error(
+                        Kind::Config,
+                        name,
+                        format!("action {a} of state {i} is too large"),
+                    )
+                })
+            })
+            .collect::<PyResult<Vec<u32>>>()?;
+        return Ok(BoundSpec::StatePolicy(pi));
     }
-    err(CoreError::config(name, format!("unsupported value {obj}")))
+    if scalar {
+        return Ok(BoundSpec::Constant(args::real(name, obj, Kind::Config)?));
+    }
+    if let Ok(v) = obj.extract::<PyReadonlyArray1<f64>>() {
+        return Ok(BoundSpec::StateValues(v.as_array().to_vec()));
+    }
+    Ok(BoundSpec::StateValues(args::real_list(
+        name,
+        obj,
+        Kind::Config,
+    )?))
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDict>> {
@@ -730,33 +895,34 @@ impl PyDespot {
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        model: &PyPomdp,
-        k: usize,
-        depth: usize,
-        lambda_: f64,
-        epsilon_0: f64,
-        xi: f64,
-        time_budget: Option<f64>,
-        max_trials: Option<u64>,
+        model: &Bound<'_, PyAny>,
+        k: &Bound<'_, PyAny>,
+        depth: &Bound<'_, PyAny>,
+        lambda_: &Bound<'_, PyAny>,
+        epsilon_0: &Bound<'_, PyAny>,
+        xi: &Bound<'_, PyAny>,
+        time_budget: Option<&Bound<'_, PyAny>>,
+        max_trials: Option<&Bound<'_, PyAny>>,
         upper_bound: &Bound<'_, PyAny>,
         default_policy: &Bound<'_, PyAny>,
-        seed: u64,
-        time_margin: Option<f64>,
+        seed: &Bound<'_, PyAny>,
+        time_margin: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let cfg = Kind::Config;
+        let m = args::pomdp("model", model)?;
         let config = DespotConfig {
-            k,
-            depth,
-            lambda: lambda_,
-            epsilon_0,
-            xi,
-            time_budget,
-            max_trials,
-            time_margin,
-            upper_bound: parse_bound("upper_bound", upper_bound, false)?,
-            default_policy: parse_bound("default_policy", default_policy, true)?,
-            seed,
+            k: args::size("K", k, cfg)?,
+            depth: args::size("D", depth, cfg)?,
+            lambda: args::real("lambda_", lambda_, cfg)?,
+            epsilon_0: args::real("epsilon_0", epsilon_0, cfg)?,
+            xi: args::real("xi", xi, cfg)?,
+            time_budget: args::opt_real("time_budget", time_budget, cfg)?,
+            max_trials: args::opt_index("max_trials", max_trials, cfg)?,
+            time_margin: args::opt_real("time_margin", time_margin, cfg)?,
+            upper_bound: parse_bound("upper_bound", upper_bound, false, m.as_ref())?,
+            default_policy: parse_bound("default_policy", default_policy, true, m.as_ref())?,
+            seed: args::seed("seed", seed)?,
         };
-        let m = model.inner.clone();
         let inner = py.allow_threads(|| Despot::new(m, config, &interrupted));
         Ok(PyDespot {
             inner: core(inner)?,
@@ -775,8 +941,9 @@ impl PyDespot {
         &mut self,
         py: Python<'_>,
         belief: &Bound<'_, PyAny>,
-        action: usize,
+        action: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
+        let action = args::action("action", action)?;
         let planner = &mut self.inner;
         let r = with_belief(belief, |b| {
             py.allow_threads(|| planner.plan_during(b, action, &interrupted))
@@ -787,9 +954,10 @@ impl PyDespot {
     fn action_after(
         &mut self,
         py: Python<'_>,
-        obs: u64,
+        obs: &Bound<'_, PyAny>,
         belief: &Bound<'_, PyAny>,
     ) -> PyResult<usize> {
+        let obs = args::state("obs", obs)?;
         let planner = &mut self.inner;
         let r = with_belief(belief, |b| {
             py.allow_threads(|| planner.action_after(obs, b, &interrupted))
@@ -808,12 +976,15 @@ impl PyDespot {
     fn run_episode<'py>(
         &mut self,
         py: Python<'py>,
-        max_steps: usize,
-        num_particles: usize,
+        max_steps: &Bound<'py, PyAny>,
+        num_particles: &Bound<'py, PyAny>,
         exact: bool,
         interleaved: bool,
-        seed: u64,
+        seed: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let max_steps = args::size("max_steps", max_steps, Kind::Config)?;
+        let num_particles = args::size("num_particles", num_particles, Kind::Config)?;
+        let seed = args::seed("random_state", seed)?;
         let opts = EpisodeOptions {
             max_steps,
             belief: if exact {

@@ -1,6 +1,7 @@
 //! Bindings of `adacorl_core::robot`: the robot POMDP compiled from a task and an AMM.
 //! Argument names match `python/adacorl/robot/compile.py` and `_core.pyi`.
 
+use crate::args::{self, Kind};
 use crate::errors::core;
 use crate::planning::PyPomdp;
 use crate::task::PyFactoredTask;
@@ -81,8 +82,20 @@ impl PyRobotPomdp {
         t_x: PyReadonlyArray4<'_, f64>,
         pi: PyReadonlyArray3<'_, f64>,
         g: Option<PyReadonlyArray3<'_, u32>>,
-        responses: Option<(Vec<bool>, f64, f64, f64)>,
+        responses: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let responses = responses
+            .filter(|r| !r.is_none())
+            .map(|r| {
+                let t = args::tuple("responses", r, 4, Kind::Model)?;
+                Ok::<_, PyErr>((
+                    args::flag_list("responses.asks", &t[0], Kind::Model)?,
+                    args::real("responses.p_r", &t[1], Kind::Model)?,
+                    args::real("responses.p_t", &t[2], Kind::Model)?,
+                    args::real("responses.p_a", &t[3], Kind::Model)?,
+                ))
+            })
+            .transpose()?;
         let human = human_amm(&b_x, &t_x, &pi)?;
         let g = g
             .map(|g| observed_map(&g, &task.inner, human.num_states()))
@@ -118,7 +131,20 @@ impl PyRobotPomdp {
     }
     /// The observation of task state `observed` after the human said `said` (None: nothing).
     #[pyo3(signature = (observed, said=None))]
-    fn observation(&self, observed: u64, said: Option<usize>) -> PyResult<u64> {
+    fn observation(
+        &self,
+        observed: &Bound<'_, PyAny>,
+        said: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<u64> {
+        let observed = args::state("observed", observed)?;
+        let said = args::opt_size("said", said, Kind::Data)?;
+        let n = self.robot.task().num_states() as u64;
+        if observed >= n {
+            return err(CoreError::data(
+                "observed",
+                format!("task state {observed} is outside 0..{n}"),
+            ));
+        }
         if let Some(x) = said {
             if x >= self.robot.num_latent() {
                 return err(CoreError::data(
@@ -132,10 +158,13 @@ impl PyRobotPomdp {
     /// `s_A = g(s, a_R)` for the human state `h`, progress `e` and robot action `a_R`.
     fn observed_human(
         &self,
-        human_state: usize,
-        env_state: usize,
-        robot_action: usize,
+        human_state: &Bound<'_, PyAny>,
+        env_state: &Bound<'_, PyAny>,
+        robot_action: &Bound<'_, PyAny>,
     ) -> PyResult<usize> {
+        let human_state = args::size("human_state", human_state, Kind::Data)?;
+        let env_state = args::size("env_state", env_state, Kind::Data)?;
+        let robot_action = args::size("robot_action", robot_action, Kind::Data)?;
         let (sh, _, se) = self.robot.task().sizes();
         for (name, v, n) in [
             ("human_state", human_state, sh),

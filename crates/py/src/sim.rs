@@ -1,6 +1,7 @@
 //! Bindings of `adacorl_core::sim`: simulated humans, closed-loop episodes, human traces.
 //! Argument names match `python/adacorl/sim/` and `_core.pyi`.
 
+use crate::args::{self, Kind};
 use crate::errors::core;
 use crate::planning::PyDespot;
 use crate::robot::{human_amm, observed_map, PyRobotPomdp};
@@ -185,12 +186,14 @@ fn run_world<'py>(
     model: &Bound<'py, PyRobotPomdp>,
     planner: &Bound<'py, PyDespot>,
     human: &PySimHuman,
-    max_steps: usize,
+    max_steps: &Bound<'py, PyAny>,
     interleaved: bool,
     safety_stop: bool,
-    seed: u64,
+    seed: &Bound<'py, PyAny>,
     g: Option<PyReadonlyArray3<'py, u32>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let max_steps = args::size("max_steps", max_steps, Kind::Config)?;
+    let seed = args::seed("random_state", seed)?;
     let robot = model.get().robot.clone();
     let h = human.make();
     let g = human_map(robot.task(), h.as_ref(), g)?;
@@ -233,10 +236,10 @@ fn human_traces<'py>(
     py: Python<'py>,
     task: &PyFactoredTask,
     human: &PySimHuman,
-    n_traces: usize,
-    length: usize,
-    seed: u64,
-    finish_after: Option<usize>,
+    n_traces: &Bound<'py, PyAny>,
+    length: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
+    finish_after: Option<&Bound<'py, PyAny>>,
     g: Option<PyReadonlyArray3<'py, u32>>,
 ) -> PyResult<(
     Bound<'py, numpy::PyArray1<i64>>,
@@ -244,6 +247,10 @@ fn human_traces<'py>(
     Bound<'py, numpy::PyArray1<i64>>,
     Bound<'py, numpy::PyArray1<i64>>,
 )> {
+    let n_traces = args::size("n_traces", n_traces, Kind::Config)?;
+    let length = args::size("length", length, Kind::Config)?;
+    let seed = args::seed("seed", seed)?;
+    let finish_after = args::opt_size("finish_after", finish_after, Kind::Config)?;
     let mut h = human.make();
     let g = human_map(&task.inner, h.as_ref(), g)?;
     let t = task.inner.clone();
@@ -272,11 +279,12 @@ impl PyWorld {
     fn new(
         task: &PyFactoredTask,
         human: &PySimHuman,
-        seed: u64,
+        seed: &Bound<'_, PyAny>,
         safety_stop: bool,
         asks: Option<Vec<bool>>,
         g: Option<PyReadonlyArray3<'_, u32>>,
     ) -> PyResult<Self> {
+        let seed = args::seed("seed", seed)?;
         let h = human.make();
         let g = human_map(&task.inner, h.as_ref(), g)?;
         let w = World::new(
@@ -313,7 +321,11 @@ impl PyWorld {
     }
     /// Execute `action`: `(executed, stopped, human_action, said or None, reward, terminal)`.
     #[allow(clippy::type_complexity)]
-    fn step(&mut self, action: usize) -> PyResult<(usize, bool, usize, Option<usize>, f64, bool)> {
+    fn step(
+        &mut self,
+        action: &Bound<'_, PyAny>,
+    ) -> PyResult<(usize, bool, usize, Option<usize>, f64, bool)> {
+        let action = args::action("action", action)?;
         let o = core(self.inner.step(action))?;
         Ok((
             o.executed,

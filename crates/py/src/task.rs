@@ -1,6 +1,7 @@
 //! Bindings of `adacorl_core::task`: a factored task from its factor tables.
 //! Argument names match `python/adacorl/task/model.py` and `_core.pyi`.
 
+use crate::args::{self, Kind};
 use crate::errors::core;
 use adacorl_core::task::{FactorDims, FactorTable, FactoredTask, Names, Rewards, TaskParts};
 use adacorl_core::CoreError;
@@ -93,9 +94,11 @@ fn factored_task(
     initial_robot: PyReadonlyArray1<'_, f64>,
     initial_environment: PyReadonlyArray1<'_, f64>,
     discount: f64,
-    horizon: Option<usize>,
-    robot_wait: Option<usize>,
+    horizon: Option<&Bound<'_, PyAny>>,
+    robot_wait: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyFactoredTask> {
+    let horizon = args::opt_size("horizon", horizon, Kind::Model)?;
+    let robot_wait = args::opt_size("robot_wait", robot_wait, Kind::Model)?;
     let human = factor("human", human)?;
     let robot = factor("robot", robot)?;
     let env = factor("environment", environment)?;
@@ -129,23 +132,31 @@ fn factored_task(
     })
 }
 
-fn check_index(name: &str, v: usize, n: usize) -> PyResult<()> {
+fn check_index(name: &str, v: &Bound<'_, PyAny>, n: usize) -> PyResult<usize> {
+    let v = args::size(name, v, Kind::Data)?;
     if v >= n {
         return err(CoreError::data(name, format!("{v} is outside 0..{n}")));
     }
-    Ok(())
+    Ok(v)
 }
 
+type Any<'a, 'py> = &'a Bound<'py, PyAny>;
+
 impl PyFactoredTask {
-    fn check(&self, h: usize, r: usize, e: usize) -> PyResult<()> {
+    /// `(s_H, s_R, s_E)` read and checked against the task's sizes.
+    fn check(&self, h: Any, r: Any, e: Any) -> PyResult<(usize, usize, usize)> {
         let (sh, sr, se) = self.inner.sizes();
-        check_index("human_state", h, sh)?;
-        check_index("robot_state", r, sr)?;
-        check_index("env_state", e, se)
+        Ok((
+            check_index("human_state", h, sh)?,
+            check_index("robot_state", r, sr)?,
+            check_index("env_state", e, se)?,
+        ))
     }
-    fn check_actions(&self, ah: usize, ar: usize) -> PyResult<()> {
-        check_index("human_action", ah, self.inner.human_actions())?;
-        check_index("robot_action", ar, self.inner.robot_actions())
+    fn check_actions(&self, ah: Any, ar: Any) -> PyResult<(usize, usize)> {
+        Ok((
+            check_index("human_action", ah, self.inner.human_actions())?,
+            check_index("robot_action", ar, self.inner.robot_actions())?,
+        ))
     }
 }
 
@@ -184,11 +195,12 @@ impl PyFactoredTask {
     fn reward_range(&self) -> (f64, f64) {
         self.inner.reward_range()
     }
-    fn join(&self, human_state: usize, robot_state: usize, env_state: usize) -> PyResult<u64> {
-        self.check(human_state, robot_state, env_state)?;
-        Ok(self.inner.join(human_state, robot_state, env_state))
+    fn join(&self, human_state: Any, robot_state: Any, env_state: Any) -> PyResult<u64> {
+        let (h, r, e) = self.check(human_state, robot_state, env_state)?;
+        Ok(self.inner.join(h, r, e))
     }
-    fn split(&self, state: u64) -> PyResult<(usize, usize, usize)> {
+    fn split(&self, state: Any) -> PyResult<(usize, usize, usize)> {
+        let state = args::state("state", state)?;
         if !self.inner.contains(state) {
             return err(CoreError::data(
                 "state",
@@ -197,13 +209,15 @@ impl PyFactoredTask {
         }
         Ok(self.inner.split(state))
     }
-    fn is_terminal(&self, state: u64) -> PyResult<bool> {
+    fn is_terminal(&self, state: Any) -> PyResult<bool> {
         let (_, _, e) = self.split(state)?;
         Ok(self.inner.env_terminal(e))
     }
-    fn near(&self, human_state: usize, robot_state: usize) -> PyResult<bool> {
-        self.check(human_state, robot_state, 0)?;
-        Ok(self.inner.near(human_state, robot_state))
+    fn near(&self, human_state: Any, robot_state: Any) -> PyResult<bool> {
+        let (sh, sr, _) = self.inner.sizes();
+        let h = check_index("human_state", human_state, sh)?;
+        let r = check_index("robot_state", robot_state, sr)?;
+        Ok(self.inner.near(h, r))
     }
     /// Every joint successor of `(s, a_H, a_R)`: arrays `(human, robot, env, prob,
     /// progress_reward)` (not merged).
@@ -211,11 +225,11 @@ impl PyFactoredTask {
     fn successors<'py>(
         &self,
         py: Python<'py>,
-        human_state: usize,
-        robot_state: usize,
-        env_state: usize,
-        human_action: usize,
-        robot_action: usize,
+        human_state: Any<'_, 'py>,
+        robot_state: Any<'_, 'py>,
+        env_state: Any<'_, 'py>,
+        human_action: Any<'_, 'py>,
+        robot_action: Any<'_, 'py>,
     ) -> PyResult<(
         Bound<'py, PyArray1<u32>>,
         Bound<'py, PyArray1<u32>>,
@@ -223,8 +237,9 @@ impl PyFactoredTask {
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<f64>>,
     )> {
-        self.check(human_state, robot_state, env_state)?;
-        self.check_actions(human_action, robot_action)?;
+        let (human_state, robot_state, env_state) =
+            self.check(human_state, robot_state, env_state)?;
+        let (human_action, robot_action) = self.check_actions(human_action, robot_action)?;
         let (mut h, mut r, mut e, mut p, mut rp) = (vec![], vec![], vec![], vec![], vec![]);
         self.inner.for_each_successor(
             human_state,
@@ -251,14 +266,15 @@ impl PyFactoredTask {
     /// The expected reward `R(s, a_H, a_R)`.
     fn reward(
         &self,
-        human_state: usize,
-        robot_state: usize,
-        env_state: usize,
-        human_action: usize,
-        robot_action: usize,
+        human_state: Any,
+        robot_state: Any,
+        env_state: Any,
+        human_action: Any,
+        robot_action: Any,
     ) -> PyResult<f64> {
-        self.check(human_state, robot_state, env_state)?;
-        self.check_actions(human_action, robot_action)?;
+        let (human_state, robot_state, env_state) =
+            self.check(human_state, robot_state, env_state)?;
+        let (human_action, robot_action) = self.check_actions(human_action, robot_action)?;
         Ok(self.inner.expected_reward(
             human_state,
             robot_state,
@@ -271,15 +287,17 @@ impl PyFactoredTask {
     #[allow(clippy::too_many_arguments)]
     fn step(
         &self,
-        human_state: usize,
-        robot_state: usize,
-        env_state: usize,
-        human_action: usize,
-        robot_action: usize,
-        u: f64,
+        human_state: Any,
+        robot_state: Any,
+        env_state: Any,
+        human_action: Any,
+        robot_action: Any,
+        u: Any,
     ) -> PyResult<(u32, u32, u32, f64, bool)> {
-        self.check(human_state, robot_state, env_state)?;
-        self.check_actions(human_action, robot_action)?;
+        let (human_state, robot_state, env_state) =
+            self.check(human_state, robot_state, env_state)?;
+        let (human_action, robot_action) = self.check_actions(human_action, robot_action)?;
+        let u = args::real("u", u, Kind::Data)?;
         if !(0.0..1.0).contains(&u) {
             return err(CoreError::data("u", format!("must lie in [0, 1), got {u}")));
         }

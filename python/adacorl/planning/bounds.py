@@ -14,7 +14,7 @@ the planner a lookup instead of a rollout.
 from __future__ import annotations
 
 from .. import _core
-from .._validate import positive_float, positive_int
+from .._validate import flag, positive_float, positive_int
 
 __all__ = ["MdpBounds", "TabulatedPolicy", "bounds"]
 
@@ -54,8 +54,7 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
     tol = positive_float("tolerance", tolerance)
     its = positive_int("max_iterations", max_iterations)
     robot = isinstance(model, _core.RobotPomdp)
-    if lower is None:
-        lower = robot
+    lower = robot if lower is None else flag("lower", lower)
     if lower and not robot:
         from ..errors import InvalidConfigError
 

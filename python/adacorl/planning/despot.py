@@ -125,11 +125,15 @@ def _table(name: str, value, dtype) -> Optional[np.ndarray]:
         raise InvalidConfigError(
             f"{name}: a per-state table must be 1-D and non-empty, got shape {t.shape}")
     if dtype is float:
-        if not np.issubdtype(t.dtype, np.number) or not np.all(np.isfinite(t)):
-            raise InvalidConfigError(f"{name}: per-state values must be finite numbers")
+        real = np.issubdtype(t.dtype, np.integer) or np.issubdtype(t.dtype, np.floating)
+        if not real or not np.all(np.isfinite(t)):
+            raise InvalidConfigError(f"{name}: per-state values must be finite real numbers, "
+                                     f"got dtype {t.dtype}")
         return t.astype(np.float64)
-    if not np.issubdtype(t.dtype, np.integer) or (t < 0).any():
-        raise InvalidConfigError(f"{name}: a per-state policy must hold action indices >= 0")
+    if not np.issubdtype(t.dtype, np.integer) or (t < 0).any() or (
+            t > np.iinfo(np.uint32).max).any():
+        raise InvalidConfigError(f"{name}: a per-state policy must hold action indices in "
+                                 f"[0, 2**32), got dtype {t.dtype}")
     return t.astype(np.uint32)
 
 
@@ -141,7 +145,9 @@ def _upper_bound(ub):
         return t
     if isinstance(ub, str) and ub in ("mdp", "reward_range"):
         return ub
-    if isinstance(ub, (int, float)) and not isinstance(ub, bool):
+    if isinstance(ub, (int, float, np.integer, np.floating)) and not isinstance(ub, bool):
+        if not np.isfinite(float(ub)):
+            raise InvalidConfigError(f"upper_bound: a constant bound must be finite, got {ub!r}")
         return float(ub)
     raise InvalidConfigError(
         "upper_bound: expected 'mdp', 'reward_range', a number or per-state values,"
@@ -207,11 +213,11 @@ class Planner:
 
     def plan_during(self, belief, action: int) -> None:
         """Interleaved planning: search while ``action`` executes from ``belief``."""
-        self._inner.plan_during(belief, int(action))
+        self._inner.plan_during(belief, action)
 
     def action_after(self, obs: int, belief) -> int:
         """Interleaved planning: the action once ``obs`` arrived (``belief`` updated)."""
-        return self._inner.action_after(int(obs), belief)
+        return self._inner.action_after(obs, belief)
 
 
 def solve(config: DespotConfig, model, bounds=None) -> Planner:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import positive_int, seed_of
+from .._validate import flag, positive_int, seed_of
 from ..errors import InvalidConfigError
 from .despot import Planner, SearchInfo
 
@@ -44,7 +44,7 @@ def run_episode(planner: Planner, *, max_steps: int = 90, belief: str = "particl
         raise InvalidConfigError(f"belief: expected 'particle' or 'exact', got {belief!r}")
     n = planner.config.K if num_particles is None else positive_int("num_particles",
                                                                      num_particles)
-    d = planner._inner.run_episode(steps, n, belief == "exact", bool(interleaved),
+    d = planner._inner.run_episode(steps, n, belief == "exact", flag("interleaved", interleaved),
                                    seed_of(random_state))
     d["search"] = [SearchInfo(**s) for s in d["search"]]
     return Episode(**d)

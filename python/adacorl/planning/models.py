@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import _core
-from .._validate import probability_table
+from .._validate import positive_int, probability_table, real_number
 from ..errors import InvalidModelError
 
 Pomdp = _core.Pomdp
@@ -26,16 +26,19 @@ def tiger(accuracy: float = 0.85, discount: float = 0.95) -> Pomdp:
     States 0 tiger-left, 1 tiger-right, 2 done; actions 0 listen, 1 open-left,
     2 open-right; observations 0 hear-left, 1 hear-right, 2 none.
     """
-    return _core.tiger(float(accuracy), float(discount))
+    return _core.tiger(real_number("accuracy", accuracy), real_number("discount", discount))
 
 
 def rock_sample(n: int = 7, k: int = 8) -> Pomdp:
     """RockSample(n, k) of Smith & Simmons (2004), sensor half-efficiency distance 20.
 
     (7, 8) and (11, 11) use the published layouts; other sizes a fixed seeded layout.
-    Actions 0 north, 1 east, 2 south, 3 west, 4 sample, 5 + i check rock i.
+    Actions 0 north, 1 east, 2 south, 3 west, 4 sample, 5 + i check rock i;
+    observations 0 none, 1 good, 2 bad. ``n`` in 2..=32 and ``k`` in 1..=16 must be ints
+    (a float such as 2.5 is refused, not truncated).
     """
-    return _core.rock_sample(int(n), int(k))
+    return _core.rock_sample(positive_int("n", n, minimum=0, error=InvalidModelError),
+                             positive_int("k", k, minimum=0, error=InvalidModelError))
 
 
 def tag() -> Pomdp:
@@ -66,7 +69,7 @@ def tabular_pomdp(T, O, R, b0, discount: float, *, terminal=None,
     """
     if sp.issparse(T) or sp.issparse(O):
         return _sparse_tabular(T, O, R, b0, discount, terminal, num_hidden)
-    T = np.asarray(T, dtype=np.float64)
+    T = _float_array("T", T)
     if T.ndim != 3 or T.shape[0] != T.shape[2]:
         raise InvalidModelError(f"T: expected shape (S, A, S), got {T.shape}")
     S, A = T.shape[0], T.shape[1]
@@ -75,17 +78,47 @@ def tabular_pomdp(T, O, R, b0, discount: float, *, terminal=None,
                                 f"{T.shape})")
     T = probability_table("T", T, (S, A, S))
     O = probability_table("O", O, (A, S, None))
-    R = np.asarray(R, dtype=np.float64)
+    R = _reward_table(R)
     if R.shape != (S, A) or not np.all(np.isfinite(R)):
         raise InvalidModelError(f"R: expected finite values of shape ({S}, {A}), got {R.shape}")
     b0, term = _b0_terminal(b0, terminal, S)
-    if not (0.0 < float(discount) <= 1.0):
-        raise InvalidModelError(f"discount: must lie in (0, 1], got {discount!r}")
+    gamma = _discount(discount)
     return _core.tabular_pomdp(
         np.ascontiguousarray(T), np.ascontiguousarray(O), np.ascontiguousarray(R),
-        np.ascontiguousarray(b0), float(discount), term,
-        None if num_hidden is None else int(num_hidden),
+        np.ascontiguousarray(b0), gamma, term, _num_hidden(num_hidden),
     )
+
+
+def _float_array(name: str, x) -> np.ndarray:
+    if np.iscomplexobj(x):
+        raise InvalidModelError(f"{name}: expected real numbers, got complex values")
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidModelError(f"{name}: cannot be read as a float array ({exc})") from None
+
+
+def _reward_table(R) -> np.ndarray:
+    """``R`` as a float64 array; anything that is not real numbers is refused."""
+    arr = np.asarray(R)
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.integer) or
+                                   np.issubdtype(arr.dtype, np.floating)):
+        raise InvalidModelError(f"R: expected real numbers, got dtype {arr.dtype}")
+    return arr.astype(np.float64)
+
+
+def _discount(discount) -> float:
+    gamma = real_number("discount", discount)
+    if not (0.0 < gamma <= 1.0):
+        raise InvalidModelError(f"discount: must lie in (0, 1], got {discount!r}")
+    return gamma
+
+
+def _num_hidden(num_hidden) -> int | None:
+    """``num_hidden`` as an int >= 1 (Rust checks that it divides the state count)."""
+    if num_hidden is None:
+        return None
+    return positive_int("num_hidden", num_hidden, error=InvalidModelError)
 
 
 def _b0_terminal(b0, terminal, S: int):
@@ -93,15 +126,25 @@ def _b0_terminal(b0, terminal, S: int):
     b0 = probability_table("b0", b0, (S,))
     if terminal is None:
         return b0, None
-    term = np.asarray(terminal, dtype=bool)
+    term = np.asarray(terminal)
     if term.shape != (S,):
         raise InvalidModelError(f"terminal: expected shape ({S},), got {term.shape}")
-    return b0, term
+    if term.dtype != bool:
+        flags = np.issubdtype(term.dtype, np.integer) and np.isin(term, (0, 1)).all()
+        if not flags:
+            raise InvalidModelError(f"terminal: expected booleans (or 0/1), got dtype "
+                                    f"{term.dtype}")
+    return b0, term.astype(bool)
 
 
 def _csr(name: str, x, rows: int, cols: int):
     """``x`` (sparse or dense 2-D) as CSR triplets with sorted, summed duplicates."""
-    m = sp.csr_array(x, dtype=np.float64)
+    if getattr(x, "dtype", None) is not None and np.dtype(x.dtype).kind in "cOUS":
+        raise InvalidModelError(f"{name}: expected real probabilities, got dtype {x.dtype}")
+    try:
+        m = sp.csr_array(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidModelError(f"{name}: cannot be read as a sparse matrix ({exc})") from None
     if m.shape != (rows, cols):
         raise InvalidModelError(f"{name}: expected sparse shape ({rows}, {cols}), got {m.shape}")
     m.sum_duplicates()  # also sorts the column indices of every row
@@ -111,25 +154,25 @@ def _csr(name: str, x, rows: int, cols: int):
 
 def _sparse_tabular(T, O, R, b0, discount, terminal, num_hidden) -> Pomdp:
     """T as (S * A, S) and O as (A * S, O), sparse; sizes from R (S, A) and O's columns."""
-    R = np.asarray(R, dtype=np.float64)
+    R = _reward_table(R)
     if R.ndim != 2 or R.size == 0:
         raise InvalidModelError(f"R: expected shape (S, A), got {R.shape}")
     S, A = R.shape
     if not np.all(np.isfinite(R)):
         raise InvalidModelError("R: entries must be finite")
     if not sp.issparse(T):
-        T = np.asarray(T, dtype=np.float64)
+        T = _float_array("T", T)
         if T.shape != (S, A, S):
             raise InvalidModelError(f"T: expected shape ({S}, {A}, {S}), got {T.shape}")
         T = T.reshape(S * A, S)
     if not sp.issparse(O):
-        O = np.asarray(O, dtype=np.float64)
+        O = _float_array("O", O)
         if O.ndim != 3 or O.shape[:2] != (A, S):
             raise InvalidModelError(f"O: expected shape ({A}, {S}, O), got {O.shape}")
         O = O.reshape(A * S, O.shape[2])
     num_obs = O.shape[1]
     b0, term = _b0_terminal(b0, terminal, S)
+    gamma = _discount(discount)
     return _core.tabular_pomdp_sparse(
         (S, A, num_obs), _csr("T", T, S * A, S), _csr("O", O, A * S, num_obs),
-        np.ascontiguousarray(R), b0, float(discount), term,
-        None if num_hidden is None else int(num_hidden))
+        np.ascontiguousarray(R), b0, gamma, term, _num_hidden(num_hidden))

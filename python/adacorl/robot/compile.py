@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
+from .._validate import positive_int
 from ..amm.model import AgentMarkovModel
 from ..errors import InvalidModelError
 from ..task.model import Task
@@ -101,9 +102,10 @@ class RobotPomdp(_core.RobotPomdp):
     def state(self, human, robot, env, x: int) -> int:
         """The POMDP state of task state ``(human, robot, env)`` (names or indices) and
         latent ``x``."""
-        if not 0 <= int(x) < self.num_latent:
+        x = positive_int("x", x, minimum=0, error=InvalidModelError)
+        if x >= self.num_latent:
             raise InvalidModelError(f"x: {x} is outside 0..{self.num_latent}")
-        return self.task.join(human, robot, env) * self.num_latent + int(x)
+        return self.task.join(human, robot, env) * self.num_latent + x
 
     def __repr__(self) -> str:
         sh, sr, se, k = self.sizes

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
-from .._validate import probability_table
+from .._validate import positive_int, probability_table, real_number
 from ..amm.model import AgentMarkovModel
 from ..errors import InvalidModelError
 
@@ -22,17 +22,22 @@ __all__ = ["SimHuman", "AmmHuman", "IntentHuman"]
 SimHuman = _core.SimHuman
 
 
+def _probability(name: str, value) -> float:
+    v = real_number(name, value)
+    if not 0.0 <= v <= 1.0:
+        raise InvalidModelError(f"{name}: must lie in [0, 1], got {value!r}")
+    return v
+
+
 def _talk(talk):
     if talk is None:
         return None
     try:
-        p_r, p_t, p_a = (float(v) for v in talk)
+        p_r, p_t, p_a = talk
     except (TypeError, ValueError):
         raise InvalidModelError(f"talk: expected (p_r, p_t, p_a), got {talk!r}") from None
-    for name, v in (("p_r", p_r), ("p_t", p_t), ("p_a", p_a)):
-        if not 0.0 <= v <= 1.0:
-            raise InvalidModelError(f"talk.{name}: must lie in [0, 1], got {v!r}")
-    return (p_r, p_t, p_a)
+    return tuple(_probability(f"talk.{name}", v)
+                 for name, v in (("p_r", p_r), ("p_t", p_t), ("p_a", p_a)))
 
 
 def AmmHuman(model: AgentMarkovModel, *, talk=None) -> SimHuman:
@@ -77,11 +82,13 @@ def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None, effects=None,
     b_x = probability_table("b_x", b_x, (K,))
     nxt = probability_table("next", next, (K, K))
     lm = np.asarray(landmark)
-    if lm.shape != (K,) or not np.issubdtype(lm.dtype, np.integer) or (lm < 0).any():
+    u32 = np.iinfo(np.uint32).max
+    if lm.shape != (K,) or not np.issubdtype(lm.dtype, np.integer) or (lm < 0).any() or \
+            (lm > u32).any():
         raise InvalidModelError(f"landmark: expected {K} state indices >= 0, got {landmark!r}")
     dur = np.asarray(duration)
     if dur.shape != (K, 2) or not np.issubdtype(dur.dtype, np.integer) or (dur < 1).any() or \
-            (dur[:, 1] < dur[:, 0]).any():
+            (dur > u32).any() or (dur[:, 1] < dur[:, 0]).any():
         raise InvalidModelError(f"duration: expected ({K}, 2) integers with 1 <= lo <= hi, "
                                 f"got {np.asarray(duration).tolist()!r}")
     c = np.zeros(K, dtype=bool) if counts is None else np.asarray(counts, dtype=bool)
@@ -98,12 +105,18 @@ def IntentHuman(*, pi, b_x, landmark, duration, next, counts=None, effects=None,
                 when = np.asarray(e[2], dtype=bool)
                 if when.shape != (S,):
                     raise InvalidModelError(f"effects[{i}]: 'when' needs shape ({S},)")
-                eff.append(("redirect", int(e[1]), when.tolist(), [], float(e[3])))
+                target = positive_int(f"effects[{i}].target", e[1], minimum=0,
+                                      error=InvalidModelError)
+                if target >= K:
+                    raise InvalidModelError(f"effects[{i}].target: intent {target} is outside "
+                                            f"0..{K}")
+                eff.append(("redirect", target, when.tolist(), [],
+                            _probability(f"effects[{i}].p", e[3])))
             elif e[0] == "avoid" and len(e) == 3:
                 avoid = np.asarray(e[1], dtype=bool)
                 if avoid.shape != (K,):
                     raise InvalidModelError(f"effects[{i}]: 'avoid' needs shape ({K},)")
-                eff.append(("avoid", 0, [], avoid.tolist(), float(e[2])))
+                eff.append(("avoid", 0, [], avoid.tolist(), _probability(f"effects[{i}].p", e[2])))
             else:
                 raise InvalidModelError(f"effects[{i}]: expected None, ('redirect', target, "
                                         f"when, p) or ('avoid', avoid, p), got {e!r}")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
-from .._validate import positive_int, seed_of
+from .._validate import flag, positive_int, seed_of
 from ..errors import InvalidConfigError, InvalidModelError
 from ..planning.despot import Planner
 from .records import EpisodeRecord
@@ -60,8 +60,8 @@ def run_episode(model, planner: Planner, human, *, max_steps: int | None = None,
             raise InvalidConfigError("max_steps: the task has no horizon; give max_steps")
     steps = positive_int("max_steps", max_steps)
     g_arr = _g_table(g)
-    d = _core.run_world(model, planner._inner, human, steps, bool(interleaved),
-                        bool(safety_stop), seed_of(random_state), g_arr)
+    d = _core.run_world(model, planner._inner, human, steps, flag("interleaved", interleaved),
+                        flag("safety_stop", safety_stop), seed_of(random_state), g_arr)
     K = model.num_latent
     d["belief"] = d["belief"].reshape(-1, K)
     return EpisodeRecord(**d, meta=dict(meta or {}))

@@ -98,6 +98,10 @@ fn draw(row: &[f64], rng: &mut impl Rng) -> usize {
     categorical(row, 1.0, rng.gen::<f64>())
 }
 
+/// The most steps one call samples (`n_traces * length`): 2^26, three `i64` arrays of
+/// 512 MiB each; more is refused before allocating.
+pub const MAX_SAMPLE_STEPS: usize = 1 << 26;
+
 /// Draw `n_traces` traces of `length` steps; trace `i` uses its own stream of `seed`.
 pub fn sample(p: &ModelParams<'_>, n_traces: usize, length: usize, seed: u64) -> Result<Sampled> {
     p.check()?;
@@ -107,12 +111,18 @@ pub fn sample(p: &ModelParams<'_>, n_traces: usize, length: usize, seed: u64) ->
     if length == 0 {
         return Err(CoreError::config("length", "must be >= 1, got 0"));
     }
-    let total = n_traces.checked_mul(length).ok_or_else(|| {
-        CoreError::config(
-            "n_traces",
-            format!("{n_traces} traces x {length} steps overflows"),
-        )
-    })?;
+    let total = n_traces
+        .checked_mul(length)
+        .filter(|&t| t <= MAX_SAMPLE_STEPS)
+        .ok_or_else(|| {
+            CoreError::config(
+                "n_traces",
+                format!(
+                    "{n_traces} traces x {length} steps exceed the maximum {MAX_SAMPLE_STEPS} \
+                     steps of one call"
+                ),
+            )
+        })?;
     let [k, ns, na] = p.pi_shape;
     let [kx, sx, ax, _] = p.t_x_shape;
     let sk = if kx > 1 { sx * ax * k } else { 0 };

@@ -9,10 +9,56 @@
 //! * [`ExactBelief`]: for mixed-observability models (thesis Sec. 5.4: task state observed,
 //!   human latent hidden) a known observed part plus an exact distribution over the hidden
 //!   factor, updated by Bayes' rule over the explicit transitions.
+//!
+//! Both remember the model they were built for (its [`Pomdp::fingerprint`] and name): an
+//! update with another model, or a planner of another model, is refused. Updates refuse
+//! an action or an observation outside the model's ranges (`InvalidData` naming `action`
+//! or `obs`); an observation in range that no particle explains is not an error for the
+//! particle belief (it falls back as above and says so), while the exact belief, which
+//! cannot fall back, refuses it.
 
-use super::pomdp::{draw_with_rest, Obs, Pomdp, State};
+use super::pomdp::{check_action, check_obs, draw_with_rest, Obs, Pomdp, State};
 use crate::error::{CoreError, Result};
 use rand::{Rng, RngCore};
+
+/// The most particles a belief holds (and the most states a planner draws): 2^24, so that
+/// a belief's particles take at most 128 MiB; larger counts are refused before allocating.
+pub const MAX_PARTICLES: usize = 1 << 24;
+
+/// The model a belief was built for: its fingerprint (compared) and name (for messages).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelTag {
+    pub fingerprint: u64,
+    pub name: String,
+}
+
+impl ModelTag {
+    pub fn of(model: &dyn Pomdp) -> Self {
+        ModelTag {
+            fingerprint: model.fingerprint(),
+            name: model.name(),
+        }
+    }
+    /// `model` must be the model this tag was made of (`name` for the error).
+    pub fn check(&self, name: &str, model: &dyn Pomdp) -> Result<()> {
+        if self.fingerprint != model.fingerprint() {
+            let other = model.name();
+            let what = if other == self.name {
+                format!("another model named {other} (same name, other content)")
+            } else {
+                other
+            };
+            return Err(CoreError::data(
+                name,
+                format!(
+                    "was built for {}, not for {what}; build the belief from the planner's model",
+                    self.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
 
 /// How a belief update coped with the observation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,34 +93,81 @@ pub trait Belief: Send + Sync {
         obs: Obs,
         rng: &mut dyn RngCore,
     ) -> Result<BeliefFallback>;
+    /// The model the belief was built for.
+    fn model_tag(&self) -> &ModelTag;
+    /// Refuse a model other than the one the belief was built for.
+    fn check_model(&self, model: &dyn Pomdp) -> Result<()> {
+        self.model_tag().check("belief", model)
+    }
+}
+
+/// The checks every update runs first: the belief's own model, an action and an
+/// observation of it.
+fn check_update(tag: &ModelTag, model: &dyn Pomdp, action: usize, obs: Obs) -> Result<()> {
+    tag.check("model", model)?;
+    check_action(model, "action", action)?;
+    check_obs(model, "obs", obs)
 }
 
 /// Equally weighted particles.
 #[derive(Debug, Clone)]
 pub struct ParticleBelief {
     particles: Vec<State>,
+    model: ModelTag,
 }
 
 impl ParticleBelief {
-    pub fn new(particles: Vec<State>) -> Result<Self> {
+    /// Particles given explicitly: 1 to [`MAX_PARTICLES`] states of `model`.
+    pub fn new(model: &dyn Pomdp, particles: Vec<State>) -> Result<Self> {
         if particles.is_empty() {
             return Err(CoreError::data(
                 "particles",
                 "a particle belief needs >= 1 particle",
             ));
         }
-        Ok(ParticleBelief { particles })
-    }
-    /// `n` particles of the model's initial belief.
-    pub fn initial(model: &dyn Pomdp, n: usize, rng: &mut dyn RngCore) -> Result<Self> {
-        if n == 0 {
-            return Err(CoreError::config("num_particles", "must be >= 1, got 0"));
+        if particles.len() > MAX_PARTICLES {
+            return Err(CoreError::data(
+                "particles",
+                format!(
+                    "{} particles exceed the maximum {MAX_PARTICLES}",
+                    particles.len()
+                ),
+            ));
         }
-        Self::new(model.initial_particles(n, rng))
+        if let Some((i, s)) = particles
+            .iter()
+            .enumerate()
+            .find(|(_, &s)| !model.contains_state(s))
+        {
+            return Err(CoreError::data(
+                "particles",
+                format!("entry {i} is {s}, not a state of {}", model.name()),
+            ));
+        }
+        Ok(ParticleBelief {
+            particles,
+            model: ModelTag::of(model),
+        })
+    }
+    /// `n` particles of the model's initial belief, `1 <= n <= MAX_PARTICLES`.
+    pub fn initial(model: &dyn Pomdp, n: usize, rng: &mut dyn RngCore) -> Result<Self> {
+        check_particle_count("num_particles", n)?;
+        Self::new(model, model.initial_particles(n, rng))
     }
     pub fn particles(&self) -> &[State] {
         &self.particles
     }
+}
+
+/// A particle count must lie in `1..=MAX_PARTICLES` (checked before allocating).
+pub fn check_particle_count(name: &str, n: usize) -> Result<()> {
+    if n == 0 || n > MAX_PARTICLES {
+        return Err(CoreError::config(
+            name,
+            format!("must lie in 1..={MAX_PARTICLES}, got {n}"),
+        ));
+    }
+    Ok(())
 }
 
 /// Systematic resampling of `n` items from `(item, weight)` with total weight `total > 0`.
@@ -108,7 +201,7 @@ impl Belief for ParticleBelief {
         obs: Obs,
         rng: &mut dyn RngCore,
     ) -> Result<BeliefFallback> {
-        check_action(model, action)?;
+        check_update(&self.model, model, action, obs)?;
         let n = self.particles.len();
         let propagated: Vec<State> = self
             .particles
@@ -127,6 +220,7 @@ impl Belief for ParticleBelief {
         let repaired: Vec<(State, f64)> = propagated
             .iter()
             .filter_map(|&s| model.proposal(s, action, obs, rng))
+            .filter(|&s| model.contains_state(s))
             .map(|s| (s, model.obs_prob(obs, s, action)))
             .filter(|x| x.1 > 0.0)
             .collect();
@@ -138,6 +232,9 @@ impl Belief for ParticleBelief {
         self.particles = propagated;
         Ok(BeliefFallback::Unweighted)
     }
+    fn model_tag(&self) -> &ModelTag {
+        &self.model
+    }
 }
 
 /// Exact belief of a mixed-observability model: the observed part and `Pr(hidden)`.
@@ -145,6 +242,7 @@ impl Belief for ParticleBelief {
 pub struct ExactBelief {
     observed: u64,
     probs: Vec<f64>,
+    model: ModelTag,
 }
 
 impl ExactBelief {
@@ -160,7 +258,10 @@ impl ExactBelief {
             if observed >= n {
                 return Err(CoreError::data(
                     "observed",
-                    format!("{observed} is outside the model's observed parts 0..{n}"),
+                    format!(
+                        "{observed} is outside the observed parts 0..{n} of {}",
+                        model.name()
+                    ),
                 ));
             }
         }
@@ -185,7 +286,24 @@ impl ExactBelief {
         if (z - 1.0).abs() > 1e-6 {
             return Err(CoreError::data("probs", format!("sums to {z:.9}, not 1")));
         }
-        Ok(ExactBelief { observed, probs })
+        // Every hidden value the belief gives mass must make a state with `observed`.
+        if let Some(x) = (0..probs.len())
+            .find(|&x| probs[x] > 0.0 && !model.contains_state(mixed.join(observed, x)))
+        {
+            return Err(CoreError::data(
+                "observed",
+                format!(
+                    "{observed} with hidden value {x} (probs[{x}] = {}) is not a state of {}",
+                    probs[x],
+                    model.name()
+                ),
+            ));
+        }
+        Ok(ExactBelief {
+            observed,
+            probs,
+            model: ModelTag::of(model),
+        })
     }
     /// The model's exact initial belief.
     pub fn initial(model: &dyn Pomdp, rng: &mut dyn RngCore) -> Result<Self> {
@@ -245,7 +363,9 @@ impl ExactBelief {
                 ),
             )),
             1 => {
-                let (o2, mut probs) = out.pop().expect("one entry");
+                let (o2, mut probs) = out
+                    .pop()
+                    .ok_or_else(|| CoreError::Internal("exact update lost its one entry".into()))?;
                 let z: f64 = probs.iter().sum();
                 probs.iter_mut().for_each(|q| *q /= z);
                 Ok((o2, probs))
@@ -275,23 +395,15 @@ impl Belief for ExactBelief {
         obs: Obs,
         _rng: &mut dyn RngCore,
     ) -> Result<BeliefFallback> {
-        check_action(model, action)?;
+        check_update(&self.model, model, action, obs)?;
         let (o2, probs) = self.bayes(model, action, obs)?;
         self.observed = o2;
         self.probs = probs;
         Ok(BeliefFallback::None)
     }
-}
-
-/// Belief updates take an action index of the model; anything else is bad input.
-fn check_action(model: &dyn Pomdp, action: usize) -> Result<()> {
-    if action >= model.num_actions() {
-        return Err(CoreError::data(
-            "action",
-            format!("{action} is outside 0..{}", model.num_actions()),
-        ));
+    fn model_tag(&self) -> &ModelTag {
+        &self.model
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -313,11 +425,79 @@ mod tests {
         assert!((b.probs()[0] - want).abs() < 1e-12);
     }
 
+    fn data_name(r: Result<BeliefFallback>) -> String {
+        match r {
+            Err(CoreError::InvalidData { name, .. }) => name,
+            other => panic!("expected InvalidData, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn updates_refuse_out_of_range_actions_and_observations() {
+        use crate::planning::problems::{RockSample, Tag};
+        let mut rng = Pcg64::seed_from_u64(3);
+        let tag = Tag::default();
+        let mut b = ParticleBelief::initial(&tag, 20, &mut rng).unwrap();
+        assert_eq!(data_name(b.update(&tag, 0, 100, &mut rng)), "obs");
+        assert_eq!(data_name(b.update(&tag, 5, 0, &mut rng)), "action");
+        // The particles are untouched and still states of the model.
+        assert!(b.particles().iter().all(|&s| tag.contains_state(s)));
+        let rs = RockSample::new(7, 8).unwrap();
+        let mut b = ParticleBelief::initial(&rs, 20, &mut rng).unwrap();
+        assert_eq!(data_name(b.update(&rs, 5, 3, &mut rng)), "obs");
+        assert_eq!(data_name(b.update(&rs, 5, 1_000_000_000, &mut rng)), "obs");
+        // In range but impossible ("good" after a move): the documented fallback.
+        assert_eq!(
+            b.update(&rs, 0, 1, &mut rng).unwrap(),
+            BeliefFallback::Unweighted
+        );
+        let t = Tiger::default();
+        let mut e = ExactBelief::initial(&t, &mut rng).unwrap();
+        assert_eq!(data_name(e.update(&t, 0, 3, &mut rng)), "obs");
+    }
+
+    #[test]
+    fn a_belief_refuses_another_model() {
+        use crate::planning::problems::{RockSample, Tag};
+        let mut rng = Pcg64::seed_from_u64(4);
+        let tag = Tag::default();
+        let rs = RockSample::new(11, 11).unwrap();
+        let mut b = ParticleBelief::initial(&tag, 10, &mut rng).unwrap();
+        // Tag's states are all states of RockSample(11, 11): only the identity tells.
+        assert!(b.particles().iter().all(|&s| rs.contains_state(s)));
+        assert!(b.check_model(&rs).is_err());
+        assert_eq!(data_name(b.update(&rs, 0, 0, &mut rng)), "model");
+        // A model built alike is the same model.
+        assert!(b.check_model(&Tag::default()).is_ok());
+    }
+
+    #[test]
+    fn constructors_check_sizes_and_states() {
+        use crate::planning::problems::Tag;
+        let mut rng = Pcg64::seed_from_u64(5);
+        let tag = Tag::default();
+        for n in [0, MAX_PARTICLES + 1, usize::MAX] {
+            let e = ParticleBelief::initial(&tag, n, &mut rng).unwrap_err();
+            assert!(
+                matches!(&e, CoreError::InvalidConfig { name, .. } if name == "num_particles"),
+                "{e}"
+            );
+        }
+        let e = ParticleBelief::new(&tag, vec![0, 870]).unwrap_err();
+        assert!(e.to_string().contains("entry 1 is 870"), "{e}");
+        let t = Tiger::default();
+        let e = ExactBelief::new(&t, 1, vec![0.5, 0.5, 0.0]).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidData { name, .. } if name == "observed"));
+        let e = ExactBelief::new(&tag, 29, vec![1.0 / 30.0; 30]).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidData { name, .. } if name == "observed"));
+        assert!(ExactBelief::new(&tag, 28, vec![1.0 / 30.0; 30]).is_ok());
+    }
+
     #[test]
     fn particle_belief_never_empties() {
         let t = Tiger::default();
         let mut rng = Pcg64::seed_from_u64(2);
-        let mut b = ParticleBelief::new(vec![0; 10]).unwrap();
+        let mut b = ParticleBelief::new(&t, vec![0; 10]).unwrap();
         // Observation 2 ("none") is impossible after listening: no particle is consistent.
         let fb = b.update(&t, 0, 2, &mut rng).unwrap();
         assert_eq!(fb, BeliefFallback::Unweighted);

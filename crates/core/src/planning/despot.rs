@@ -10,9 +10,9 @@
 //! depth D, E(b) <= 0 or the node is pruned, then backs up the bounds to the root. The
 //! action returned maximises the regularised value mu (lambda charged per policy node).
 
-use super::belief::Belief;
+use super::belief::{Belief, MAX_PARTICLES};
 use super::bounds::{resolve, BoundSpec, DefaultPolicy, UpperBound};
-use super::pomdp::{Obs, Pomdp, State};
+use super::pomdp::{check_action, check_obs, Obs, Pomdp, State};
 use super::tree::{Particle, QNode, QNodeId, Tree, VNode, VNodeId};
 use crate::error::{CoreError, Result};
 use rand::{Rng, RngCore, SeedableRng};
@@ -66,16 +66,46 @@ impl Default for DespotConfig {
     }
 }
 
+/// A number for a message: scientific notation when very large or small.
+fn short(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// The deepest search allowed (D): 2^16 levels.
+pub const MAX_DEPTH: usize = 1 << 16;
+/// The most random numbers a search draws, `K * (D + 1)`: 2^26 (512 MiB).
+pub const MAX_STREAM_NUMBERS: usize = 1 << 26;
+/// The longest time budget or margin, in seconds (about 11.6 days).
+pub const MAX_SECONDS: f64 = 1e6;
+
 impl DespotConfig {
     pub fn validate(&self) -> Result<()> {
-        if self.k == 0 || self.k > u32::MAX as usize {
+        if self.k == 0 || self.k > MAX_PARTICLES {
             return Err(CoreError::config(
                 "K",
-                format!("must be >= 1, got {}", self.k),
+                format!("must lie in 1..={MAX_PARTICLES}, got {}", self.k),
             ));
         }
-        if self.depth == 0 {
-            return Err(CoreError::config("D", "must be >= 1, got 0"));
+        if self.depth == 0 || self.depth > MAX_DEPTH {
+            return Err(CoreError::config(
+                "D",
+                format!("must lie in 1..={MAX_DEPTH}, got {}", self.depth),
+            ));
+        }
+        if self.k.saturating_mul(self.depth + 1) > MAX_STREAM_NUMBERS {
+            return Err(CoreError::config(
+                "D",
+                format!(
+                    "K * (D + 1) = {} * {} random numbers a search exceed the maximum \
+                     {MAX_STREAM_NUMBERS}; lower K or D",
+                    self.k,
+                    self.depth + 1
+                ),
+            ));
         }
         if !(self.lambda >= 0.0 && self.lambda.is_finite()) {
             return Err(CoreError::config(
@@ -96,10 +126,10 @@ impl DespotConfig {
             ));
         }
         match self.time_budget {
-            Some(t) if !(t > 0.0 && t.is_finite()) => {
+            Some(t) if !(t > 0.0 && t <= MAX_SECONDS) => {
                 return Err(CoreError::config(
                     "time_budget",
-                    format!("must be finite and > 0, got {t}"),
+                    format!("must lie in (0, {MAX_SECONDS:e}] seconds, got {}", short(t)),
                 ))
             }
             None if self.max_trials.is_none() => {
@@ -111,11 +141,15 @@ impl DespotConfig {
             _ => {}
         }
         if let Some(m) = self.time_margin {
-            let budget = self.time_budget.unwrap_or(f64::INFINITY);
+            let budget = self.time_budget.unwrap_or(MAX_SECONDS);
             if !(m >= 0.0 && m < budget) {
                 return Err(CoreError::config(
                     "time_margin",
-                    format!("must be >= 0 and below time_budget ({budget}), got {m}"),
+                    format!(
+                        "must be >= 0 and below time_budget ({}), got {}",
+                        short(budget),
+                        short(m)
+                    ),
                 ));
             }
         }
@@ -749,6 +783,7 @@ impl Despot {
         let margin = self.margin();
         let model = self.model.as_ref();
         let cfg = &self.config;
+        belief.check_model(model)?;
         let states = belief.sample(model, cfg.k, &mut self.rng);
         if states.len() != cfg.k {
             return Err(CoreError::data(
@@ -756,9 +791,24 @@ impl Despot {
                 "does not fit the model (no states drawn)",
             ));
         }
+        if let Some(s) = states.iter().find(|&&s| !model.contains_state(s)) {
+            return Err(CoreError::data(
+                "belief",
+                format!("holds {s}, not a state of {}", model.name()),
+            ));
+        }
         let width = cfg.depth + 1;
-        // One generator per scenario (as before), stored depth-major.
-        let mut streams = vec![0.0; cfg.k * width];
+        // One generator per scenario (as before), stored depth-major. The size was capped
+        // by `validate`; reserve rather than abort should memory still run out.
+        let n = cfg.k * width;
+        let mut streams = Vec::new();
+        streams.try_reserve_exact(n).map_err(|_| {
+            CoreError::config(
+                "K",
+                format!("cannot allocate the {n} random numbers of K * (D + 1)"),
+            )
+        })?;
+        streams.resize(n, 0.0);
         for scenario in 0..cfg.k {
             let mut r = Pcg64::seed_from_u64(self.rng.next_u64());
             for d in 0..width {
@@ -781,9 +831,14 @@ impl Despot {
                 margin_s: margin,
                 ..SearchStats::default()
             },
-            deadline: cfg
-                .time_budget
-                .map(|t| start + std::time::Duration::from_secs_f64(t - margin)),
+            deadline: cfg.time_budget.map(|t| {
+                // Both are validated (0 <= margin < t <= MAX_SECONDS), so the conversion and
+                // the sum hold; were they to fail, the search stops at once.
+                std::time::Duration::try_from_secs_f64((t - margin).max(0.0))
+                    .ok()
+                    .and_then(|d| start.checked_add(d))
+                    .unwrap_or(start)
+            }),
             hit_deadline: false,
         };
         let particles = states
@@ -820,12 +875,7 @@ impl Despot {
         action: usize,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<()> {
-        if action >= self.model.num_actions() {
-            return Err(CoreError::data(
-                "action",
-                format!("{action} is outside 0..{}", self.model.num_actions()),
-            ));
-        }
+        check_action(self.model.as_ref(), "action", action)?;
         let start = Instant::now();
         let (tree, root, mut stats, hit) = self.search(belief, Some(action), start, interrupt)?;
         self.finish(start, hit, &mut stats);
@@ -844,6 +894,8 @@ impl Despot {
         belief: &dyn Belief,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<usize> {
+        check_obs(self.model.as_ref(), "obs", obs)?;
+        belief.check_model(self.model.as_ref())?;
         if let Some((tree, _root, q, mut stats)) = self.pending.take() {
             if let Some(c) = tree.child_by_obs(q, obs) {
                 if !tree.v(c).children.is_empty() {
@@ -975,6 +1027,104 @@ mod tests {
                 "{m}"
             );
         }
+    }
+
+    #[test]
+    fn sizes_and_budgets_are_capped_before_allocating() {
+        let model: Arc<dyn Pomdp> = Arc::new(Tiger::default());
+        let bad = |c: DespotConfig| match Despot::new(model.clone(), c, &|| false) {
+            Err(CoreError::InvalidConfig { name, .. }) => name,
+            Err(e) => panic!("wrong error {e}"),
+            Ok(_) => panic!("accepted"),
+        };
+        let base = DespotConfig::default();
+        assert_eq!(
+            bad(DespotConfig {
+                depth: 1 << 40,
+                ..base.clone()
+            }),
+            "D"
+        );
+        assert_eq!(
+            bad(DespotConfig {
+                depth: usize::MAX,
+                ..base.clone()
+            }),
+            "D"
+        );
+        assert_eq!(
+            bad(DespotConfig {
+                k: MAX_PARTICLES + 1,
+                ..base.clone()
+            }),
+            "K"
+        );
+        assert_eq!(
+            bad(DespotConfig {
+                k: 1 << 20,
+                depth: 1 << 10,
+                ..base.clone()
+            }),
+            "D"
+        );
+        for t in [1e300, f64::INFINITY, f64::NAN, MAX_SECONDS * 2.0] {
+            let c = DespotConfig {
+                time_budget: Some(t),
+                ..base.clone()
+            };
+            assert_eq!(bad(c), "time_budget", "{t}");
+        }
+        let c = DespotConfig {
+            time_budget: None,
+            max_trials: Some(1),
+            time_margin: Some(1e300),
+            ..base.clone()
+        };
+        assert_eq!(bad(c), "time_margin");
+        // The largest budget converts to a deadline without a panic.
+        let c = DespotConfig {
+            k: 10,
+            depth: 3,
+            time_budget: Some(MAX_SECONDS),
+            max_trials: Some(3),
+            ..base
+        };
+        let mut p = Despot::new(model.clone(), c, &|| false).unwrap();
+        let mut rng = Pcg64::seed_from_u64(1);
+        let b = ParticleBelief::initial(model.as_ref(), 10, &mut rng).unwrap();
+        p.plan(&b, &|| false).unwrap();
+    }
+
+    #[test]
+    fn the_planner_refuses_a_belief_of_another_model() {
+        use crate::planning::problems::{RockSample, Tag};
+        let cfg = DespotConfig {
+            k: 20,
+            depth: 5,
+            time_budget: None,
+            max_trials: Some(5),
+            ..Default::default()
+        };
+        let mut rng = Pcg64::seed_from_u64(2);
+        let tag: Arc<dyn Pomdp> = Arc::new(Tag::default());
+        let rs: Arc<dyn Pomdp> = Arc::new(RockSample::new(11, 11).unwrap());
+        let rs_belief = ParticleBelief::initial(rs.as_ref(), 20, &mut rng).unwrap();
+        let tag_belief = ParticleBelief::initial(tag.as_ref(), 20, &mut rng).unwrap();
+        let mut on_tag = Despot::new(tag.clone(), cfg.clone(), &|| false).unwrap();
+        let e = on_tag.plan(&rs_belief, &|| false).unwrap_err();
+        assert!(
+            matches!(&e, CoreError::InvalidData { name, .. } if name == "belief"),
+            "{e}"
+        );
+        let mut on_rs = Despot::new(rs, cfg, &|| false).unwrap();
+        let e = on_rs.plan(&tag_belief, &|| false).unwrap_err();
+        assert!(e.to_string().contains("built for Tag"), "{e}");
+        assert!(on_tag.plan(&tag_belief, &|| false).is_ok());
+        let e = on_tag.action_after(58, &tag_belief, &|| false).unwrap_err();
+        assert!(
+            matches!(&e, CoreError::InvalidData { name, .. } if name == "obs"),
+            "{e}"
+        );
     }
 
     #[test]

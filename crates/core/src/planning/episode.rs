@@ -59,7 +59,13 @@ pub fn run_episode(
             let b = ExactBelief::initial(m, &mut rng)?;
             let table: Vec<(usize, f64)> = b.probs().iter().cloned().enumerate().collect();
             let x = draw_with_rest(&table, rng.gen::<f64>()).0;
-            let s = m.mixed().expect("exact belief built").join(b.observed(), x);
+            let mixed = m.mixed().ok_or_else(|| {
+                CoreError::model(
+                    "model",
+                    format!("{} has no mixed-observability part", m.name()),
+                )
+            })?;
+            let s = mixed.join(b.observed(), x);
             (Box::new(b), s)
         }
     };

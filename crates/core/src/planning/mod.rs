@@ -12,11 +12,13 @@ pub mod tabular;
 pub mod tree;
 pub mod value_iteration;
 
-pub use belief::{Belief, BeliefFallback, ExactBelief, ParticleBelief};
+pub use belief::{Belief, BeliefFallback, ExactBelief, ModelTag, ParticleBelief, MAX_PARTICLES};
 pub use bounds::{BoundSpec, DefaultPolicy, UpperBound};
-pub use despot::{Despot, DespotConfig, SearchStats};
+pub use despot::{Despot, DespotConfig, SearchStats, MAX_DEPTH, MAX_SECONDS, MAX_STREAM_NUMBERS};
 pub use episode::{run_episode, BeliefKind, EpisodeOptions, EpisodeResult};
-pub use pomdp::{Explicit, MixedObservability, Obs, Pomdp, State, Step};
+pub use pomdp::{
+    check_action, check_obs, check_state, Explicit, MixedObservability, Obs, Pomdp, State, Step,
+};
 pub use tabular::TabularPomdp;
 pub use value_iteration::{
     policy_iteration, value_iteration, MdpOptions, MdpSolution, ObservationPolicy,

@@ -15,8 +15,9 @@
 //!   [`Pomdp::mdp_action`]) where a closed form beats value iteration (RockSample).
 
 use super::value_iteration::{MdpOptions, MdpSolution};
-use crate::error::Result;
+use crate::error::{CoreError, Result};
 use rand::RngCore;
+use std::hash::{Hash, Hasher};
 
 /// A state, encoded as an integer. Explicit models use `0..num_states`.
 pub type State = u64;
@@ -100,6 +101,84 @@ pub trait Pomdp: Send + Sync {
     }
     /// A short human-readable name.
     fn name(&self) -> String;
+    /// Number of observations (`0..num_observations`), when the model knows it: beliefs
+    /// and planners refuse an observation outside this range. `None`: not checked.
+    fn num_observations(&self) -> Option<u64> {
+        None
+    }
+    /// Whether `state` is a state of this model. Default: below the explicit part's
+    /// `num_states` (every state of a model without one).
+    fn contains_state(&self, state: State) -> bool {
+        match self.explicit() {
+            Some(e) => u128::from(state) < e.num_states() as u128,
+            None => true,
+        }
+    }
+    /// The model's identity, recorded by the beliefs built for it and compared by the
+    /// planner: a belief of another model is refused. Default: a hash of the model's
+    /// signature (name, sizes, discount), so two equal models built twice agree; models
+    /// whose signature does not pin their content (tabular ones) add a hash of their tables.
+    fn fingerprint(&self) -> u64 {
+        signature_hash(self)
+    }
+}
+
+/// The default [`Pomdp::fingerprint`]: name, action, state, observation and hidden counts
+/// and the discount's bits.
+pub fn signature_hash<M: Pomdp + ?Sized>(model: &M) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    model.name().hash(&mut h);
+    model.num_actions().hash(&mut h);
+    model.explicit().map(|e| e.num_states()).hash(&mut h);
+    model.mixed().map(|m| m.num_hidden()).hash(&mut h);
+    model.num_observations().hash(&mut h);
+    model.discount().to_bits().hash(&mut h);
+    h.finish()
+}
+
+/// `action` must be one of the model's actions (`name` for the error).
+pub fn check_action(model: &dyn Pomdp, name: &str, action: usize) -> Result<()> {
+    if action >= model.num_actions() {
+        return Err(CoreError::data(
+            name,
+            format!(
+                "{action} is outside the actions 0..{} of {}",
+                model.num_actions(),
+                model.name()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `state` must be one of the model's states (`name` for the error).
+pub fn check_state(model: &dyn Pomdp, name: &str, state: State) -> Result<()> {
+    if !model.contains_state(state) {
+        let range = model
+            .explicit()
+            .map_or(String::new(), |e| format!(" 0..{}", e.num_states()));
+        return Err(CoreError::data(
+            name,
+            format!("{state} is outside the states{range} of {}", model.name()),
+        ));
+    }
+    Ok(())
+}
+
+/// `obs` must be one of the model's observations, when it knows how many it has.
+pub fn check_obs(model: &dyn Pomdp, name: &str, obs: Obs) -> Result<()> {
+    if let Some(n) = model.num_observations() {
+        if obs >= n {
+            return Err(CoreError::data(
+                name,
+                format!(
+                    "{obs} is outside the observations 0..{n} of {}",
+                    model.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The explicit part of a model, over states `0..num_states()`.
@@ -173,6 +252,33 @@ pub fn draw_with_rest<T: Copy>(items: &[(T, f64)], u: f64) -> (T, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ranges_of_the_reference_models() {
+        use crate::planning::problems::{RockSample, Tag, Tiger};
+        let models: Vec<(Box<dyn Pomdp>, u64, u64)> = vec![
+            (Box::new(Tiger::default()), 3, 3),
+            (Box::new(Tag::default()), 870, 58),
+            (Box::new(RockSample::new(7, 8).unwrap()), (49 << 8) + 1, 3),
+        ];
+        for (m, states, obs) in models {
+            assert!(m.contains_state(states - 1) && !m.contains_state(states));
+            assert!(!m.contains_state(u64::MAX));
+            assert_eq!(m.num_observations(), Some(obs));
+            assert!(check_obs(m.as_ref(), "obs", obs - 1).is_ok());
+            let e = check_obs(m.as_ref(), "obs", obs).unwrap_err();
+            assert!(matches!(e, CoreError::InvalidData { ref name, .. } if name == "obs"));
+            let e = check_state(m.as_ref(), "state", states).unwrap_err();
+            assert!(matches!(e, CoreError::InvalidData { ref name, .. } if name == "state"));
+            let e = check_action(m.as_ref(), "action", m.num_actions()).unwrap_err();
+            assert!(matches!(e, CoreError::InvalidData { ref name, .. } if name == "action"));
+        }
+        // Fingerprints tell models apart and agree for models built alike.
+        let a = RockSample::new(7, 8).unwrap().fingerprint();
+        assert_eq!(a, RockSample::new(7, 8).unwrap().fingerprint());
+        assert_ne!(a, RockSample::new(7, 7).unwrap().fingerprint());
+        assert_ne!(Tag::default().fingerprint(), Tiger::default().fingerprint());
+    }
 
     #[test]
     fn draw_with_rest_is_inverse_cdf_and_rest_is_uniform_in_bin() {

@@ -27,6 +27,8 @@ pub struct TabularPomdp {
     terminal: Vec<bool>,
     num_hidden: Option<usize>,
     reward_range: (f64, f64),
+    /// [`Pomdp::fingerprint`]: the signature and every table, hashed once.
+    fingerprint: u64,
 }
 
 fn check_table(name: &str, values: &[f64], row: usize, dims: &[usize]) -> Result<()> {
@@ -217,6 +219,26 @@ impl TabularPomdp {
         }
         let lo = r.iter().cloned().fold(f64::INFINITY, f64::min).min(0.0);
         let hi = r.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(0.0);
+        let fingerprint = {
+            use std::hash::{Hash, Hasher};
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            let rows = |h: &mut std::collections::hash_map::DefaultHasher,
+                        rows: &[Vec<(u64, f64)>]| {
+                for row in rows {
+                    row.len().hash(h);
+                    for &(i, p) in row {
+                        (i, p.to_bits()).hash(h);
+                    }
+                }
+            };
+            (ns, na, no, discount.to_bits(), num_hidden).hash(&mut h);
+            rows(&mut h, &trans);
+            rows(&mut h, &obs);
+            r.iter().for_each(|v| v.to_bits().hash(&mut h));
+            b0.iter().for_each(|v| v.to_bits().hash(&mut h));
+            terminal.hash(&mut h);
+            h.finish()
+        };
         Ok(TabularPomdp {
             num_states: ns,
             num_actions: na,
@@ -229,6 +251,7 @@ impl TabularPomdp {
             terminal,
             num_hidden,
             reward_range: (lo, hi),
+            fingerprint,
         })
     }
 
@@ -294,6 +317,12 @@ impl Pomdp for TabularPomdp {
             self.num_states, self.num_actions, self.num_obs
         )
     }
+    fn num_observations(&self) -> Option<u64> {
+        Some(self.num_obs as u64)
+    }
+    fn fingerprint(&self) -> u64 {
+        self.fingerprint
+    }
 }
 
 impl Explicit for TabularPomdp {
@@ -327,6 +356,9 @@ impl MixedObservability for TabularPomdp {
     }
     fn join(&self, observed: u64, hidden: usize) -> State {
         observed * self.num_hidden() as u64 + hidden as u64
+    }
+    fn num_observed(&self) -> Option<u64> {
+        Some((self.num_states / self.num_hidden()) as u64)
     }
     fn initial_hidden(&self, rng: &mut dyn RngCore) -> (u64, Vec<f64>) {
         let h = self.num_hidden();
@@ -432,6 +464,20 @@ mod tests {
         );
         assert!(build(vec![vec![(0, 0.7)], vec![(0, 1.0)]]).contains("row 0 sums to 0.7"));
         assert!(build(vec![vec![(0, f64::NAN)], vec![(0, 1.0)]]).contains("finite"));
+    }
+
+    #[test]
+    fn fingerprint_and_ranges_follow_the_tables() {
+        let a = two_state(&[0.3, 0.7, 0.0, 1.0]).unwrap();
+        let b = two_state(&[0.4, 0.6, 0.0, 1.0]).unwrap();
+        assert_eq!(a.name(), b.name());
+        assert_ne!(a.fingerprint(), b.fingerprint());
+        assert_eq!(
+            a.fingerprint(),
+            two_state(&[0.3, 0.7, 0.0, 1.0]).unwrap().fingerprint()
+        );
+        assert_eq!(a.num_observations(), Some(1));
+        assert!(a.contains_state(1) && !a.contains_state(2));
     }
 
     #[test]

@@ -101,6 +101,16 @@ impl HumanAmm {
     pub fn b_x(&self) -> &[f64] {
         &self.b_x
     }
+    /// A hash of the sizes and every table (the robot POMDP's fingerprint includes it).
+    pub fn content_hash(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (self.k, self.s, self.a).hash(&mut h);
+        for v in self.b_x.iter().chain(&self.t_x).chain(&self.pi) {
+            v.to_bits().hash(&mut h);
+        }
+        h.finish()
+    }
     /// `pi(. | s_A, x)`, length `A_H`.
     #[inline]
     pub fn pi_row(&self, x: usize, s: usize) -> &[f64] {

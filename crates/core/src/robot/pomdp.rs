@@ -33,6 +33,8 @@ pub struct RobotPomdp {
     k: usize,
     /// The human's communication (thesis Sec. 6.8), observed beside the task state.
     responses: Option<Responses>,
+    /// [`HumanAmm::content_hash`], mixed into the model's fingerprint.
+    human_hash: u64,
 }
 
 impl RobotPomdp {
@@ -81,12 +83,14 @@ impl RobotPomdp {
                 ),
             ));
         }
+        let human_hash = human.content_hash();
         Ok(RobotPomdp {
             task,
             human,
             g,
             k,
             responses: None,
+            human_hash,
         })
     }
 
@@ -278,6 +282,18 @@ impl Pomdp for RobotPomdp {
     }
     fn name(&self) -> String {
         format!("robot POMDP of {}", self.task.name())
+    }
+    /// The signature (task name and sizes, `K`, whether it hears) and the AMM's tables.
+    fn fingerprint(&self) -> u64 {
+        crate::planning::pomdp::signature_hash(self) ^ self.human_hash.rotate_left(17)
+    }
+    /// The task states, times `K + 1` when the robot hears the human.
+    fn num_observations(&self) -> Option<u64> {
+        let n = self.task.num_states() as u64;
+        Some(match self.responses {
+            Some(_) => n.saturating_mul(self.k as u64 + 1),
+            None => n,
+        })
     }
 }
 

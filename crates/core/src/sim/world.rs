@@ -367,6 +367,15 @@ pub fn human_traces(
             format!("n_traces and length must be >= 1, got {n_traces} and {length}"),
         ));
     }
+    let cap = crate::amm::sample::MAX_SAMPLE_STEPS;
+    if n_traces.checked_mul(length).is_none_or(|t| t > cap) {
+        return Err(CoreError::config(
+            "n_traces",
+            format!(
+                "{n_traces} traces x {length} steps exceed the maximum {cap} steps of one call"
+            ),
+        ));
+    }
     check_actions(task, human)?;
     let wait = task.robot_wait().unwrap_or(0);
     let (mut s, mut a, mut x, mut offsets) = (Vec::new(), Vec::new(), Vec::new(), vec![0i64]);

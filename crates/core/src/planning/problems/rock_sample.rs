@@ -424,6 +424,10 @@ impl Pomdp for RockSample {
     fn name(&self) -> String {
         format!("RockSample({}, {})", self.n, self.k)
     }
+    /// 0 none, 1 good, 2 bad.
+    fn num_observations(&self) -> Option<u64> {
+        Some(3)
+    }
 }
 
 trait Moved {
@@ -459,6 +463,10 @@ impl MixedObservability for RockSample {
     }
     fn join(&self, observed: u64, hidden: usize) -> State {
         (observed << self.k) | hidden as u64
+    }
+    /// The `n * n` cells and the exit.
+    fn num_observed(&self) -> Option<u64> {
+        Some((self.n * self.n) as u64 + 1)
     }
     fn initial_hidden(&self, _rng: &mut dyn RngCore) -> (u64, Vec<f64>) {
         let h = 1usize << self.k;

@@ -225,6 +225,10 @@ impl Pomdp for Tag {
     fn name(&self) -> String {
         "Tag".into()
     }
+    /// `robot cell * 2 + seen`.
+    fn num_observations(&self) -> Option<u64> {
+        Some(2 * CELLS as u64)
+    }
 }
 
 impl Explicit for Tag {
@@ -266,6 +270,9 @@ impl MixedObservability for Tag {
     }
     fn join(&self, observed: u64, hidden: usize) -> State {
         observed * 30 + hidden as u64
+    }
+    fn num_observed(&self) -> Option<u64> {
+        Some(CELLS as u64)
     }
     fn initial_hidden(&self, rng: &mut dyn RngCore) -> (u64, Vec<f64>) {
         let mut p = vec![1.0 / CELLS as f64; 30];

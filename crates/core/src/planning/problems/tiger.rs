@@ -101,6 +101,13 @@ impl Pomdp for Tiger {
     fn name(&self) -> String {
         "Tiger".into()
     }
+    fn num_observations(&self) -> Option<u64> {
+        Some(3)
+    }
+    /// The signature and the listening accuracy (the name does not show it).
+    fn fingerprint(&self) -> u64 {
+        crate::planning::pomdp::signature_hash(self) ^ self.accuracy.to_bits().rotate_left(29)
+    }
 }
 
 impl Explicit for Tiger {
@@ -135,6 +142,10 @@ impl MixedObservability for Tiger {
     }
     fn join(&self, _observed: u64, hidden: usize) -> State {
         hidden as State
+    }
+    /// The only observed part is 0.
+    fn num_observed(&self) -> Option<u64> {
+        Some(1)
     }
     fn initial_hidden(&self, _rng: &mut dyn RngCore) -> (u64, Vec<f64>) {
         (0, vec![0.5, 0.5, 0.0])
