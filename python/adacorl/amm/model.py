@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write
+from .._readers import existing_file, short
 from .._validate import positive_int, probability_table, seed_of
 from ..errors import InvalidConfigError, InvalidDataError, InvalidModelError
 from .data import Trajectories
@@ -153,5 +154,56 @@ class AgentMarkovModel(PiSizes):
 
     @classmethod
     def load(cls, path: str | Path) -> "AgentMarkovModel":
-        with np.load(path) as z:
-            return cls(z["b_x"], z["T_x"], z["T_s"], z["pi"], z["b_s"] if "b_s" in z else None)
+        """Read a model written by :meth:`save`. A missing, truncated or foreign file, a
+        missing array or one that is not numeric raises :class:`InvalidDataError` naming the
+        file and the array; arrays that do not form a model raise
+        :class:`InvalidModelError` naming the file and the parameter."""
+        import zipfile
+        import zlib
+
+        p = existing_file(path, ".npz model file")
+        read_errors = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile,
+                       zlib.error, NotImplementedError)
+        try:
+            with open(p, "rb") as fh:
+                magic = fh.read(6)
+            if magic == b"\x93NUMPY":
+                raise InvalidDataError(f"{p}: holds a single .npy array, not an .npz model "
+                                       f"file (arrays {', '.join(_ARRAYS)})")
+            if magic[:4] not in (b"PK\x03\x04", b"PK\x05\x06"):
+                raise InvalidDataError(f"{p}: not an .npz model file (no zip header: the file "
+                                       f"starts with {magic!r})")
+            z = np.load(p, allow_pickle=False)
+        except read_errors as exc:
+            if isinstance(exc, InvalidDataError):
+                raise
+            raise InvalidDataError(f"{p}: not a readable .npz model file ({short(exc)})") from None
+        arrays: dict[str, np.ndarray | None] = {}
+        with z:
+            for name in _ARRAYS + ("b_s",):
+                if name not in z.files:
+                    if name == "b_s":
+                        arrays[name] = None
+                        continue
+                    raise InvalidDataError(f"{p}: array {name!r} is missing (the file holds "
+                                           f"{sorted(z.files)})")
+                try:
+                    arr = z[name]
+                except read_errors as exc:
+                    if "allow_pickle" in str(exc):
+                        raise InvalidDataError(f"{p}: array {name!r} holds Python objects "
+                                               "(pickled data), which adacorl does not load; "
+                                               "expected numbers") from None
+                    raise InvalidDataError(f"{p}: array {name!r} cannot be read "
+                                           f"({short(exc)})") from None
+                if arr.dtype.kind not in "fiu":
+                    raise InvalidDataError(f"{p}: array {name!r} has dtype {arr.dtype}, "
+                                           "expected numbers")
+                arrays[name] = arr
+        try:
+            return cls(**arrays)
+        except InvalidModelError as exc:
+            raise InvalidModelError(f"{p}: {exc}") from None
+
+
+_ARRAYS = ("b_x", "T_x", "T_s", "pi")

@@ -34,6 +34,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from .._readers import open_parquet, require_columns, short
 from .._validate import positive_float, positive_int
 from ..errors import InvalidConfigError, InvalidDataError
 from ._fit_input import check_fit_input, rng_of
@@ -95,16 +96,15 @@ class MinibatchSource:
             self.data = source
             self.n_traces = source.n_traces
         elif isinstance(source, (str, Path)):
-            import pyarrow.parquet as pq
-
             self.path = Path(source)
             if not self.path.exists():
                 raise InvalidDataError(f"data: no such Parquet file {str(self.path)!r}")
-            meta = pq.ParquetFile(self.path).metadata
-            self.n_traces = int(meta.num_rows)
-            self.n_row_groups = int(meta.num_row_groups)
+            pf = open_parquet(self.path, "data")
+            self.n_traces = int(pf.metadata.num_rows)
+            self.n_row_groups = int(pf.metadata.num_row_groups)
             if self.n_traces == 0:
                 raise InvalidDataError(f"data: the Parquet file {str(self.path)!r} holds no traces")
+            require_columns(pf.schema_arrow, ("s", "a"), str(self.path))
         else:
             raise InvalidDataError(
                 f"data: expected Trajectories or a Parquet path, got {type(source).__name__}"
@@ -117,14 +117,26 @@ class MinibatchSource:
                 yield self.data.subset(np.sort(order[lo:lo + self.batch_size]))
             return
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
-        pf = pq.ParquetFile(self.path)
+        where = str(self.path)
+        pf = open_parquet(self.path, "data")
+        starts = np.concatenate([[0], np.cumsum([pf.metadata.row_group(g).num_rows
+                                                 for g in range(self.n_row_groups)])])
         for g in rng.permutation(self.n_row_groups):
-            for batch in pf.iter_batches(batch_size=self.batch_size, row_groups=[int(g)]):
+            batches = pf.iter_batches(batch_size=self.batch_size, row_groups=[int(g)])
+            first_row = int(starts[g])
+            while True:
+                try:  # a file damaged past its footer fails only when a row group is read
+                    batch = next(batches)
+                except StopIteration:
+                    break
+                except (OSError, ValueError, EOFError, pa.ArrowException) as exc:
+                    raise InvalidDataError(f"{where}: row group {int(g)} cannot be read "
+                                           f"({short(exc)})") from None
                 table = pa.Table.from_batches([batch]).replace_schema_metadata(
                     pf.schema_arrow.metadata)
-                yield Trajectories.from_table(table)
+                yield Trajectories.from_table(table, where, first_row)
+                first_row += table.num_rows
 
 
 def write_parquet_stream(path: str | Path, chunks: Iterator[Trajectories],

@@ -1,6 +1,12 @@
 """Result plumbing shared by the table experiments (Table 4.4 and the nonparametric Tables
 4.2/4.3): column selection, the trial loop, per-column summaries, CSV/JSON writing and
-printing. One place so both tables write and summarise their numbers the same way."""
+printing. One place so both tables write and summarise their numbers the same way.
+
+Run folders (Tables 5.1, 5.2, 6.1) resume an interrupted run: :func:`open_run_folder`
+checks the folder and its ``config.json`` before any work (an unreadable ``config.json`` is
+an error naming it: whose run the folder holds cannot be told), and :func:`cached_json`
+reads what an earlier run finished (a damaged or incomplete file is recomputed, with a
+warning naming it)."""
 
 from __future__ import annotations
 
@@ -14,8 +20,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._io import atomic_write_text
-from ..errors import InvalidConfigError
+from .._io import atomic_write_json, atomic_write_text, check_output_dir
+from .._readers import read_json
+from ..errors import InvalidConfigError, InvalidDataError
 
 Metrics = Sequence[tuple[str, str]]
 
@@ -140,3 +147,44 @@ def print_table(table: Any, console: Any = None, min_width: int = 100) -> None:
         console = Console()
         console = Console(width=max(console.width, min_width))
     console.print(table)
+
+
+def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str, Any]) -> Path:
+    """Check the run folder ``out`` before any work and write its ``config.json`` (a new
+    run) or check it against ``identity`` (a resumed one: the same settings but
+    ``workers``)."""
+    out = check_output_dir(out, "out")
+    cfg_path = out / "config.json"
+    if cfg_path.exists():
+        old = read_json(cfg_path)
+        if not isinstance(old, dict):
+            raise InvalidDataError(f"{cfg_path}: holds {type(old).__name__}, not a run's "
+                                   "configuration; use a new folder or delete it")
+        old.pop("workers", None)
+        if old != json.loads(json.dumps(identity)):
+            raise InvalidConfigError(
+                f"out: {str(out)!r} holds a run with another configuration; use a new folder "
+                "or delete it")
+    else:
+        atomic_write_json(cfg_path, config)
+    return out
+
+
+def cached_json(path: Path, keys: Sequence[str] = (), *, warn: bool = True) -> Any | None:
+    """What an earlier run wrote at ``path`` (a JSON object with ``keys``), or None when the
+    file is absent, unreadable or incomplete; such a file is recomputed by the caller
+    (``warn``: say so on stderr)."""
+    import warnings
+
+    if not path.exists():
+        return None
+    try:
+        doc = read_json(path)
+        if not isinstance(doc, dict) or any(k not in doc for k in keys):
+            raise InvalidDataError(f"{path}: incomplete (expected an object with "
+                                   f"{', '.join(keys) or 'fields'})")
+    except InvalidDataError as exc:
+        if warn:
+            warnings.warn(f"{exc}; recomputing it", RuntimeWarning, stacklevel=2)
+        return None
+    return doc

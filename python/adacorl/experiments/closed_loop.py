@@ -23,7 +23,9 @@ Protocol:
 Everything lands in a run folder: ``config.json``, ``models/<approach>.npz`` and ``.json``,
 ``episodes/<approach>/<j>.parquet`` (the full records) and ``.json`` (their summary),
 ``<slug>.json`` / ``.csv``. Each file is written atomically and skipped when present, so a
-rerun of an interrupted command resumes; the folder refuses a different configuration.
+rerun of an interrupted command resumes; the folder refuses a different configuration (and
+an unreadable ``config.json``); a damaged model or episode file is recomputed, with a
+warning.
 Episodes run on a pool of processes (one search thread each, ``workers`` of them).
 Same seed, same table holds exactly with a trial cap (``max_trials``); with a time budget
 the trials per decision follow the machine's load.
@@ -42,6 +44,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .._io import atomic_write_json, atomic_write_text
+from .._readers import read_json
+from ._common import cached_json, open_run_folder
 from .._validate import positive_float, positive_int
 from ..errors import InvalidConfigError
 
@@ -176,8 +180,9 @@ def learn_models(config: Config, out: Path, verbose: int = 1) -> dict[str, dict[
     for approach in config.approaches:
         npz = out / "models" / f"{_slug(approach)}.npz"
         meta = out / "models" / f"{_slug(approach)}.json"
-        if npz.exists() and meta.exists():
-            info[approach] = json.loads(meta.read_text())
+        done = cached_json(meta, _MODEL_KEYS)
+        if done is not None and _loadable(npz):
+            info[approach] = done
             continue
         t0 = time.perf_counter()
         if approach == "Hand-crafted":
@@ -202,6 +207,27 @@ def learn_models(config: Config, out: Path, verbose: int = 1) -> dict[str, dict[
             print(f"{approach}: test error {rec['test_error']:.3f}, wKL(T_x) "
                   f"{rec['wkl_T_x']:.3f}, wKL(pi) {rec['wkl_pi']:.3f}", flush=True)
     return info
+
+
+_MODEL_KEYS = ("approach", "test_error", "wkl_T_x", "wkl_pi")
+_EPISODE_KEYS = ("approach", "episode", "reward", "team_reward", "steps", "done")
+
+
+def _loadable(npz: Path) -> bool:
+    """Whether a saved model can be read back (a damaged one is refitted, with a warning)."""
+    import warnings
+
+    from ..amm.model import AgentMarkovModel
+    from ..errors import InvalidDataError, InvalidModelError
+
+    if not npz.exists():
+        return False
+    try:
+        AgentMarkovModel.load(npz)
+    except (InvalidDataError, InvalidModelError) as exc:
+        warnings.warn(f"{exc}; refitting it", RuntimeWarning, stacklevel=2)
+        return False
+    return True
 
 
 def _rename(model, matching: np.ndarray):
@@ -249,8 +275,9 @@ def run_job(config_dict: dict, out: str, approach: str, j: int) -> dict[str, Any
     out_p = Path(out)
     base = out_p / "episodes" / _slug(approach)
     summary_path = base / f"{j:03d}.json"
-    if summary_path.exists():
-        return json.loads(summary_path.read_text())
+    done = cached_json(summary_path, _EPISODE_KEYS)
+    if done is not None:
+        return done
     domain, model, b = _robot(config, out_p, approach)
     planner = solve(DespotConfig(K=config.K, time_budget=config.budget,
                                  max_trials=config.max_trials,
@@ -278,7 +305,8 @@ def run_episodes(config: Config, out: Path, verbose: int = 1,
     """Step 3: every (approach, episode) job not yet on disk, on ``workers`` processes."""
     jobs = [(a, j) for a in config.approaches for j in range(config.episodes)]
     todo = [(a, j) for a, j in jobs
-            if not (out / "episodes" / _slug(a) / f"{j:03d}.json").exists()]
+            if cached_json(out / "episodes" / _slug(a) / f"{j:03d}.json", _EPISODE_KEYS,
+                           warn=False) is None]
     workers = config.workers or os.cpu_count() or 1
     from rich.progress import Progress
 
@@ -309,8 +337,7 @@ def run_episodes(config: Config, out: Path, verbose: int = 1,
                     for f in futures:
                         f.cancel()
                     raise
-    return [json.loads((out / "episodes" / _slug(a) / f"{j:03d}.json").read_text())
-            for a, j in jobs]
+    return [read_json(out / "episodes" / _slug(a) / f"{j:03d}.json") for a, j in jobs]
 
 
 # --------------------------------------------------------------------------- results
@@ -385,19 +412,9 @@ def _mean_se(v: Sequence[float]) -> tuple[float, float]:
 def run(config: Config, out: str | Path, *, slug: str, metric: str, metric_name: str,
         thesis: dict[str, dict[str, float]], verbose: int = 1) -> ClosedLoopResult:
     """The whole protocol (module docs) into the run folder ``out``; resumes what is there."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidConfigError(f"out: {str(out)!r} is a file, not a folder")
-    cfg_path = out / "config.json"
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
-        old.pop("workers", None)
-        if old != json.loads(json.dumps(config.identity())):
-            raise InvalidConfigError(
-                f"out: {str(out)!r} holds a run with another configuration; use a new folder "
-                "or delete it")
-    else:
-        atomic_write_json(cfg_path, config.to_dict())
+    if not isinstance(config, Config):
+        raise InvalidConfigError(f"config: expected a closed_loop.Config, got {config!r:.80}")
+    out = open_run_folder(out, config.identity(), config.to_dict())
     t0 = time.perf_counter()
     info = learn_models(config, out, verbose)
     episodes = run_episodes(config, out, verbose)

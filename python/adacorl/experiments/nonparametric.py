@@ -32,6 +32,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .._io import check_output_dir
 from .._validate import positive_float, positive_int
 from ..amm.constraints import ConstraintSet, lower
 from ..amm.cvi_lower import SelfTransitionSolver
@@ -354,6 +355,8 @@ def run(domain: Domain, config: Config, *, columns: Sequence[Column | str] | Non
         out: str | Path | None = None, verbose: int = 0) -> TableResult:
     """Run every trial and column; the same config gives the same numbers."""
     cols = _select(columns)
+    if out is not None:  # before any work, not after it
+        check_output_dir(out, "out")
     records, seconds = run_trials(config.table, config.n_trials, cols,
                                   lambda i: make_trial(config, domain, i), run_trial, verbose)
     result = TableResult.from_records(config, domain, [c.name for c in cols], records, seconds)

@@ -38,7 +38,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._validate import positive_int
+from .._io import check_output_dir
+from .._validate import positive_array, positive_int
 from ..amm.data import Trajectories
 from ..domains.sandwich import SandwichTask
 from ..errors import InvalidConfigError
@@ -121,6 +122,15 @@ class Config:
         if not isinstance(self.task, SandwichTask):
             raise InvalidConfigError(f"task: expected a SandwichTask, got {type(self.task).__name__}")
         object.__setattr__(self, "tx_depends_on", tuple(self.tx_depends_on))
+        # The learner's options, checked now as every column's learner will check them, so
+        # that a bad one stops the run before its first trial, not in the middle of it.
+        for name in ("alpha", "rho"):
+            positive_array(name, getattr(self, name), np.shape(getattr(self, name)))
+        from ..amm.learn import AMMLearner
+
+        AMMLearner(self.task.n_latent, alpha=self.alpha, rho=self.rho, max_iter=self.max_iter,
+                   tol=self.tol, n_init=self.n_init, init=self.init, init_iter=self.init_iter,
+                   tx_depends_on=self.tx_depends_on)._check_config()
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -331,6 +341,8 @@ def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, 
     """
     cfg = Config(n_trials=n_trials, n_train=n_train, n_test=n_test, seed=seed, **config)
     cols = _select(columns)
+    if out is not None:  # before any work, not after it
+        check_output_dir(out, "out")
     records, seconds = run_trials("Table 4.4", cfg.n_trials, cols, lambda i: make_trial(cfg, i),
                                   run_trial, verbose)
     result = Table44Result.from_records(cfg, [c.name for c in cols], records, seconds)

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_json, atomic_write_text
+from .._readers import read_json
+from ._common import cached_json, open_run_folder
 from .._validate import positive_float, positive_int
 from ..errors import InvalidConfigError
 
@@ -161,8 +163,9 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
 
     config = Config(**config_dict)
     path = Path(out) / "episodes" / f"p{p:02d}_s{slot}_{cond}_{rep}.json"
-    if path.exists():
-        return json.loads(path.read_text())
+    done = cached_json(path, _EPISODE_KEYS)
+    if done is not None:
+        return done
     k, cm, silent, b_comm, b_silent = _models(config)
     params = participants(config)[p]
     human = k.participant(cm, **params)
@@ -182,6 +185,9 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
            **{f"participant_{k_}": v for k_, v in params.items()}}
     atomic_write_json(path, rec)
     return rec
+
+
+_EPISODE_KEYS = ("participant", "condition", "reward", "time_s", "messages")
 
 
 def _worker_init() -> None:
@@ -262,22 +268,14 @@ def run(config: Config | None = None, out: str | Path = "results/table-6.1",
         verbose: int = 1) -> Table61Result:
     """Reproduce Table 6.1 with simulated participants into the run folder ``out``."""
     config = config or Config()
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidConfigError(f"out: {str(out)!r} is a file, not a folder")
-    cfg = out / "config.json"
-    if cfg.exists():
-        old = json.loads(cfg.read_text())
-        old.pop("workers", None)
-        if old != json.loads(json.dumps(config.identity())):
-            raise InvalidConfigError(f"out: {str(out)!r} holds a run with another "
-                                     "configuration; use a new folder or delete it")
-    else:
-        atomic_write_json(cfg, asdict(config))
+    if not isinstance(config, Config):
+        raise InvalidConfigError(f"config: expected a table_6_1.Config, got {config!r:.80}")
+    out = open_run_folder(out, config.identity(), asdict(config))
     t0 = time.perf_counter()
     jobs = schedule(config)
-    todo = [j for j in jobs if not (out / "episodes" /
-                                    f"p{j[0]:02d}_s{j[1]}_{j[2]}_{j[3]}.json").exists()]
+    todo = [j for j in jobs
+            if cached_json(out / "episodes" / f"p{j[0]:02d}_s{j[1]}_{j[2]}_{j[3]}.json",
+                           _EPISODE_KEYS, warn=False) is None]
     workers = config.workers or os.cpu_count() or 1
     from rich.progress import Progress
 
@@ -297,7 +295,7 @@ def run(config: Config | None = None, out: str | Path = "results/table-6.1",
                 for f in cf.as_completed(futs):
                     f.result()
                     bar.advance(tid)
-    episodes = [json.loads((out / "episodes" / f"p{p:02d}_s{s}_{c}_{r}.json").read_text())
+    episodes = [read_json(out / "episodes" / f"p{p:02d}_s{s}_{c}_{r}.json")
                 for p, s, c, r in jobs]
     rows, tests = _stats(episodes, config.participants)
     res = Table61Result(config, rows, tests, episodes, time.perf_counter() - t0)

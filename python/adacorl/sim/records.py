@@ -3,13 +3,14 @@ human's latent state, reward, safety stop and search statistics; saved as Parque
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from .._io import atomic_write
+from .._readers import json_metadata, list_column, read_parquet, require_columns, scalar_column
 from ..errors import InvalidDataError
 
 __all__ = ["EpisodeRecord", "save_records", "load_records"]
@@ -98,33 +99,65 @@ class EpisodeRecord:
 
     @classmethod
     def from_table(cls, table, where: str = "table") -> "EpisodeRecord":
-        import json
-
-        want = [f.name for f in fields(cls) if f.name not in ("total_reward",
-                                                              "discounted_return", "done",
-                                                              "meta")]
-        missing = [c for c in ["t"] + want if c not in table.column_names]
-        if missing:
-            raise InvalidDataError(f"{where}: missing column {missing[0]!r}")
-        raw = (table.schema.metadata or {}).get(b"adacorl.episode")
-        if raw is None:
+        """Read a table written by :meth:`to_table`; a missing column, a wrong dtype, a null
+        where a value is needed or bad metadata raises :class:`InvalidDataError` naming
+        ``where`` and the column."""
+        require_columns(table, ["t"] + list(_STATE_COLUMNS) + ["belief"] + list(_STEP_COLUMNS),
+                        where)
+        if table.num_rows == 0:
+            raise InvalidDataError(f"{where}: holds no steps (0 rows)")
+        meta = json_metadata(table, b"adacorl.episode", where)
+        if meta is None:
             raise InvalidDataError(f"{where}: no adacorl episode metadata")
-        meta = json.loads(raw)
-        d = {}
-        for c in want:
-            col = table.column(c).to_pylist()
-            if c == "belief":
-                d[c] = np.array(col, dtype=np.float64)
-            elif c in ("human", "robot", "env", "latent"):
-                d[c] = np.array(col, dtype=np.int64)
-            else:
-                vals = col[:-1]
-                dtype = bool if c in ("safety_stop", "belief_reset", "reused_tree") else (
-                    np.float64 if c in ("reward", "gap", "decision_s") else np.int64)
-                d[c] = np.array(vals, dtype=dtype)
-        return cls(**d, total_reward=float(meta.pop("total_reward")),
-                   discounted_return=float(meta.pop("discounted_return")),
-                   done=bool(meta.pop("done")), meta=meta)
+        meta = _episode_meta(meta, where)
+        d: dict = {c: scalar_column(table, c, where, "int") for c in _STATE_COLUMNS}
+        d["belief"] = _belief(table, where)
+        for c, kind in _STEP_COLUMNS.items():
+            d[c] = scalar_column(table, c, where, kind, nulls="last")
+        return cls(**d, total_reward=meta.pop("total_reward"),
+                   discounted_return=meta.pop("discounted_return"),
+                   done=meta.pop("done"), meta=meta)
+
+
+_STATE_COLUMNS = ("human", "robot", "env", "latent")
+_STEP_COLUMNS = {"human_action": "int", "robot_action": "int", "robot_executed": "int",
+                 "reward": "float", "safety_stop": "bool", "said": "int",
+                 "belief_reset": "bool", "trials": "int", "gap": "float",
+                 "decision_s": "float", "reused_tree": "bool"}
+
+
+def _episode_meta(meta, where: str) -> dict:
+    """The episode's metadata dict with its own values checked (numbers, a bool)."""
+    if not isinstance(meta, dict):
+        raise InvalidDataError(f"{where}: the episode metadata is {type(meta).__name__}, "
+                               "expected an object")
+    out = dict(meta)
+    for key in ("total_reward", "discounted_return", "done"):
+        if key not in out:
+            raise InvalidDataError(f"{where}: the episode metadata lacks {key!r}")
+        v = out[key]
+        ok = isinstance(v, bool) if key == "done" else (
+            isinstance(v, (int, float)) and not isinstance(v, bool))
+        if not ok:
+            raise InvalidDataError(f"{where}: the episode metadata {key!r} is {v!r}, expected "
+                                   + ("true or false" if key == "done" else "a number"))
+        out[key] = bool(v) if key == "done" else float(v)
+    return out
+
+
+def _belief(table, where: str) -> np.ndarray:
+    """The ``belief`` list column as a ``(rows, K)`` float array (every row the same K)."""
+    values, lengths, null = list_column(table, "belief", where)
+    if np.any(null):
+        raise InvalidDataError(f"{where}: column 'belief', row {int(np.argmax(null))}: is null")
+    if np.any(lengths != lengths[0]) or lengths[0] == 0:
+        r = int(np.argmax(lengths != lengths[0])) if np.any(lengths != lengths[0]) else 0
+        raise InvalidDataError(f"{where}: column 'belief', row {r}: {int(lengths[r])} entries "
+                               f"where row 0 has {int(lengths[0])} (need one per intent)")
+    if values.dtype.kind not in "fiu":
+        raise InvalidDataError(f"{where}: column 'belief' holds {values.dtype} values, "
+                               "expected probabilities")
+    return values.astype(np.float64).reshape(len(lengths), int(lengths[0]))
 
 
 def save_records(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
@@ -133,8 +166,14 @@ def save_records(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
     import pyarrow.parquet as pq
     import json
 
+    if isinstance(records, EpisodeRecord):
+        records = [records]
     if not records:
         raise InvalidDataError("records: nothing to save")
+    for i, r in enumerate(records):
+        if not isinstance(r, EpisodeRecord):
+            raise InvalidDataError(f"records[{i}]: expected an EpisodeRecord, got "
+                                   f"{type(r).__name__}")
     tables = []
     metas = []
     for i, r in enumerate(records):
@@ -152,25 +191,35 @@ def save_records(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
 
 
 def load_records(path: str | Path) -> list[EpisodeRecord]:
-    """Read the episodes written by :func:`save_records`."""
+    """Read the episodes written by :func:`save_records`; a missing, truncated or foreign
+    file, a missing column, a wrong dtype, a null or bad metadata raises
+    :class:`InvalidDataError` naming the file (and the episode and column)."""
     import json
 
-    import pyarrow as pa
     import pyarrow.compute as pc
-    import pyarrow.parquet as pq
 
-    path = Path(path)
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowInvalid) as exc:
-        raise InvalidDataError(f"{path.name}: not a readable Parquet file ({exc})") from None
-    raw = (table.schema.metadata or {}).get(b"adacorl.episodes")
-    if raw is None or "episode" not in table.column_names:
-        raise InvalidDataError(f"{path.name}: not an adacorl episode file (no episode metadata)")
-    metas = json.loads(raw)
+    table = read_parquet(path)
+    where = str(path)
+    metas = json_metadata(table, b"adacorl.episodes", where)
+    if metas is None or "episode" not in table.column_names:
+        raise InvalidDataError(f"{where}: not an adacorl episode file (no episode metadata)")
+    if not isinstance(metas, list) or not metas:
+        raise InvalidDataError(f"{where}: the episode metadata is {_brief(metas)}, expected a "
+                               "list with one object per episode")
+    episode = scalar_column(table, "episode", where, "int", minimum=0,
+                            maximum=len(metas) - 1)
+    counts = np.bincount(episode, minlength=len(metas))
+    if np.any(counts == 0):
+        raise InvalidDataError(f"{where}: column 'episode' has no rows for episode "
+                               f"{int(np.argmin(counts))} of the {len(metas)} in its metadata")
     out = []
     for i, meta in enumerate(metas):
         part = table.filter(pc.equal(table.column("episode"), i)).drop(["episode"])
         part = part.replace_schema_metadata({b"adacorl.episode": json.dumps(meta).encode()})
-        out.append(EpisodeRecord.from_table(part, f"{path.name} episode {i}"))
+        out.append(EpisodeRecord.from_table(part, f"{where} episode {i}"))
     return out
+
+
+def _brief(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
