@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import _core
 from .._validate import positive_int, seed_of
-from ..errors import InvalidConfigError
+from ..errors import InvalidConfigError, InvalidDataError
 from .compile import CommModel
 
 __all__ = ["HandCraftedRules", "CommEpisode", "run_comm_episode", "CONDITIONS"]
@@ -104,7 +104,7 @@ def _silent_action_loop(cm: CommModel, silent, planner, human, seed, max_steps, 
         base_exec = executed if not cm.is_message(executed) else wait
         try:
             belief.update(base_exec, obs)
-        except ValueError:
+        except InvalidDataError:  # impossible under the robot's model: start afresh
             belief = _core.ExactBelief(silent, obs, [1.0 / K] * K)
         if said is not None:
             answers += 1
