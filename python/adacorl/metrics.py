@@ -41,6 +41,12 @@ def _labels(name: str, value: Any) -> np.ndarray:
     return arr
 
 
+def _labels_allow_missing(name: str, value: Any) -> np.ndarray:
+    if value is None:
+        raise InvalidDataError(f"{name}: the trajectories carry no labels x")
+    return index_array(name, value, np.iinfo(np.int64).max, allow_missing=True)
+
+
 def _size(name: str, given: int | None, labels: np.ndarray) -> int:
     need = int(labels.max()) + 1
     if given is None:
@@ -103,13 +109,28 @@ def _check_matching(matching: Any, n_true: int, n_learned: int) -> np.ndarray:
 
 
 def hamming_distance(true_x: Any, pred_x: Any, n_latent: int | None = None, *,
-                     matching: Any = None) -> float:
+                     matching: Any = None, skip_unknown: bool = False) -> float:
     """Normalised Hamming distance between true and inferred label sequences, in [0, 1].
 
     ``matching`` (see module doc) defaults to :func:`match_latent` of these sequences; pass the
     training-set matching to score test predictions (thesis Sec. 4.9.1 reuses it).
     ``n_latent`` optionally bounds both label ranges (a check, it does not change the value).
+    ``skip_unknown=True`` scores only the steps whose true label is known (``true_x >= 0``;
+    real data labelled from the future of a trace leaves its last steps unknown).
     """
+    if not isinstance(skip_unknown, (bool, np.bool_)):
+        raise InvalidConfigError(f"skip_unknown: expected True or False, got {skip_unknown!r}")
+    if skip_unknown:
+        tx = true_x.x if isinstance(true_x, Trajectories) else true_x
+        px = pred_x.x if isinstance(pred_x, Trajectories) else pred_x
+        tx = np.asarray(_labels_allow_missing("true_x", tx))
+        px = np.asarray(_labels_allow_missing("pred_x", px))
+        if tx.shape != px.shape:
+            raise InvalidDataError(f"pred_x: has {px.size} steps but true_x has {tx.size}")
+        known = tx >= 0
+        if not np.any(known):
+            raise InvalidDataError("true_x: no step has a known label (all are -1)")
+        true_x, pred_x = tx[known], px[known]
     t, p = _pair(true_x, pred_x)
     n_true = _size("n_latent", n_latent, t)
     if matching is None:

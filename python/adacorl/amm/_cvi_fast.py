@@ -34,7 +34,9 @@ solver.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import digamma, gammaln, zeta
+from scipy.special import digamma, gammaln
+
+from .cvi_objective import trigamma_tetragamma
 
 _ARMIJO = 1e-4
 _STEP = 4.0  # largest factor an entry of lambda may move by in one step
@@ -63,8 +65,8 @@ def _terms(lam: np.ndarray, e: np.ndarray, shift: np.ndarray) -> tuple[np.ndarra
     s = lam.sum(axis=1)
     d = e - lam
     D = e.sum(axis=1) - s
-    t1, t1s = zeta(2.0, lam), zeta(2.0, s)
-    t2, t2s = -2.0 * zeta(3.0, lam), -2.0 * zeta(3.0, s)  # psi''
+    t1, t2 = trigamma_tetragamma(lam)  # psi', psi''
+    t1s, t2s = trigamma_tetragamma(s)
     g = t1 * d - (t1s * D)[:, None]
     return g, t2 * d + (g + shift) / lam, -t2s * D, t1, t1s
 
@@ -135,7 +137,7 @@ def _newton(lam, e, A, n_eq, W, nu0):
     return g, d, nu, np.linalg.norm(Qd, axis=1)
 
 
-def _per_row(A: np.ndarray, B: int, n: int) -> np.ndarray:
+def per_row(A: np.ndarray, B: int, n: int) -> np.ndarray:
     """``(m, n)`` shared or ``(B, m, n)`` per row -> ``(B, m, n)``."""
     A = np.asarray(A, dtype=np.float64)
     if A.ndim == 3:
@@ -155,8 +157,8 @@ def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarr
     e = np.asarray(e, dtype=np.float64)
     lam = np.array(lam0, dtype=np.float64)
     B, n = lam.shape
-    A_in = _per_row(A_in, B, n)
-    A_eq = _per_row(A_eq, B, n)
+    A_in = per_row(A_in, B, n)
+    A_eq = per_row(A_eq, B, n)
     n_eq = A_eq.shape[1]
     A = np.concatenate([A_eq, A_in], axis=1)  # (B, m, n)
     a_scale = np.maximum(np.abs(A_in).sum(axis=2), 1e-300)
@@ -176,9 +178,10 @@ def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarr
         g, d, nu, res = _newton(lm, el, A[live], n_eq, Wl, NU[live])
         NU[live] = nu
         dec = (g * d).sum(axis=1)
-        # stationary: residual at tolerance, or three polish steps at the rounding floor
-        stat = ((res <= rtol * (1.0 + np.linalg.norm(g, axis=1))) | (dec <= 0.0)
-                | (POL[live] >= 3))
+        # stationary: residual at tolerance, or three polish steps at the rounding floor (a
+        # decrement <= 0 is rounding too: _newton gives ascent directions, so such a row
+        # takes its Newton step unconditionally below, counted as a polish step)
+        stat = (res <= rtol * (1.0 + np.linalg.norm(g, axis=1))) | (POL[live] >= 3)
         # stationary on W: release the most negative multiplier, or finish
         mu = nu[:, n_eq:]
         mu_n = mu / (1.0 + np.linalg.norm(g, axis=1))[:, None]
@@ -267,7 +270,7 @@ def segment_start(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray,
     ``(B, n)``; the feasible set is convex), pulled ``1 - shrink`` further inside; ``(B, n)``.
     ``A_eq``, ``A_in`` as in :func:`solve_rows`."""
     B, n = e.shape
-    A_eq, A_in = _per_row(A_eq, B, n), _per_row(A_in, B, n)
+    A_eq, A_in = per_row(A_eq, B, n), per_row(A_in, B, n)
     E = e.sum(axis=1, keepdims=True)
     c = np.broadcast_to(interior, (B, n))
     d = e / E - c  # theta(t) = c + t d, t in [0, 1]
@@ -309,7 +312,7 @@ def violation(theta: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray) -> np.ndarr
     """Largest constraint violation per row of ``theta (B, n)``, constraints per row or shared."""
     B, n = theta.shape
     v = np.zeros(B)
-    A_eq, A_in = _per_row(A_eq, B, n), _per_row(A_in, B, n)
+    A_eq, A_in = per_row(A_eq, B, n), per_row(A_in, B, n)
     if A_eq.shape[1]:
         v = np.maximum(v, np.abs(np.einsum("bn,bmn->bm", theta, A_eq)).max(axis=1))
     if A_in.shape[1]:

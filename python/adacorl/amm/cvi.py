@@ -287,22 +287,23 @@ def kkt_residual(lam: np.ndarray, e: np.ndarray, A_eq: np.ndarray, A_in: np.ndar
 
 def kkt_residual_rows(lam: np.ndarray, e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray,
                       active_tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`kkt_residual` for rows ``lam``, ``e`` of shape ``(B, n)`` sharing the
-    constraints: returns ``(stationarity (B,), min_mu (B,))`` (multipliers scaled by
-    ``1 + ||grad L||``)."""
+    """Vectorised :func:`kkt_residual` for rows ``lam``, ``e`` of shape ``(B, n)``; the
+    constraints ``A_eq``, ``A_in`` are shared ``(m, n)`` or per row ``(B, m, n)`` (all-zero
+    rows pad groups with fewer constraints: they never bind): returns ``(stationarity (B,),
+    min_mu (B,))`` (multipliers scaled by ``1 + ||grad L||``)."""
     B, n = lam.shape
+    A_eq, A_in = _cvi_fast.per_row(A_eq, B, n), _cvi_fast.per_row(A_in, B, n)
     g = row_gradient(lam, e)
     theta = lam / lam.sum(axis=1, keepdims=True)
-    act = (np.abs(theta @ A_in.T) <= active_tol).astype(float)  # (B, m_in)
-    M = np.concatenate([np.broadcast_to(A_eq, (B,) + A_eq.shape),
-                        A_in[None] * act[:, :, None]], axis=1)  # (B, m, n)
+    act = (np.abs(np.einsum("bn,bmn->bm", theta, A_in)) <= active_tol).astype(float)
+    M = np.concatenate([A_eq, A_in * act[:, :, None]], axis=1)  # (B, m, n)
     gnorm = 1.0 + np.linalg.norm(g, axis=1)
     if M.shape[1] == 0:
         return np.linalg.norm(g, axis=1) / gnorm, np.zeros(B)
     Mt = M.transpose(0, 2, 1)  # (B, n, m)
     mult = -np.einsum("bmn,bn->bm", np.linalg.pinv(Mt), g)
     resid = g + np.einsum("bnm,bm->bn", Mt, mult)
-    mu = mult[:, A_eq.shape[0]:] * act  # inactive ones are 0
+    mu = mult[:, A_eq.shape[1]:] * act  # inactive ones are 0
     min_mu = mu.min(axis=1) if mu.shape[1] else np.zeros(B)
     return np.linalg.norm(resid, axis=1) / gnorm, min_mu / gnorm
 
@@ -398,7 +399,7 @@ class CVIRowSolver:
         out = e_all.copy()
         prev = self._cache.get(name) if self.warm_start else None
         st = CallStats(param=name)
-        pending = []  # (group index, group, distinct e, their flat rows, inverse, all flat rows)
+        open_rows = []  # (group index, group, flat rows whose closed form is infeasible)
         for gi, g in enumerate(groups):
             flat = np.ravel_multi_index(tuple(g.rows.T), shape[:-1])
             e = e_all[flat]
@@ -406,26 +407,36 @@ class CVIRowSolver:
             theta = e / e.sum(axis=1, keepdims=True)
             ok = _violation(theta, g.A_eq, g.A_in) <= 0.0  # closed form already optimal
             st.n_feasible += int(ok.sum())
-            todo = np.flatnonzero(~ok)
-            if todo.size == 0:
-                continue
-            if prev is not None and self.kkt_skip > 0:
-                # the previous solution may already be optimal for the new e (late VI
-                # iterations barely move the counts): keep it when it meets the KKT
-                # conditions as tightly as SLSQP's own answers do
-                warm = prev[flat[todo]]
-                stat, min_mu = kkt_residual_rows(warm, e[todo], g.A_eq, g.A_in)
-                feas = _violation(warm / warm.sum(axis=1, keepdims=True), g.A_eq, g.A_in)
+            if not ok.all():
+                open_rows.append((gi, g, flat[~ok]))
+        if prev is not None and self.kkt_skip > 0 and open_rows:
+            # the previous solution may already be optimal for the new e (late VI
+            # iterations barely move the counts): keep it when it meets the KKT
+            # conditions as tightly as SLSQP's own answers do (one batched check per
+            # bucket of groups with the same sizes, see _buckets)
+            still = []
+            for ks, A_eq, A_in in _buckets([(g, r.size) for _, g, r in open_rows]):
+                rows = np.concatenate([open_rows[k][2] for k in ks])
+                warm = prev[rows]
+                with np.errstate(all="ignore"):
+                    stat, min_mu = kkt_residual_rows(warm, e_all[rows], A_eq, A_in)
+                    feas = _cvi_fast.violation(warm / warm.sum(axis=1, keepdims=True), A_eq,
+                                               A_in)
                 keep = (stat <= self.kkt_skip) & (min_mu >= -1e-9) & (feas <= FEAS_TOL)
-                out[flat[todo[keep]]] = warm[keep]
+                out[rows[keep]] = warm[keep]
                 st.n_warm_optimal += int(keep.sum())
-                todo = todo[~keep]
-                if todo.size == 0:
-                    continue
+                offs = np.concatenate([[0], np.cumsum([open_rows[k][2].size for k in ks])])
+                for j, k in enumerate(ks):
+                    left = open_rows[k][2][~keep[offs[j]:offs[j + 1]]]
+                    if left.size:
+                        still.append((open_rows[k][0], open_rows[k][1], left))
+            open_rows = sorted(still, key=lambda r: r[0])
+        pending = []  # (group index, group, distinct e, their flat rows, inverse, all flat rows)
+        for gi, g, todo in open_rows:
             # identical e and constraints -> identical optimum: solve once
-            uniq, first, inverse = np.unique(e[todo], axis=0, return_index=True,
+            uniq, first, inverse = np.unique(e_all[todo], axis=0, return_index=True,
                                              return_inverse=True)
-            pending.append((gi, g, uniq, flat[todo[first]], inverse.reshape(-1), flat[todo]))
+            pending.append((gi, g, uniq, todo[first], inverse.reshape(-1), todo))
         sols = [np.empty_like(p[2]) for p in pending]
         accepted = [np.zeros(p[2].shape[0], bool) for p in pending]
         feasible = [np.full_like(p[2], np.nan) for p in pending]  # rejected but feasible
@@ -461,24 +472,19 @@ class CVIRowSolver:
 
     def _fast(self, name: str, pending: list, prev: np.ndarray | None, sols: list,
               accepted: list, feasible: list) -> int:
-        """Vectorised solve of every pending distinct row; rows of groups with the same sizes
-        ``(n, m_eq, m_in)`` go in one batch. Writes accepted answers into ``sols`` and marks
+        """Vectorised solve of every pending distinct row; rows of groups with the same
+        ``(n, m_eq)`` go in one batch (fewer inequalities padded with zero rows, which never
+        bind), so a call costs a few batched iterations whatever the number of groups. Writes accepted answers into ``sols`` and marks
         them in ``accepted``; answers that are feasible but failed the KKT check go into
         ``feasible`` (kept if SLSQP does no better: with linearly dependent active
         constraints the least-squares multipliers of the check can split into a negative
         one at a true optimum); returns the batched iterations summed over batches."""
-        buckets: dict[tuple[int, int, int], list[int]] = {}
-        for k, (gi, g, uniq, *_rest) in enumerate(pending):
-            buckets.setdefault((uniq.shape[1], g.A_eq.shape[0], g.A_in.shape[0]), []).append(k)
         total = 0
-        for (n, m_eq, m_in), ks in buckets.items():
+        for ks, A_eq, A_in in _buckets([(p[1], p[2].shape[0]) for p in pending]):
+            n = A_eq.shape[2]
             E = np.concatenate([pending[k][2] for k in ks])
             sizes = [pending[k][2].shape[0] for k in ks]
             rows = np.concatenate([pending[k][3] for k in ks])
-            A_eq = np.concatenate([np.broadcast_to(pending[k][1].A_eq, (m, m_eq, n))
-                                   for k, m in zip(ks, sizes)])
-            A_in = np.concatenate([np.broadcast_to(pending[k][1].A_in, (m, m_in, n))
-                                   for k, m in zip(ks, sizes)])
             centers = []
             for k in ks:
                 key = (name, pending[k][0])
@@ -501,28 +507,48 @@ class CVIRowSolver:
             total += n_it
             good = conv & np.all(np.isfinite(lam) & (lam > 0), axis=1)
             good &= lam.sum(axis=1) <= SUM_MAX
-            # independent check, group by group (the constraints are shared there)
+            # independent check of the whole batch (per-row constraints)
+            ok = good.copy()
+            with np.errstate(all="ignore"):
+                viol = _cvi_fast.violation(lam / lam.sum(axis=1, keepdims=True), A_eq, A_in)
+                L_new, L_start = row_objective(lam, E), row_objective(lam0, E)
+            idx = np.flatnonzero(ok)
+            if idx.size:
+                with np.errstate(all="ignore"):
+                    stat, min_mu = kkt_residual_rows(lam[idx], E[idx], A_eq[idx], A_in[idx])
+                ok[idx] = ((stat <= self.fast_kkt_tol) & (min_mu >= -1e-9)
+                           & (viol[idx] <= FEAS_TOL)
+                           & (~warm_ok[idx] | (L_new[idx] >= L_start[idx]
+                                               - 1e-12 * np.abs(L_start[idx]))))
+            # rejected but feasible, and never below the warm start: SLSQP's rival
+            fz = good & ~ok & (viol <= FEAS_TOL) & (~warm_ok | (L_new >= L_start))
             offs = np.concatenate([[0], np.cumsum(sizes)])
             for j, k in enumerate(ks):
                 sl = slice(offs[j], offs[j + 1])
-                gk, lk, ek, ok = pending[k][1], lam[sl], E[sl], good[sl].copy()
-                idx = np.flatnonzero(ok)
-                if idx.size:
-                    with np.errstate(all="ignore"):
-                        lg, eg = lk[idx], ek[idx]
-                        stat, min_mu = kkt_residual_rows(lg, eg, gk.A_eq, gk.A_in)
-                        viol = _violation(lg / lg.sum(axis=1, keepdims=True), gk.A_eq, gk.A_in)
-                        L_new, L_start = row_objective(lg, eg), row_objective(lam0[sl][idx], eg)
-                    ok[idx] = ((stat <= self.fast_kkt_tol) & (min_mu >= -1e-9)
-                               & (viol <= FEAS_TOL)
-                               & (~warm_ok[sl][idx] | (L_new >= L_start - 1e-12 * np.abs(L_start))))
-                sols[k][ok] = lk[ok]
-                accepted[k][:] = ok
-                with np.errstate(all="ignore"):
-                    fz = good[sl] & ~ok & (_violation(
-                        lk / lk.sum(axis=1, keepdims=True), gk.A_eq, gk.A_in) <= FEAS_TOL)
-                    if prev is not None:  # never below the warm start
-                        Lw, Ls = row_objective(lk, ek), row_objective(lam0[sl], ek)
-                        fz &= ~warm_ok[sl] | (Lw >= Ls)
-                feasible[k][fz] = lk[fz]
+                okk, fzk = ok[sl], fz[sl]
+                sols[k][okk] = lam[sl][okk]
+                accepted[k][:] = okk
+                feasible[k][fzk] = lam[sl][fzk]
         return total
+
+
+def _buckets(items: list[tuple[RowGroup, int]]):
+    """Batches of constraint groups: ``items[k] = (group, number of its rows)``; yields
+    ``(ks, A_eq (B, m_eq, n), A_in (B, m_in, n))`` for the items ``ks`` of one ``(n, m_eq)``,
+    their rows stacked in order, each row with its group's constraints. Groups with fewer
+    inequalities are padded with all-zero rows (``0 >= 0``: never violated, never binding,
+    multiplier 0), so groups that differ only in their inequalities share one batch."""
+    by_size: dict[tuple[int, int], list[int]] = {}
+    for k, (g, _m) in enumerate(items):
+        by_size.setdefault((g.A_eq.shape[1], g.A_eq.shape[0]), []).append(k)
+    for (n, m_eq), ks in by_size.items():
+        m_in = max(items[k][0].A_in.shape[0] for k in ks)
+        A_eq = np.concatenate([np.broadcast_to(items[k][0].A_eq, (items[k][1], m_eq, n))
+                               for k in ks])
+        A_in = np.zeros((sum(items[k][1] for k in ks), m_in, n))
+        at = 0
+        for k in ks:
+            g, m = items[k]
+            A_in[at:at + m, :g.A_in.shape[0]] = g.A_in
+            at += m
+        yield ks, A_eq, A_in

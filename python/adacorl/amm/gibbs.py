@@ -85,13 +85,21 @@ class GibbsSampler:
         self.random_state = random_state
         self.verbose = verbose
 
-    def fit(self, data: Trajectories, T_s: np.ndarray) -> "GibbsSampler":
+    def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
+            n_states: int | None = None, n_actions: int | None = None) -> "GibbsSampler":
+        """Sample from ``data`` given ``T_s (S, A, S)``. ``T_s`` may be left out (the draws
+        never depend on it): the sizes then come from ``n_states`` / ``n_actions``,
+        ``log_likelihood_`` leaves out its constant and ``model_.T_s`` is a uniform
+        placeholder (``T_s_given_`` is False)."""
+        from .vi import resolve_T_s
+
         K = positive_int("n_latent", self.n_latent)
         n_samples = positive_int("n_samples", self.n_samples)
         burn_in = positive_int("burn_in", self.burn_in, minimum=0)
         positive_int("verbose", int(self.verbose) if isinstance(self.verbose, bool) else self.verbose,
                      minimum=0)
-        T_s = check_fit_input(data, T_s, K)
+        self.T_s_given_ = T_s is not None
+        T_s = check_fit_input(data, resolve_T_s(data, T_s, n_states, n_actions), K)
         S, A = T_s.shape[0], T_s.shape[1]
         prior = make_prior(K, S, A, self.alpha, self.rho, self.tx_depends_on)
         rng = rng_of(self.random_state)
@@ -105,7 +113,7 @@ class GibbsSampler:
         shapes = {name: lam.shape for name, lam in prior.items()}
         K = prior.n_latent
         plan = LocalStep(data, shapes)
-        log_ts = log_T_s_total(data, T_s)
+        log_ts = log_T_s_total(data, T_s) if getattr(self, "T_s_given_", True) else 0.0
         # Line 1: random latent sequences where not labelled.
         x = rng.integers(0, K, size=data.n_steps)
         if data.x is not None:

@@ -15,6 +15,13 @@ adds ``sum_t ln T_s(s_{t+1} | s_t, a_t)`` to ``log_normalizer`` when it needs th
 Labels (``data.x >= 0``) clamp their steps (Sec. 4.6.1); change-points ``data.c`` enter as
 the observation model ``psi`` of Eq. 4.30 with confidence ``data.p_c``. The loops run in Rust
 (``adacorl._core``) over all traces in one call.
+
+Online use (a robot acting has only the past): :func:`forward_filter` is the forward pass
+alone, normalised at every step, giving the filtered belief ``p(x_t | s_0..t, a_0..t)``, the
+one-step prediction ``p(x_t | s_0..t, a_0..t-1)`` and the per-step predictive
+log-probability of the action ``ln p(a_t | s_0..t, a_0..t-1)``; :func:`filter_decode` is
+its argmax. It runs in numpy, one vectorised step over all traces per time index (the
+sequences here are short and few; the Rust kernels have no filtering entry point).
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ __all__ = [
     "viterbi",
     "marginal_decode",
     "ffbs",
+    "Filtered",
+    "forward_filter",
+    "filter_decode",
 ]
 
 
@@ -159,3 +169,99 @@ def ffbs(data: Trajectories, log_b_x, log_T_x, log_pi, seed, *, use_labels: bool
     """
     args = _kernel_args(data, log_b_x, log_T_x, log_pi, use_labels, use_changepoints)
     return _core.amm_ffbs(*args, seed_of(seed))
+
+
+@dataclass(frozen=True)
+class Filtered:
+    """Result of :func:`forward_filter` (``T`` steps, ``K`` latent states, ``I`` traces).
+
+    * ``log_predictive`` ``(T,)``: ``ln z_t``, the log-probability of step ``t``'s evidence
+      given the past: without labels and change-points ``ln p(a_t | s_0..t, a_0..t-1)`` (no
+      ``T_s`` term); with them, also the probability of the label ``x_t`` and of the
+      change-point ``c_{t-1}``. Summed over a trace it is that trace's ``log_normalizer``.
+    * ``predicted`` ``(T, K)``: ``p(x_t | evidence before step t)`` (before ``a_t``, the label
+      ``x_t`` and ...); each row sums to 1 (all zero once a trace is impossible)
+    * ``filtered`` ``(T, K)``: ``p(x_t | evidence up to step t)``; rows sum to 1 (or are zero)
+    * ``log_normalizer`` ``(I,)``: ``ln Z`` per trace, as :func:`forward_backward` gives it
+    """
+
+    log_predictive: np.ndarray
+    predicted: np.ndarray
+    filtered: np.ndarray
+    log_normalizer: np.ndarray
+
+
+def forward_filter(data: Trajectories, log_b_x, log_T_x, log_pi, *, use_labels: bool = True,
+                   use_changepoints: bool = True) -> Filtered:
+    """The normalised forward pass (Eq. 4.9-4.10, 4.31-4.32) of every trace: :class:`Filtered`.
+
+    Shapes as in :func:`forward_backward`. At step ``t`` the message ``m_t = f_{t-1} T_x(.|.,
+    s_{t-1}, a_{t-1}) [* psi(c_{t-1})]`` (``m_0 = b_x``) is weighted by the evidence ``e_t(x) =
+    pi(a_t | s_t, x) [* 1(x = label)]``; ``z_t = sum m_t e_t`` and ``f_t = m_t e_t / z_t``. The
+    parameters may be subnormalised, so ``z_t`` then also carries their deficit.
+    """
+    s, a, offsets, x, c, p_c, log_b, log_tx, log_p = _kernel_args(
+        data, log_b_x, log_T_x, log_pi, use_labels, use_changepoints)
+    K = log_p.shape[0]
+    b, tx, pi = np.exp(log_b), np.exp(log_tx), np.exp(log_p)
+    T = s.size
+    lengths = np.diff(offsets)
+    starts = offsets[:-1]
+    log_pred = np.empty(T)
+    predicted = np.zeros((T, K))
+    filtered = np.zeros((T, K))
+    f = None
+    order = np.argsort(-lengths, kind="stable")  # traces still running at t: a prefix of order
+    n_t = int(lengths.max())
+    n_live = lengths.size - np.searchsorted(np.sort(lengths), np.arange(n_t), side="right")
+    zero = np.zeros(order.size, dtype=np.int64)
+    for t in range(n_t):
+        live = order[:n_live[t]]
+        idx = starts[live] + t
+        if t == 0:
+            m = np.broadcast_to(b, (live.size, K)).copy()
+        else:
+            prev = idx - 1
+            f = f[:live.size]
+            si = s[prev] if tx.shape[1] > 1 else zero[:live.size]
+            ai = a[prev] if tx.shape[2] > 1 else zero[:live.size]
+            rows = np.moveaxis(tx[:, si, ai, :], 0, 1)  # (n, Kx, K)
+            if rows.shape[1] == 1:
+                rows = np.broadcast_to(rows, (live.size, K, K))
+            if c is not None:
+                cp = c[prev]
+                known = cp >= 0
+                if np.any(known):
+                    same = np.eye(K, dtype=bool)[None]
+                    agree = (cp[known, None, None] == 1) == same
+                    psi = np.ones((live.size, K, K))
+                    psi[known] = np.where(agree, p_c, 1.0 - p_c)
+                    rows = rows * psi
+            m = np.einsum("nk,nkl->nl", f, rows)
+        tot = m.sum(axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            predicted[idx] = np.where(tot > 0, m / np.where(tot > 0, tot, 1.0), 0.0)
+        e = pi[:, s[idx], a[idx]].T  # (n, K)
+        if x is not None:
+            lab = x[idx]
+            clamp = (lab[:, None] < 0) | (lab[:, None] == np.arange(K)[None, :])
+            e = e * clamp
+        joint = m * e
+        z = joint.sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_pred[idx] = np.log(z)
+            f = np.where(z[:, None] > 0, joint / np.where(z > 0, z, 1.0)[:, None], 0.0)
+        filtered[idx] = f
+    log_z = np.add.reduceat(log_pred, starts)
+    return Filtered(log_pred, predicted, filtered, log_z)
+
+
+def filter_decode(data: Trajectories, log_b_x, log_T_x, log_pi, *, use_labels: bool = True,
+                  use_changepoints: bool = True) -> np.ndarray:
+    """``argmax_j p(x_t = j | evidence up to t)`` at every step, shape ``(T,)`` (online
+    decoding; ``-1`` on the steps of a trace from where it becomes impossible)."""
+    res = forward_filter(data, log_b_x, log_T_x, log_pi, use_labels=use_labels,
+                         use_changepoints=use_changepoints)
+    path = np.argmax(res.filtered, axis=1).astype(np.int64)
+    path[res.filtered.sum(axis=1) == 0] = -1
+    return path

@@ -13,6 +13,18 @@ what the data carries:
 
 Each iteration does the local step (:class:`adacorl.amm.local.LocalStep`), records the ELBO
 of the current global factors, then the global update (:func:`adacorl.amm.vi.global_update`).
+
+``T_s`` is optional: it multiplies every latent path of a trace by the same factor, so the
+learned ``pi``, ``T_x`` and ``b_x`` never depend on it; it only adds the constant
+``sum_t ln T_s(s_{t+1} | s_t, a_t)`` to every ELBO. ``fit(data)`` without it needs the sizes
+(``n_states``, ``n_actions``) and reports ELBOs without that constant.
+
+Scores for real data (see docs/real_data.md): ``score(data, per_step=True)`` is the mean
+per-step predictive log-likelihood of the actions, ``mean_t ln p(a_t | s_0..t, a_0..t-1)``
+(latent states marginalised, no ``T_s`` terms: what a robot predicting the human's next
+action online is scored on); ``log_predictive(data)`` gives the per-step values and
+``predict_action_proba(data)`` the whole predictive distribution of every action;
+``predict(data, method="filter")`` decodes online (argmax of the forward filter).
 """
 
 from __future__ import annotations
@@ -36,7 +48,7 @@ from .hdp import (PriorFamily, check_latent_config, make_family, merge_states,
                   summarize_family)
 from .posterior import DirichletPosterior, tx_shape
 from .specs import CompiledSpecs, resolve_constraints
-from .vi import RowSolver, global_update
+from .vi import RowSolver, global_update, resolve_T_s
 
 __all__ = ["AMMLearner", "ELBO_RTOL"]
 
@@ -81,6 +93,16 @@ class AMMLearner:
         extras: ``beta_``, ``occupancy_``, ``used_states_``, ``n_used_``.
     merge_moves : iAMM only: after VI converges, try merging duplicated latent states and
         keep a merge when it raises the ELBO (:func:`adacorl.amm.hdp.merge_states`).
+    unlabelled_tail : what a fit does with traces that are labelled on every step but a
+        trailing run of unlabelled ones (labels derived from the future of a trace leave the
+        steps after its last event unknown). ``"infer"``: keep them; they are inferred with
+        the labels clamped, so the fit runs VI iterations (semi-supervised) instead of the
+        one exact supervised step. ``"trim"``: drop those trailing steps (the other traces
+        are untouched), so a set of such traces is learned supervised, exactly, in one step.
+        ``None`` (default): ``"infer"``, with a ``UserWarning`` when every trace is labelled
+        but for such a tail (the fit would otherwise have been supervised). Fitted:
+        ``unlabelled_tail_`` (what was done, None when there were no such tails) and
+        ``n_trimmed_steps_``.
     random_state : None, int or numpy Generator (seeds the init and the Gibbs chain).
     verbose : 0 silent; >= 1 prints one line per iteration.
 
@@ -95,6 +117,22 @@ class AMMLearner:
         labels and change-points).
     n_iter_, converged_ : iterations run and whether ``tol`` was met.
     prior_ : the prior as a :class:`DirichletPosterior`.
+    T_s_given_ : False when ``fit`` ran without ``T_s``; ``model_.T_s`` is then a uniform
+        placeholder (replace it before planning with the model) and ``elbo_`` leaves out the
+        constant ``T_s`` term.
+
+    Comparing ELBOs
+    ---------------
+    Every ``elbo_`` is ``E_q[ln p(data, x | theta)] + H[q(x)] - KL(q(theta) || p(theta))``
+    for the same prior, so fits on the same data with the same prior and ``T_s`` (or all
+    without it) are comparable as lower bounds on ``ln p(data)``: a constrained (CVI) fit
+    optimises it over a restricted family (each row's mean meets the constraints), so its
+    ELBO is at most the unconstrained fit's at the same optimum; that gap measures what the
+    constraints cost the bound, not how right they are (use ``score(test, per_step=True)``
+    for that). Fits on differently labelled data are NOT comparable: labels clamp ``x``,
+    so a supervised ELBO bounds ``ln p(data, labels)``, a smaller number than an
+    unsupervised one's ``ln p(data)``. Neither is a fit with ``T_s`` comparable with one
+    without (they differ by the constant).
     """
 
     def __init__(self, n_latent: int | None = None, *, alpha: Any = 1.0, rho: Any = 1.0,
@@ -102,7 +140,8 @@ class AMMLearner:
                  gibbs_iter: int = 50, init_iter: int | None = None,
                  tx_depends_on=("x", "s", "a"), constraints=None,
                  truncation: int | None = None, gamma: float = 1.0, beta=None,
-                 merge_moves: bool = True, random_state=None, verbose: int = 0) -> None:
+                 merge_moves: bool = True, unlabelled_tail: str | None = None,
+                 random_state=None, verbose: int = 0) -> None:
         self.n_latent = n_latent
         self.alpha = alpha
         self.rho = rho
@@ -118,13 +157,14 @@ class AMMLearner:
         self.gamma = gamma
         self.beta = beta
         self.merge_moves = merge_moves
+        self.unlabelled_tail = unlabelled_tail
         self.random_state = random_state
         self.verbose = verbose
 
     # ------------------------------------------------------------------ sklearn plumbing
     _PARAMS = ("n_latent", "alpha", "rho", "max_iter", "tol", "n_init", "init", "gibbs_iter",
                "init_iter", "tx_depends_on", "constraints", "truncation", "gamma", "beta",
-               "merge_moves", "random_state", "verbose")
+               "merge_moves", "unlabelled_tail", "random_state", "verbose")
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self._PARAMS}
@@ -152,6 +192,9 @@ class AMMLearner:
             positive_int("init_iter", self.init_iter)
         if self.init not in INITS:
             raise InvalidConfigError(f"init: expected one of {INITS}, got {self.init!r}")
+        if self.unlabelled_tail not in _TAILS:
+            raise InvalidConfigError(f"unlabelled_tail: expected one of {_TAILS}, got "
+                                     f"{self.unlabelled_tail!r}")
         tx_shape(K, 1, 1, self.tx_depends_on)  # validates the names
         c = self.constraints
         if c is None or isinstance(c, (ConstraintSet, CompiledSpecs, list, tuple)):
@@ -167,10 +210,20 @@ class AMMLearner:
             )
         return K, solver
 
-    def fit(self, data: Trajectories, T_s: np.ndarray) -> "AMMLearner":
-        """Learn the posterior from ``data`` given the known-state dynamics ``T_s (S, A, S)``."""
+    def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
+            n_states: int | None = None, n_actions: int | None = None) -> "AMMLearner":
+        """Learn the posterior from ``data`` given the known-state dynamics ``T_s (S, A, S)``.
+
+        ``T_s`` may be left out (it cannot change what is learned, see the module doc); the
+        sizes then come from ``n_states`` and ``n_actions``, which must cover ``data``.
+        """
         K, solver = self._check_config()
+        self.T_s_given_ = T_s is not None
+        T_s = resolve_T_s(data, T_s, n_states, n_actions)
         T_s = check_fit_input(data, T_s, K)
+        full_data = data
+        data, self.unlabelled_tail_, self.n_trimmed_steps_ = _handle_tail(
+            data, self.unlabelled_tail)
         S, A = T_s.shape[0], T_s.shape[1]
         if solver is None:  # LP feasibility check happens here, before any optimisation
             solver, tx_dep = resolve_constraints(self.constraints, K, S, A, self.tx_depends_on)
@@ -181,7 +234,7 @@ class AMMLearner:
         rng = rng_of(self.random_state)
         prior = make_family(self, K, S, A, tx_dep).prior
         plan = LocalStep(data, {name: lam.shape for name, lam in prior.items()})
-        log_ts = log_T_s_total(data, T_s)
+        log_ts = log_T_s_total(data, T_s) if self.T_s_given_ else 0.0
 
         best, best_run = None, 0
         n_runs = self.n_init if plan.needs_inference else 1  # supervised: one exact answer
@@ -215,7 +268,8 @@ class AMMLearner:
         self.converged_ = converged
         self.model_ = posterior.mean(T_s)
         self.n_latent_ = K
-        self.labels_ = self._decode(data, "viterbi", use_labels=True, use_changepoints=True)
+        self.labels_ = self._decode(full_data, "viterbi", use_labels=True,
+                                    use_changepoints=True)
         summarize_family(self, family, plan, posterior)
         return self
 
@@ -286,7 +340,7 @@ class AMMLearner:
 
     def _decode(self, data: Trajectories, method: str, *, use_labels: bool,
                 use_changepoints: bool) -> np.ndarray:
-        from .inference import marginal_decode, viterbi
+        from .inference import filter_decode, marginal_decode, viterbi
 
         m: AgentMarkovModel = self.model_
         if not isinstance(data, Trajectories):
@@ -299,21 +353,112 @@ class AMMLearner:
             return np.asarray(viterbi(data, *logs, **kw)[0])
         if method == "marginal":
             return np.asarray(marginal_decode(data, *logs, **kw))
-        raise InvalidConfigError(f"method: expected 'viterbi' or 'marginal', got {method!r}")
+        if method == "filter":
+            return np.asarray(filter_decode(data, *logs, **kw))
+        raise InvalidConfigError(f"method: expected 'viterbi', 'marginal' or 'filter', got "
+                                 f"{method!r}")
 
     def predict(self, data: Trajectories, method: str = "viterbi", *, use_labels: bool = False,
                 use_changepoints: bool = False) -> np.ndarray:
         """Decode the latent states of ``data`` under ``model_``: flat ``(T,)``.
 
         ``method="viterbi"`` gives the most probable joint path, ``"marginal"`` the per-step
-        most probable state. By default only ``(s, a)`` are used, so labels carried by test
+        most probable state given the whole trace (smoothing), ``"filter"`` the per-step
+        most probable state given the trace up to that step (online decoding: what a robot
+        acting alongside the human can know). By default only ``(s, a)`` are used, so labels carried by test
         data can be compared against the prediction honestly; pass ``use_labels`` /
         ``use_changepoints`` to condition on them.
         """
         self._check_fitted()
         return self._decode(data, method, use_labels=use_labels, use_changepoints=use_changepoints)
 
-    def score(self, data: Trajectories) -> float:
-        """``ln p(data)`` under ``model_`` (latent states marginalised, T_s terms included)."""
+    def score(self, data: Trajectories, per_step: bool = False) -> float:
+        """``ln p(data)`` under ``model_`` (latent states marginalised, labels and
+        change-points ignored, ``T_s`` terms included); with ``per_step=True`` the mean
+        per-step predictive log-likelihood of the actions instead,
+        ``mean_t ln p(a_t | s_0..t, a_0..t-1)`` over every step of every trace (``T_s``
+        terms left out: the human's actions only). That mean is ``sum_i ln Z_i / T`` of the
+        forward pass, so it costs one forward-backward call."""
         self._check_fitted()
-        return self.model_.log_likelihood(data)
+        if not isinstance(per_step, (bool, np.bool_)):
+            raise InvalidConfigError(f"per_step: expected True or False, got {per_step!r}")
+        if not per_step:
+            return self.model_.log_likelihood(data)
+        from .inference import forward_backward
+
+        self._check_data(data)
+        res = forward_backward(data.without_labels().with_changepoints(None, None),
+                               *self._logs(), return_gamma=False)
+        return float(np.sum(res.log_normalizer) / data.n_steps)
+
+    def log_predictive(self, data: Trajectories) -> np.ndarray:
+        """``ln p(a_t | s_0..t, a_0..t-1)`` under ``model_`` at every step, shape ``(T,)``
+        (latent states marginalised by the forward filter; labels, change-points and ``T_s``
+        left out). Its mean is ``score(data, per_step=True)``."""
+        return self._filtered(data).log_predictive
+
+    def predict_action_proba(self, data: Trajectories) -> np.ndarray:
+        """The one-step predictive distribution of the action, ``p(a_t = a | s_0..t,
+        a_0..t-1)``, shape ``(T, A)``: the filter's prediction of ``x_t`` (before ``a_t``)
+        mixed over ``pi(. | s_t, x_t)``. Rows sum to 1."""
+        res = self._filtered(data)
+        pi = np.asarray(self.model_.pi)
+        return np.einsum("tk,tka->ta", res.predicted, pi[:, data.s, :].transpose(1, 0, 2))
+
+    def _filtered(self, data: Trajectories):
+        from .inference import forward_filter
+
+        self._check_fitted()
+        self._check_data(data)
+        return forward_filter(data.without_labels().with_changepoints(None, None),
+                              *self._logs())
+
+    def _logs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        m = self.model_
+        with np.errstate(divide="ignore"):
+            return np.log(m.b_x), np.log(m.T_x), np.log(m.pi)
+
+    def _check_data(self, data: Trajectories) -> None:
+        if not isinstance(data, Trajectories):
+            raise InvalidDataError(f"data: expected adacorl.amm.Trajectories, got "
+                                   f"{type(data).__name__}")
+        data.check_against(self.model_.n_states, self.model_.n_actions)
+
+
+_TAILS = (None, "infer", "trim")
+
+
+def _handle_tail(data: Trajectories, how: str | None) -> tuple[Trajectories, str | None, int]:
+    """Traces labelled on a non-empty prefix and unlabelled after it: trim or keep them
+    (see ``unlabelled_tail``); returns ``(data to fit, what was done, steps trimmed)``."""
+    if data.x is None:
+        return data, None, 0
+    known = data.x >= 0
+    n_known = np.add.reduceat(known.astype(np.int64), data.offsets[:-1])
+    # labels form a prefix of the trace iff the first n_known steps are the labelled ones
+    pos = np.arange(data.n_steps) - np.repeat(data.offsets[:-1], data.lengths)
+    prefix = np.add.reduceat((known & (pos < np.repeat(n_known, data.lengths))).astype(
+        np.int64), data.offsets[:-1]) == n_known
+    tails = prefix & (n_known > 0) & (n_known < data.lengths)
+    if not np.any(tails):
+        return data, None, 0
+    n_tail = int(np.sum(data.lengths[tails] - n_known[tails]))
+    if how == "trim":
+        keep = ~np.repeat(tails, data.lengths) | known
+        new_len = np.where(tails, n_known, data.lengths)
+        offsets = np.concatenate([[0], np.cumsum(new_len)])
+        c = None
+        if data.c is not None:
+            c = data.c[keep].copy()
+            c[offsets[1:] - 1] = -1
+        return Trajectories(data.s[keep], data.a[keep], offsets, data.x[keep], c,
+                            data.p_c), "trim", n_tail
+    all_tail = bool(np.all(tails | (n_known == data.lengths)))
+    if how is None and all_tail:
+        warnings.warn(
+            f"AMMLearner: {int(tails.sum())} of {data.n_traces} traces end in unlabelled "
+            f"steps ({n_tail} steps in all); they are inferred with the labels clamped, so "
+            "this fit runs VI iterations (semi-supervised) instead of one exact supervised "
+            "step. Pass unlabelled_tail='trim' to drop those steps, or 'infer' to keep them "
+            "without this warning.", UserWarning, stacklevel=3)
+    return data, "infer", 0

@@ -24,10 +24,13 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from scipy.special import digamma, gammaln
 
-from ..errors import InvalidConfigError, InvalidModelError
+from .._validate import positive_int
+from ..errors import InvalidConfigError, InvalidDataError, InvalidModelError
+from .data import Trajectories
 from .posterior import PARAM_NAMES, DirichletPosterior
 
-__all__ = ["RowSolver", "global_update", "elbo", "kl_dirichlet", "kl_divergence", "as_arrays"]
+__all__ = ["RowSolver", "global_update", "elbo", "kl_dirichlet", "kl_divergence", "as_arrays",
+           "resolve_T_s"]
 
 RowSolver = Callable[[str, np.ndarray, np.ndarray], "np.ndarray | None"]
 """``row_solver(param_name, prior_rows, counts_rows) -> lambda_rows | None``.
@@ -142,3 +145,27 @@ def _check_same_shapes(a: DirichletPosterior, b: DirichletPosterior, what: str) 
         other = getattr(b, name)
         if lam.shape != other.shape:
             raise InvalidModelError(f"{what}: {name} has shape {lam.shape}, prior has {other.shape}")
+
+
+def resolve_T_s(data: Any, T_s: Any, n_states: Any, n_actions: Any) -> Any:
+    """``T_s`` as given, or (``T_s=None``) a uniform placeholder of shape ``(n_states,
+    n_actions, n_states)``; sizes given beside a ``T_s`` must agree with it."""
+    if T_s is not None:
+        shape = np.shape(T_s)
+        for name, v, k in (("n_states", n_states, 0), ("n_actions", n_actions, 1)):
+            if v is not None and len(shape) == 3 and positive_int(name, v) != shape[k]:
+                raise InvalidConfigError(f"{name}: {v} disagrees with T_s of shape {shape}")
+        return T_s
+    if not isinstance(data, Trajectories):
+        raise InvalidDataError(f"data: expected adacorl.amm.Trajectories, got {type(data).__name__}")
+    if n_states is None or n_actions is None:
+        missing = "n_states" if n_states is None else "n_actions"
+        raise InvalidConfigError(f"{missing}: fit without T_s needs the sizes n_states and "
+                                 "n_actions")
+    S, A = positive_int("n_states", n_states), positive_int("n_actions", n_actions)
+    if int(data.s.max()) >= S:
+        raise InvalidDataError(f"s: state {int(data.s.max())} in data is outside n_states = {S}")
+    if int(data.a.max()) >= A:
+        raise InvalidDataError(f"a: action {int(data.a.max())} in data is outside "
+                               f"n_actions = {A}")
+    return np.full((S, A, S), 1.0 / S)
