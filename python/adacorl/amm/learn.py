@@ -215,7 +215,9 @@ class AMMLearner:
         """Learn the posterior from ``data`` given the known-state dynamics ``T_s (S, A, S)``.
 
         ``T_s`` may be left out (it cannot change what is learned, see the module doc); the
-        sizes then come from ``n_states`` and ``n_actions``, which must cover ``data``.
+        sizes then come from ``n_states`` and ``n_actions``, which must cover ``data``. The
+        stopping rule ``tol`` is relative to ``|ELBO|``, which the ``T_s`` constant enlarges:
+        without it a fit may take a few more iterations to the same fixed point.
         """
         K, solver = self._check_config()
         self.T_s_given_ = T_s is not None
