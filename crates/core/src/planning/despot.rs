@@ -12,7 +12,9 @@
 
 use super::belief::{Belief, MAX_PARTICLES};
 use super::bounds::{resolve, BoundSpec, DefaultPolicy, UpperBound};
-use super::pomdp::{check_action, check_obs, Obs, Pomdp, State};
+use super::pomdp::{
+    check_action, check_obs, GroupPolicy, GroupRollout, GroupValue, Obs, Pomdp, State,
+};
 use super::tree::{Particle, QNode, QNodeId, Tree, VNode, VNodeId};
 use crate::error::{CoreError, Result};
 use rand::{Rng, RngCore, SeedableRng};
@@ -275,12 +277,40 @@ impl<'a> Search<'a> {
         if self.default.per_scenario() {
             return self.rollout_per_scenario(particles, depth, cut);
         }
+        if let Some(policy) = self.group_policy() {
+            let clock = || past(cut);
+            let request = GroupRollout {
+                policy,
+                depth,
+                end: self.cfg.depth,
+                discount_pow: &self.discount_pow,
+                streams: &self.streams,
+                k: self.cfg.k,
+                cut: &clock,
+            };
+            match self.model.group_rollout(&request, particles) {
+                GroupValue::Value(v) => return Some(v * self.inv_k),
+                GroupValue::Cut => return None,
+                GroupValue::Unsupported => {}
+            }
+        }
         let mut buf = std::mem::take(&mut scratch.buf);
         buf.clear();
         buf.extend(particles.iter().map(|p| (0, *p)));
         let v = self.rollout_in_place(&mut buf, depth, scratch, cut);
         scratch.buf = buf;
         v
+    }
+
+    /// The default policy as the model's [`Pomdp::group_rollout`] sees it (belief-level
+    /// policies only).
+    fn group_policy(&self) -> Option<GroupPolicy<'a>> {
+        match self.default {
+            DefaultPolicy::Fixed(a) => Some(GroupPolicy::Fixed(*a)),
+            DefaultPolicy::ModeMdp(pi) => Some(GroupPolicy::Table(pi.as_slice())),
+            DefaultPolicy::ModelModeMdp => Some(GroupPolicy::ModelMdp),
+            _ => None,
+        }
     }
 
     /// Each scenario follows the policy at its own state until a terminal state or D.
@@ -1136,6 +1166,200 @@ mod tests {
             let k = margin_rank(n) as f64;
             assert!(k / (n as f64 + 1.0) <= 0.01, "{n}");
             assert!(n < 255 || k / (n as f64 + 1.0) <= 1.0 / 256.0, "{n}");
+        }
+    }
+
+    /// A model without its [`Pomdp::group_rollout`]: the planner simulates every rollout.
+    struct Simulated(Arc<dyn Pomdp>);
+
+    impl Pomdp for Simulated {
+        fn num_actions(&self) -> usize {
+            self.0.num_actions()
+        }
+        fn discount(&self) -> f64 {
+            self.0.discount()
+        }
+        fn step(&self, s: State, a: usize, u: f64) -> crate::planning::Step {
+            self.0.step(s, a, u)
+        }
+        fn obs_prob(&self, o: Obs, s: State, a: usize) -> f64 {
+            self.0.obs_prob(o, s, a)
+        }
+        fn initial_particles(&self, n: usize, rng: &mut dyn RngCore) -> Vec<State> {
+            self.0.initial_particles(n, rng)
+        }
+        fn is_terminal(&self, s: State) -> bool {
+            self.0.is_terminal(s)
+        }
+        fn reward_range(&self) -> (f64, f64) {
+            self.0.reward_range()
+        }
+        fn mode_state_with(&self, p: &[State], scratch: &mut Vec<State>) -> State {
+            self.0.mode_state_with(p, scratch)
+        }
+        fn explicit(&self) -> Option<&dyn crate::planning::Explicit> {
+            self.0.explicit()
+        }
+        fn mixed(&self) -> Option<&dyn crate::planning::MixedObservability> {
+            self.0.mixed()
+        }
+        fn mdp_upper_bound(&self, s: State) -> Option<f64> {
+            self.0.mdp_upper_bound(s)
+        }
+        fn mdp_action(&self, s: State) -> Option<usize> {
+            self.0.mdp_action(s)
+        }
+        fn name(&self) -> String {
+            self.0.name()
+        }
+        fn num_observations(&self) -> Option<u64> {
+            self.0.num_observations()
+        }
+        fn fingerprint(&self) -> u64 {
+            self.0.fingerprint()
+        }
+    }
+
+    #[test]
+    fn model_rollouts_equal_the_simulated_ones() {
+        use crate::planning::problems::{RockSample, Tag};
+        let models: Vec<(Arc<dyn Pomdp>, BoundSpec)> = vec![
+            (Arc::new(RockSample::new(7, 8).unwrap()), BoundSpec::Mdp),
+            (
+                Arc::new(RockSample::new(7, 8).unwrap()),
+                BoundSpec::FixedAction(1),
+            ),
+            (
+                Arc::new(RockSample::new(5, 3).unwrap()),
+                BoundSpec::FixedAction(4),
+            ),
+            (
+                Arc::new(RockSample::new(5, 3).unwrap()),
+                BoundSpec::FixedAction(0),
+            ),
+            (Arc::new(RockSample::new(11, 11).unwrap()), BoundSpec::Mdp),
+            (Arc::new(Tag::default()), BoundSpec::Mdp),
+            (Arc::new(Tag::default()), BoundSpec::FixedAction(4)),
+        ];
+        for (model, dp) in models {
+            let config = DespotConfig {
+                k: 100,
+                depth: 40,
+                time_budget: None,
+                max_trials: Some(30),
+                default_policy: dp.clone(),
+                seed: 5,
+                ..Default::default()
+            };
+            let sim: Arc<dyn Pomdp> = Arc::new(Simulated(model.clone()));
+            let mut fast = Despot::new(model.clone(), config.clone(), &|| false).unwrap();
+            let mut slow = Despot::new(sim, config, &|| false).unwrap();
+            let mut rng = Pcg64::seed_from_u64(8);
+            for _ in 0..3 {
+                let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+                let (a, b2) = (
+                    fast.plan(&b, &|| false).unwrap(),
+                    slow.plan(&b, &|| false).unwrap(),
+                );
+                let (f, s) = (fast.last_stats().unwrap(), slow.last_stats().unwrap());
+                let what = format!("{} {dp:?}: {f:?} {s:?}", model.name());
+                // Rounding can break a tie between two children differently, so the trees
+                // may differ by a few nodes; the decision and the root's bounds do not.
+                assert_eq!(a, b2, "{what}");
+                assert!((f.root_lower - s.root_lower).abs() < 1e-9, "{what}");
+                assert!((f.root_upper - s.root_upper).abs() < 1e-9, "{what}");
+                assert!(f.root_lower <= f.root_upper + 1e-9, "{what}");
+            }
+        }
+    }
+
+    /// The default-policy value of `group` from `depth`, weighted, with streams from `seed`.
+    fn rollout_value(
+        model: &dyn Pomdp,
+        dp: &BoundSpec,
+        group: &[Particle],
+        depth: usize,
+        seed: u64,
+    ) -> f64 {
+        let cfg = DespotConfig {
+            k: 64,
+            depth: 30,
+            default_policy: dp.clone(),
+            ..Default::default()
+        };
+        let (upper, default) = resolve(model, &BoundSpec::Constant(0.0), dp, &|| false).unwrap();
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let s = Search {
+            model,
+            cfg: &cfg,
+            upper: &upper,
+            default: &default,
+            streams: (0..64 * 31).map(|_| rng.gen::<f64>()).collect(),
+            discount_pow: (0..=32).map(|d| model.discount().powi(d)).collect(),
+            inv_k: 1.0 / 64.0,
+            tree: Tree::default(),
+            root_action: None,
+            stats: SearchStats::default(),
+            deadline: None,
+            hit_deadline: false,
+        };
+        s.rollout(group, depth, &mut Scratch::default(), None)
+            .unwrap()
+    }
+
+    #[test]
+    fn model_rollout_values_equal_the_simulated_ones_node_by_node() {
+        use crate::planning::problems::{RockSample, Tag};
+        let mut rng = Pcg64::seed_from_u64(21);
+        let rs: Arc<dyn Pomdp> = Arc::new(RockSample::new(7, 8).unwrap());
+        let tag: Arc<dyn Pomdp> = Arc::new(Tag::default());
+        for trial in 0..60u64 {
+            let n = rng.gen_range(1..64usize);
+            let depth = rng.gen_range(0..32usize);
+            let scenarios = |rng: &mut Pcg64| -> Vec<u32> {
+                let mut all: Vec<u32> = (0..64).collect();
+                for i in 0..n {
+                    let j = rng.gen_range(i..64);
+                    all.swap(i, j);
+                }
+                all.truncate(n);
+                all
+            };
+            let cell = rng.gen_range(0..49u64);
+            // Skewed rock masks, so that some rocks are good in most scenarios.
+            let rs_group: Vec<Particle> = scenarios(&mut rng)
+                .into_iter()
+                .map(|scenario| Particle {
+                    scenario,
+                    state: (cell << 8) | (rng.gen::<u64>() & rng.gen::<u64>() | 0b1001) & 0xff,
+                })
+                .collect();
+            let robot = rng.gen_range(0..29u64);
+            let tag_group: Vec<Particle> = scenarios(&mut rng)
+                .into_iter()
+                .map(|scenario| Particle {
+                    scenario,
+                    state: robot * 30 + rng.gen_range(0..29u64).min(rng.gen_range(0..29u64)),
+                })
+                .collect();
+            for (model, group, dp) in [
+                (&rs, &rs_group, BoundSpec::Mdp),
+                (&rs, &rs_group, BoundSpec::FixedAction(1)),
+                (&rs, &rs_group, BoundSpec::FixedAction(4)),
+                (&rs, &rs_group, BoundSpec::FixedAction(2)),
+                (&tag, &tag_group, BoundSpec::Mdp),
+                (&tag, &tag_group, BoundSpec::FixedAction(4)),
+                (&tag, &tag_group, BoundSpec::FixedAction(trial as usize % 4)),
+            ] {
+                let sim = Simulated(model.clone());
+                let fast = rollout_value(model.as_ref(), &dp, group, depth, trial);
+                let slow = rollout_value(&sim, &dp, group, depth, trial);
+                assert!(
+                    (fast - slow).abs() <= 1e-9 * (1.0 + slow.abs()),
+                    "{} {dp:?} depth {depth} n {n}: {fast} vs {slow}",
+                    model.name()
+                );
+            }
         }
     }
 

@@ -17,7 +17,8 @@ pub use bounds::{BoundSpec, DefaultPolicy, UpperBound};
 pub use despot::{Despot, DespotConfig, SearchStats, MAX_DEPTH, MAX_SECONDS, MAX_STREAM_NUMBERS};
 pub use episode::{run_episode, BeliefKind, EpisodeOptions, EpisodeResult};
 pub use pomdp::{
-    check_action, check_obs, check_state, Explicit, MixedObservability, Obs, Pomdp, State, Step,
+    check_action, check_obs, check_state, Explicit, GroupPolicy, GroupRollout, GroupValue,
+    MixedObservability, Obs, Pomdp, State, Step,
 };
 pub use tabular::TabularPomdp;
 pub use value_iteration::{

@@ -14,6 +14,7 @@
 //! * problem-specific MDP values and actions ([`Pomdp::mdp_upper_bound`],
 //!   [`Pomdp::mdp_action`]) where a closed form beats value iteration (RockSample).
 
+use super::tree::Particle;
 use super::value_iteration::{MdpOptions, MdpSolution};
 use crate::error::{CoreError, Result};
 use rand::RngCore;
@@ -99,6 +100,19 @@ pub trait Pomdp: Send + Sync {
     ) -> Option<Result<MdpSolution>> {
         None
     }
+    /// The value of a belief-level default policy run on one group of scenarios that share
+    /// a history (a tree node), when the model can compute it faster than the planner's
+    /// generic rollout (which steps every scenario through `step` and regroups them by
+    /// observation after each step). The result must equal that rollout's, up to the
+    /// rounding of a different summation order: `sum over the group of sum_{t = depth}^{end
+    /// - 1} gamma^t r_t` (absolute discount `discount_pow[t]`), the policy choosing its
+    /// action from the group's [`Pomdp::mode_state`] at every step, scenarios that observe
+    /// differently splitting into groups, terminated scenarios dropping out, scenario `i`
+    /// reading `streams.u(i, t)` at depth `t`. [`GroupValue::Unsupported`]: use the generic
+    /// rollout; [`GroupValue::Cut`]: `cut()` said the deadline passed.
+    fn group_rollout(&self, _rollout: &GroupRollout<'_>, _group: &[Particle]) -> GroupValue {
+        GroupValue::Unsupported
+    }
     /// A short human-readable name.
     fn name(&self) -> String;
     /// Number of observations (`0..num_observations`), when the model knows it: beliefs
@@ -121,6 +135,69 @@ pub trait Pomdp: Send + Sync {
     fn fingerprint(&self) -> u64 {
         signature_hash(self)
     }
+}
+
+/// A belief-level default policy, as [`Pomdp::group_rollout`] sees it.
+#[derive(Debug, Clone, Copy)]
+pub enum GroupPolicy<'a> {
+    /// The same action at every step.
+    Fixed(usize),
+    /// [`Pomdp::mdp_action`] of the group's mode state.
+    ModelMdp,
+    /// `table[mode state]` (a value-iteration or user policy, shape `(num_states,)`).
+    Table(&'a [u32]),
+}
+
+impl GroupPolicy<'_> {
+    /// The action at a group whose mode state is `mode` (0 for a state outside a table).
+    #[inline]
+    pub fn action(&self, model: &dyn Pomdp, mode: State) -> usize {
+        match *self {
+            GroupPolicy::Fixed(a) => a,
+            GroupPolicy::ModelMdp => model.mdp_action(mode).unwrap_or(0),
+            GroupPolicy::Table(t) => t.get(mode as usize).map_or(0, |&a| a as usize),
+        }
+    }
+    /// Whether the action depends on the group's mode (else it is fixed).
+    pub fn needs_mode(&self) -> bool {
+        !matches!(self, GroupPolicy::Fixed(_))
+    }
+}
+
+/// One default-policy rollout request: the policy, the depths, the scenarios' random numbers
+/// and the search's clock.
+pub struct GroupRollout<'a> {
+    pub policy: GroupPolicy<'a>,
+    /// Depth of the group's node (the first step is taken at this depth).
+    pub depth: usize,
+    /// D: no step is taken at this depth or deeper.
+    pub end: usize,
+    /// `discount_pow[t] = gamma^t`, at least `end + 1` entries.
+    pub discount_pow: &'a [f64],
+    /// `streams[t * k + scenario]`, depths `0..=end`.
+    pub streams: &'a [f64],
+    pub k: usize,
+    /// True once the search's deadline passed; poll it every few depths.
+    pub cut: &'a dyn Fn() -> bool,
+}
+
+impl GroupRollout<'_> {
+    /// The random number of `scenario` at `depth` (depths past `end` read `end`'s).
+    #[inline]
+    pub fn u(&self, scenario: u32, depth: usize) -> f64 {
+        self.streams[depth.min(self.end) * self.k + scenario as usize]
+    }
+}
+
+/// What [`Pomdp::group_rollout`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GroupValue {
+    /// The summed discounted rewards of the group (not divided by K).
+    Value(f64),
+    /// The model has no faster way for this policy or group.
+    Unsupported,
+    /// The deadline passed before the value was known.
+    Cut,
 }
 
 /// The default [`Pomdp::fingerprint`]: name, action, state, observation and hidden counts

@@ -15,7 +15,10 @@
 //! Observations: 0 none, 1 good, 2 bad.
 
 use crate::error::{CoreError, Result};
-use crate::planning::pomdp::{Explicit, MixedObservability, Obs, Pomdp, State, Step};
+use crate::planning::pomdp::{
+    Explicit, GroupPolicy, GroupRollout, GroupValue, MixedObservability, Obs, Pomdp, State, Step,
+};
+use crate::planning::tree::Particle;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -43,7 +46,14 @@ pub struct RockSample {
     gpow: Vec<f64>,
     /// `accuracy[(y * n + x) * k + r]`: sensor accuracy of checking rock r from (x, y).
     accuracy: Vec<f64>,
+    /// The MDP value of every non-exit state, when there are at most [`UPPER_TABLE_MAX`]
+    /// (one load per scenario instead of a pass over the good rocks); empty otherwise.
+    upper: Vec<f64>,
 }
+
+/// Most states whose MDP values [`RockSample`] tabulates (8 MiB): (7, 8) and (11, 11) are
+/// tabulated, (15, 15) is not.
+pub const UPPER_TABLE_MAX: usize = 1 << 20;
 
 /// `SPREAD[b]`: the 8 bits of `b` moved to the low bit of 8 nibbles, so adding spread masks
 /// counts 8 rocks at once (up to 15 particles before a nibble overflows).
@@ -147,6 +157,7 @@ impl RockSample {
             after: Vec::new(),
             gpow: Vec::new(),
             accuracy: Vec::new(),
+            upper: Vec::new(),
         };
         rs.gpow = (0..=2 * n).map(|d| rs.discount.powi(d as i32)).collect();
         rs.accuracy = (0..n * n)
@@ -154,6 +165,14 @@ impl RockSample {
             .map(|(c, r)| rs.sensor_accuracy_exact(c % n, c / n, r))
             .collect();
         rs.after = rs.subset_dp();
+        if (n * n) << k <= UPPER_TABLE_MAX {
+            rs.upper = (0..(n * n) << k)
+                .map(|s| {
+                    let (x, y, mask) = rs.decode(s as State);
+                    rs.mdp_value(x, y, mask).0
+                })
+                .collect();
+        }
         rs
     }
 
@@ -243,34 +262,93 @@ impl RockSample {
         if self.is_terminal(first) {
             return first;
         }
-        // Count the good particles of every rock with nibble counters (16 rocks in two
-        // u64s), flushed to wide counts every 15 particles: O(n) instead of O(n k).
-        let mut counts = [0usize; 16];
-        let (mut lo, mut hi, mut pending) = (0u64, 0u64, 0);
-        let flush = |counts: &mut [usize; 16], lo: u64, hi: u64| {
-            for r in 0..8 {
-                counts[r] += ((lo >> (4 * r)) & 0xf) as usize;
-                counts[8 + r] += ((hi >> (4 * r)) & 0xf) as usize;
-            }
-        };
-        for &s in particles {
-            lo += SPREAD[(s & 0xff) as usize] as u64;
-            hi += SPREAD[((s >> 8) & 0xff) as usize] as u64;
-            pending += 1;
-            if pending == 15 {
-                flush(&mut counts, lo, hi);
-                (lo, hi, pending) = (0, 0, 0);
-            }
-        }
-        flush(&mut counts, lo, hi);
+        let counts = good_counts(particles.iter().copied());
+        (first & !((1u64 << self.k) - 1)) | self.majority(&counts, particles.len())
+    }
+
+    /// The rocks good in more than half of `n` particles, given their good counts.
+    fn majority(&self, counts: &[usize; 16], n: usize) -> u64 {
         let mut mask = 0u64;
         for (r, &c) in counts.iter().enumerate().take(self.k) {
-            if 2 * c > particles.len() {
+            if 2 * c > n {
                 mask |= 1 << r;
             }
         }
-        (first & !((1u64 << self.k) - 1)) | mask
+        mask
     }
+
+    /// [`Pomdp::group_rollout`] for the belief-level policies that never check a rock (the
+    /// MDP policy of the mode, "east", any fixed move): such a rollout observes nothing, so
+    /// the group never splits, and it moves every scenario alike. What differs between
+    /// scenarios is only which sampled rocks were good, so the rollout follows the mode
+    /// state alone and charges each sample `10 (good - bad)` from the rocks' good counts:
+    /// O(n + steps) instead of O(n steps). The mode stays the mode: sampling clears the
+    /// rock in every scenario, and nothing else changes the counts.
+    fn mode_rollout(&self, req: &GroupRollout<'_>, group: &[Particle]) -> GroupValue {
+        let Some(first) = group.first() else {
+            return GroupValue::Value(0.0);
+        };
+        let cell = first.state >> self.k;
+        if first.state == self.exit_state() || group.iter().any(|p| p.state >> self.k != cell) {
+            return GroupValue::Unsupported;
+        }
+        let n = group.len();
+        let mut counts =
+            if req.policy.needs_mode() || matches!(req.policy, GroupPolicy::Fixed(SAMPLE)) {
+                good_counts(group.iter().map(|p| p.state))
+            } else {
+                [0; 16]
+            };
+        let mut mode = (cell << self.k) | self.majority(&counts, n);
+        let mut value = 0.0;
+        for t in req.depth..req.end {
+            let a = req.policy.action(self, mode);
+            if a > SAMPLE {
+                return GroupValue::Unsupported; // a check splits the group: simulate it
+            }
+            let (x, y, mask) = self.decode(mode);
+            let st = self.step(mode, a, 0.5);
+            let total = match (a, self.rock_at[y * self.n + x]) {
+                (SAMPLE, Some(r)) => {
+                    // Good scenarios get 10, bad ones -10; the rock is bad in all after.
+                    let good = counts[r] as f64;
+                    counts[r] = 0;
+                    10.0 * (2.0 * good - n as f64)
+                }
+                _ => st.reward * n as f64,
+            };
+            value += total * req.discount_pow[t];
+            if st.terminal {
+                break;
+            }
+            mode = (st.next & !((1u64 << self.k) - 1)) | (mask & self.majority(&counts, n));
+        }
+        GroupValue::Value(value)
+    }
+}
+
+/// The good count of every rock over `states` with nibble counters (16 rocks in two u64s),
+/// flushed to wide counts every 15 states: O(n) instead of O(n k).
+fn good_counts(states: impl Iterator<Item = State>) -> [usize; 16] {
+    let mut counts = [0usize; 16];
+    let (mut lo, mut hi, mut pending) = (0u64, 0u64, 0);
+    let flush = |counts: &mut [usize; 16], lo: u64, hi: u64| {
+        for r in 0..8 {
+            counts[r] += ((lo >> (4 * r)) & 0xf) as usize;
+            counts[8 + r] += ((hi >> (4 * r)) & 0xf) as usize;
+        }
+    };
+    for s in states {
+        lo += SPREAD[(s & 0xff) as usize] as u64;
+        hi += SPREAD[((s >> 8) & 0xff) as usize] as u64;
+        pending += 1;
+        if pending == 15 {
+            flush(&mut counts, lo, hi);
+            (lo, hi, pending) = (0, 0, 0);
+        }
+    }
+    flush(&mut counts, lo, hi);
+    counts
 }
 
 impl Pomdp for RockSample {
@@ -389,6 +467,9 @@ impl Pomdp for RockSample {
         if self.is_terminal(state) {
             return Some(0.0);
         }
+        if let Some(&v) = self.upper.get(state as usize) {
+            return Some(v);
+        }
         let (x, y, mask) = self.decode(state);
         Some(self.mdp_value(x, y, mask).0)
     }
@@ -420,6 +501,9 @@ impl Pomdp for RockSample {
     }
     fn mode_state_with(&self, particles: &[State], _scratch: &mut Vec<State>) -> State {
         self.marginal_mode(particles)
+    }
+    fn group_rollout(&self, req: &GroupRollout<'_>, group: &[Particle]) -> GroupValue {
+        self.mode_rollout(req, group)
     }
     fn name(&self) -> String {
         format!("RockSample({}, {})", self.n, self.k)

@@ -13,7 +13,10 @@
 //! Encoding: `state = robot * 30 + opponent`, opponent 29 = tagged (terminal).
 //! Actions: 0 north, 1 south, 2 east, 3 west, 4 tag. Observations: `robot * 2 + seen`.
 
-use crate::planning::pomdp::{Explicit, MixedObservability, Obs, Pomdp, State, Step};
+use crate::planning::pomdp::{
+    Explicit, GroupRollout, GroupValue, MixedObservability, Obs, Pomdp, State, Step,
+};
+use crate::planning::tree::Particle;
 use rand::{Rng, RngCore};
 
 pub const TAG: usize = 4;
@@ -32,6 +35,13 @@ pub struct Tag {
     /// allocates nothing.
     opp_moves: Vec<(usize, f64)>,
     opp_offset: Vec<u32>,
+    /// The same moves as branch-free draw tables, per `robot * CELLS + opponent`: the
+    /// cumulative probabilities of all moves but the last (summed in the order
+    /// [`draw_with_rest`](crate::planning::pomdp::draw_with_rest) sums them, padded with
+    /// infinity) and the cells (padded with the last). A draw with `u` takes the cell at
+    /// the count of thresholds `<= u`: the move `draw_with_rest` picks, without a search or
+    /// a division.
+    opp_draw: Vec<([f64; 4], [u8; 5])>,
 }
 
 impl Default for Tag {
@@ -57,6 +67,7 @@ impl Default for Tag {
             neighbour,
             opp_moves: Vec::new(),
             opp_offset: vec![0],
+            opp_draw: Vec::new(),
         };
         let mut buf = Vec::with_capacity(5);
         for r in 0..CELLS {
@@ -64,6 +75,19 @@ impl Default for Tag {
                 t.opponent_moves(r, o, &mut buf);
                 t.opp_moves.extend_from_slice(&buf);
                 t.opp_offset.push(t.opp_moves.len() as u32);
+                let (mut cum, mut cells) = ([f64::INFINITY; 4], [0u8; 5]);
+                let mut acc = 0.0;
+                for (i, &(c, p)) in buf.iter().enumerate() {
+                    if i + 1 < buf.len() {
+                        cum[i] = acc + p;
+                    }
+                    acc += p;
+                    cells[i] = c as u8;
+                }
+                for i in buf.len()..5 {
+                    cells[i] = cells[buf.len() - 1];
+                }
+                t.opp_draw.push((cum, cells));
             }
         }
         t
@@ -116,6 +140,88 @@ impl Tag {
         let i = robot * CELLS + opp;
         &self.opp_moves[self.opp_offset[i] as usize..self.opp_offset[i + 1] as usize]
     }
+    /// The opponent's next cell from `opp`, the robot on `robot` before its move, for the
+    /// uniform `u`: the move `draw_with_rest` picks (every move has positive mass).
+    #[inline]
+    fn draw_opponent(&self, robot: usize, opp: usize, u: f64) -> usize {
+        let (cum, cells) = &self.opp_draw[robot * CELLS + opp];
+        let j = cum.iter().map(|&c| (c <= u) as usize).sum::<usize>();
+        cells[j.min(4)] as usize
+    }
+
+    /// The belief-level rollout of one group (a shared robot cell and history) with the
+    /// opponents' cells as bytes, the cell histogram kept while stepping (the mode needs no
+    /// second pass) and the split by "seen" done in place. Same steps, random numbers and
+    /// groups as the planner's generic rollout; `None` past the deadline.
+    fn rollout_group(
+        &self,
+        req: &GroupRollout<'_>,
+        buf: &mut [(u32, u8)],
+        robot: usize,
+        counts: &[u32; 30],
+        depth: usize,
+    ) -> Option<f64> {
+        if buf.is_empty() || depth >= req.end {
+            return Some(0.0);
+        }
+        if depth.is_multiple_of(4) && (req.cut)() {
+            return None;
+        }
+        // The mode: the most frequent opponent cell, ties to the smallest state.
+        let (mut best, mut best_n) = (0, 0);
+        for (o, &c) in counts.iter().enumerate() {
+            if c > best_n {
+                (best, best_n) = (o, c);
+            }
+        }
+        let a = req.policy.action(self, (robot * 30 + best) as State);
+        let n = buf.len();
+        let mut live = n;
+        let reward = if a == TAG {
+            // Opponents on the robot's cell are tagged (+10, terminal), the others cost 10.
+            let caught = counts[robot] as usize;
+            if caught > 0 {
+                let mut i = 0;
+                while i < live {
+                    if buf[i].1 as usize == robot {
+                        live -= 1;
+                        buf.swap(i, live);
+                    } else {
+                        i += 1;
+                    }
+                }
+            }
+            10.0 * caught as f64 - 10.0 * (n - caught) as f64
+        } else {
+            -(n as f64)
+        };
+        let r2 = self.robot_move(robot, a);
+        // Step in place: unseen scenarios gather at the front, seen ones at the back.
+        let mut unseen = [0u32; 30];
+        let (mut i, mut j) = (0, live);
+        while i < j {
+            let (sc, o) = buf[i];
+            let o2 = self.draw_opponent(robot, o as usize, req.u(sc, depth));
+            buf[i].1 = o2 as u8;
+            if o2 == r2 {
+                j -= 1;
+                buf.swap(i, j);
+            } else {
+                unseen[o2] += 1;
+                i += 1;
+            }
+        }
+        let mut value = reward * req.discount_pow[depth];
+        let (front, back) = buf[..live].split_at_mut(j);
+        value += self.rollout_group(req, front, r2, &unseen, depth + 1)?;
+        if !back.is_empty() {
+            let mut seen = [0u32; 30];
+            seen[r2] = back.len() as u32;
+            value += self.rollout_group(req, back, r2, &seen, depth + 1)?;
+        }
+        Some(value)
+    }
+
     fn obs_of(&self, robot: usize, opp: usize) -> Obs {
         (robot * 2 + (robot == opp || opp == TAGGED) as usize) as Obs
     }
@@ -149,7 +255,7 @@ impl Pomdp for Tag {
         }
         let reward = if action == TAG { -10.0 } else { -1.0 };
         let r2 = self.robot_move(r, action);
-        let (o2, _) = crate::planning::pomdp::draw_with_rest(self.moves_of(r, o), u);
+        let o2 = self.draw_opponent(r, o, u);
         Step {
             next: (r2 * 30 + o2) as State,
             obs: self.obs_of(r2, o2),
@@ -215,6 +321,26 @@ impl Pomdp for Tag {
             }
         }
         robot * 30 + best as State
+    }
+    fn group_rollout(&self, req: &GroupRollout<'_>, group: &[Particle]) -> GroupValue {
+        let Some(first) = group.first() else {
+            return GroupValue::Value(0.0);
+        };
+        let robot = (first.state / 30) as usize;
+        let mut counts = [0u32; 30];
+        let mut buf = Vec::with_capacity(group.len());
+        for p in group {
+            let (r, o) = ((p.state / 30) as usize, (p.state % 30) as usize);
+            if r != robot || o == TAGGED {
+                return GroupValue::Unsupported;
+            }
+            counts[o] += 1;
+            buf.push((p.scenario, o as u8));
+        }
+        match self.rollout_group(req, &mut buf, robot, &counts, req.depth) {
+            Some(v) => GroupValue::Value(v),
+            None => GroupValue::Cut,
+        }
     }
     fn explicit(&self) -> Option<&dyn Explicit> {
         Some(self)
@@ -314,6 +440,28 @@ mod tests {
         // Mixed robot cells fall back to the sorting mode.
         let ps = [30 + 2, 60 + 2, 60 + 2, 30 + 1];
         assert_eq!(t.mode_state(&ps), 62);
+    }
+
+    #[test]
+    fn draw_tables_pick_the_move_draw_with_rest_picks() {
+        let t = Tag::default();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        for r in 0..CELLS {
+            for o in 0..CELLS {
+                let moves = t.moves_of(r, o);
+                let mut us: Vec<f64> = (0..200).map(|_| rng.gen::<f64>()).collect();
+                // The thresholds themselves and their neighbours.
+                let mut acc = 0.0;
+                for &(_, p) in moves {
+                    acc += p;
+                    us.extend([acc, acc - 1e-17, acc + 1e-17, 1.0 - f64::EPSILON]);
+                }
+                for u in us.into_iter().filter(|u| (0.0..1.0).contains(u)) {
+                    let want = crate::planning::pomdp::draw_with_rest(moves, u).0;
+                    assert_eq!(t.draw_opponent(r, o, u), want, "{r} {o} {u}");
+                }
+            }
+        }
     }
 
     #[test]
