@@ -105,6 +105,9 @@ class AMMLearner:
         ``n_trimmed_steps_``.
     random_state : None, int or numpy Generator (seeds the init and the Gibbs chain).
     verbose : 0 silent; >= 1 prints one line per iteration.
+    callback : optional ``callback(run, iteration, elbo, change)``, called after every VI
+        iteration (``run`` counts restarts from 0, ``change`` is the relative ELBO change or
+        None on an iteration without one): progress bars, logging, early inspection.
 
     Fitted attributes
     -----------------
@@ -141,7 +144,7 @@ class AMMLearner:
                  tx_depends_on=("x", "s", "a"), constraints=None,
                  truncation: int | None = None, gamma: float = 1.0, beta=None,
                  merge_moves: bool = True, unlabelled_tail: str | None = None,
-                 random_state=None, verbose: int = 0) -> None:
+                 random_state=None, verbose: int = 0, callback=None) -> None:
         self.n_latent = n_latent
         self.alpha = alpha
         self.rho = rho
@@ -160,11 +163,12 @@ class AMMLearner:
         self.unlabelled_tail = unlabelled_tail
         self.random_state = random_state
         self.verbose = verbose
+        self.callback = callback
 
     # ------------------------------------------------------------------ sklearn plumbing
     _PARAMS = ("n_latent", "alpha", "rho", "max_iter", "tol", "n_init", "init", "gibbs_iter",
                "init_iter", "tx_depends_on", "constraints", "truncation", "gamma", "beta",
-               "merge_moves", "unlabelled_tail", "random_state", "verbose")
+               "merge_moves", "unlabelled_tail", "random_state", "verbose", "callback")
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self._PARAMS}
@@ -190,6 +194,8 @@ class AMMLearner:
                      minimum=0)
         if self.init_iter is not None:
             positive_int("init_iter", self.init_iter)
+        if self.callback is not None and not callable(self.callback):
+            raise InvalidConfigError(f"callback: expected a callable, got {self.callback!r}")
         if self.init not in INITS:
             raise InvalidConfigError(f"init: expected one of {INITS}, got {self.init!r}")
         if self.unlabelled_tail not in _TAILS:
@@ -330,6 +336,8 @@ class AMMLearner:
         return lam, elbos, False
 
     def _say(self, run: int, it: int, value: float, change: float | None) -> None:
+        if self.callback is not None:
+            self.callback(run, it, value, change)
         if self.verbose:
             extra = "" if change is None else f"  rel. change {change:+.3e}"
             print(f"AMMLearner init {run + 1}/{self.n_init} iter {it}: ELBO {value:.8g}{extra}",

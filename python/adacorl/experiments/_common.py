@@ -149,10 +149,11 @@ def print_table(table: Any, console: Any = None, min_width: int = 100) -> None:
     console.print(table)
 
 
-def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str, Any]) -> Path:
+def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str, Any], *,
+                    ignore: Sequence[str] = ("workers",)) -> Path:
     """Check the run folder ``out`` before any work and write its ``config.json`` (a new
-    run) or check it against ``identity`` (a resumed one: the same settings but
-    ``workers``)."""
+    run) or check it against ``identity`` (a resumed one: the same settings but those in
+    ``ignore``, by default ``workers``)."""
     out = check_output_dir(out, "out")
     cfg_path = out / "config.json"
     if cfg_path.exists():
@@ -160,7 +161,8 @@ def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str,
         if not isinstance(old, dict):
             raise InvalidDataError(f"{cfg_path}: holds {type(old).__name__}, not a run's "
                                    "configuration; use a new folder or delete it")
-        old.pop("workers", None)
+        for k in ignore:
+            old.pop(k, None)
         if old != json.loads(json.dumps(identity)):
             raise InvalidConfigError(
                 f"out: {str(out)!r} holds a run with another configuration; use a new folder "

@@ -26,7 +26,9 @@ Everything lands in a run folder: ``config.json``, ``models/<approach>.npz`` and
 rerun of an interrupted command resumes; the folder refuses a different configuration (and
 an unreadable ``config.json``); a damaged model or episode file is recomputed, with a
 warning.
-Episodes run on a pool of processes (one search thread each, ``workers`` of them).
+Model fits and episodes run on a pool of processes (one search thread each, ``workers`` of
+them) or on Dask (``scheduler``); every job seeds itself, so the backend does not change
+the results.
 Same seed, same table holds exactly with a trial cap (``max_trials``); with a time budget
 the trials per decision follow the machine's load.
 """
@@ -168,9 +170,30 @@ def _fit(domain, config: Config, approach: str, i: int, test):
     return learner.model_, err, m
 
 
-def learn_models(config: Config, out: Path, verbose: int = 1) -> dict[str, dict[str, Any]]:
+def fit_job(config_dict: dict, approach: str, i: int):
+    """Model ``i`` of ``approach`` (a job: the arguments are plain data)."""
+    config = Config(**{**config_dict, "approaches": tuple(config_dict["approaches"])})
+    domain = config.domain_object()
+    test = domain.test_traces(config.n_test, seed=_seed(config.seed, 3))
+    return i, _fit(domain, config, approach, i, test)
+
+
+def _fits(config: Config, approach: str, scheduler: str | None) -> list:
+    """The ``n_models`` fits of ``approach``, in model order, on the workers."""
+    from ._parallel import map_jobs
+
+    got: dict[int, Any] = {}
+    map_jobs(fit_job, [(config.to_dict(), approach, i) for i in range(config.n_models)],
+             workers=config.workers or os.cpu_count() or 1, scheduler=scheduler,
+             on_done=lambda r: got.__setitem__(r[0], r[1]))
+    return [got[i] for i in range(config.n_models)]
+
+
+def learn_models(config: Config, out: Path, verbose: int = 1,
+                 scheduler: str | None = None) -> dict[str, dict[str, Any]]:
     """Step 1-2 of the protocol: the kept model of every approach, saved under
-    ``out/models`` (an approach already there is loaded, not refitted)."""
+    ``out/models`` (an approach already there is loaded, not refitted). The fits of an
+    approach run on the workers (or on Dask, ``scheduler``)."""
     from ..metrics import weighted_kl
 
     domain = config.domain_object()
@@ -188,7 +211,7 @@ def learn_models(config: Config, out: Path, verbose: int = 1) -> dict[str, dict[
         if approach == "Hand-crafted":
             model, errors, chosen, matching = truth, [], None, np.arange(truth.n_latent)
         else:
-            fits = [_fit(domain, config, approach, i, test) for i in range(config.n_models)]
+            fits = _fits(config, approach, scheduler)
             errors = [float(f[1]) for f in fits]
             chosen = int(np.argmin(errors))
             model, _, matching = fits[chosen]
@@ -296,47 +319,29 @@ def run_job(config_dict: dict, out: str, approach: str, j: int) -> dict[str, Any
     return summary
 
 
-def _worker_init() -> None:
-    os.environ["RAYON_NUM_THREADS"] = "1"
-
-
 def run_episodes(config: Config, out: Path, verbose: int = 1,
-                 on_done: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
-    """Step 3: every (approach, episode) job not yet on disk, on ``workers`` processes."""
-    jobs = [(a, j) for a in config.approaches for j in range(config.episodes)]
-    todo = [(a, j) for a, j in jobs
-            if cached_json(out / "episodes" / _slug(a) / f"{j:03d}.json", _EPISODE_KEYS,
-                           warn=False) is None]
-    workers = config.workers or os.cpu_count() or 1
+                 on_done: Callable[[dict], None] | None = None,
+                 scheduler: str | None = None) -> list[dict[str, Any]]:
+    """Step 3: every (approach, episode) job not yet on disk, on ``workers`` processes or on
+    Dask (``scheduler``, :func:`adacorl.experiments._parallel.map_jobs`)."""
     from rich.progress import Progress
 
+    from ._parallel import map_jobs
+
+    jobs = [(a, j) for a in config.approaches for j in range(config.episodes)]
+    todo = [(config.to_dict(), str(out), a, j) for a, j in jobs
+            if cached_json(out / "episodes" / _slug(a) / f"{j:03d}.json", _EPISODE_KEYS,
+                           warn=False) is None]
     with Progress(disable=not verbose) as bar:
         task_id = bar.add_task("episodes", total=len(jobs), completed=len(jobs) - len(todo))
-        if workers == 1 or len(todo) <= 1:
-            for a, j in todo:
-                s = run_job(config.to_dict(), str(out), a, j)
-                bar.advance(task_id)
-                if on_done:
-                    on_done(s)
-        else:
-            import concurrent.futures as cf
-            import multiprocessing as mp
 
-            ctx = mp.get_context("spawn")
-            with cf.ProcessPoolExecutor(workers, mp_context=ctx,
-                                        initializer=_worker_init) as pool:
-                futures = [pool.submit(run_job, config.to_dict(), str(out), a, j)
-                           for a, j in todo]
-                try:
-                    for f in cf.as_completed(futures):
-                        s = f.result()
-                        bar.advance(task_id)
-                        if on_done:
-                            on_done(s)
-                except BaseException:
-                    for f in futures:
-                        f.cancel()
-                    raise
+        def done(s: dict) -> None:
+            bar.advance(task_id)
+            if on_done:
+                on_done(s)
+
+        map_jobs(run_job, todo, workers=config.workers or os.cpu_count() or 1,
+                 scheduler=scheduler, on_done=done)
     return [read_json(out / "episodes" / _slug(a) / f"{j:03d}.json") for a, j in jobs]
 
 
@@ -410,14 +415,20 @@ def _mean_se(v: Sequence[float]) -> tuple[float, float]:
 
 
 def run(config: Config, out: str | Path, *, slug: str, metric: str, metric_name: str,
-        thesis: dict[str, dict[str, float]], verbose: int = 1) -> ClosedLoopResult:
-    """The whole protocol (module docs) into the run folder ``out``; resumes what is there."""
+        thesis: dict[str, dict[str, float]], verbose: int = 1,
+        scheduler: str | None = None) -> ClosedLoopResult:
+    """The whole protocol (module docs) into the run folder ``out``; resumes what is there.
+    ``scheduler``: None (``workers`` processes), ``"dask"`` (a local Dask cluster of
+    ``workers`` processes) or a Dask scheduler's address."""
+    from ._parallel import check_scheduler
+
     if not isinstance(config, Config):
         raise InvalidConfigError(f"config: expected a closed_loop.Config, got {config!r:.80}")
+    check_scheduler(scheduler)
     out = open_run_folder(out, config.identity(), config.to_dict())
     t0 = time.perf_counter()
-    info = learn_models(config, out, verbose)
-    episodes = run_episodes(config, out, verbose)
+    info = learn_models(config, out, verbose, scheduler)
+    episodes = run_episodes(config, out, verbose, scheduler=scheduler)
     rows: dict[str, dict[str, Any]] = {}
     for a in config.approaches:
         eps = [e for e in episodes if e["approach"] == a]

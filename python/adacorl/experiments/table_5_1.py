@@ -33,8 +33,9 @@ THESIS_TABLE_5_1: dict[str, dict[str, float]] = {
 
 
 def run(config: Config | None = None, out: str | Path = "results/table-5.1",
-        verbose: int = 1) -> ClosedLoopResult:
+        verbose: int = 1, scheduler: str | None = None) -> ClosedLoopResult:
     """Reproduce Table 5.1 into the run folder ``out`` (resumes an interrupted run)."""
     config = config or Config(domain="shared_workspace")
     return run_closed_loop(config, out, slug="table-5.1", metric="safety_stops",
-                           metric_name="safety stops", thesis=THESIS_TABLE_5_1, verbose=verbose)
+                           metric_name="safety stops", thesis=THESIS_TABLE_5_1, verbose=verbose,
+                           scheduler=scheduler)

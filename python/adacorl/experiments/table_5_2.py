@@ -29,8 +29,9 @@ THESIS_TABLE_5_2: dict[str, dict[str, float]] = {
 
 
 def run(config: Config | None = None, out: str | Path = "results/table-5.2",
-        verbose: int = 1) -> ClosedLoopResult:
+        verbose: int = 1, scheduler: str | None = None) -> ClosedLoopResult:
     """Reproduce Table 5.2 into the run folder ``out`` (resumes an interrupted run)."""
     config = config or Config(domain="handover")
     return run_closed_loop(config, out, slug="table-5.2", metric="handovers",
-                           metric_name="handovers", thesis=THESIS_TABLE_5_2, verbose=verbose)
+                           metric_name="handovers", thesis=THESIS_TABLE_5_2, verbose=verbose,
+                           scheduler=scheduler)

@@ -190,10 +190,6 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
 _EPISODE_KEYS = ("participant", "condition", "reward", "time_s", "messages")
 
 
-def _worker_init() -> None:
-    os.environ["RAYON_NUM_THREADS"] = "1"
-
-
 @dataclass(frozen=True)
 class Table61Result:
     config: Config
@@ -265,36 +261,29 @@ def _stats(episodes: list[dict], n_participants: int) -> tuple[dict, dict]:
 
 
 def run(config: Config | None = None, out: str | Path = "results/table-6.1",
-        verbose: int = 1) -> Table61Result:
-    """Reproduce Table 6.1 with simulated participants into the run folder ``out``."""
+        verbose: int = 1, scheduler: str | None = None) -> Table61Result:
+    """Reproduce Table 6.1 with simulated participants into the run folder ``out``; the
+    episodes run on ``workers`` processes or on Dask (``scheduler``: ``"dask"`` or an
+    address)."""
+    from ._parallel import check_scheduler, map_jobs
+
     config = config or Config()
     if not isinstance(config, Config):
         raise InvalidConfigError(f"config: expected a table_6_1.Config, got {config!r:.80}")
+    check_scheduler(scheduler)
     out = open_run_folder(out, config.identity(), asdict(config))
     t0 = time.perf_counter()
     jobs = schedule(config)
     todo = [j for j in jobs
             if cached_json(out / "episodes" / f"p{j[0]:02d}_s{j[1]}_{j[2]}_{j[3]}.json",
                            _EPISODE_KEYS, warn=False) is None]
-    workers = config.workers or os.cpu_count() or 1
     from rich.progress import Progress
 
     with Progress(disable=not verbose) as bar:
         tid = bar.add_task("Table 6.1 episodes", total=len(jobs), completed=len(jobs) - len(todo))
-        if workers == 1 or len(todo) <= 1:
-            for j in todo:
-                run_job(asdict(config), str(out), *j)
-                bar.advance(tid)
-        else:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-
-            with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                                        initializer=_worker_init) as pool:
-                futs = [pool.submit(run_job, asdict(config), str(out), *j) for j in todo]
-                for f in cf.as_completed(futs):
-                    f.result()
-                    bar.advance(tid)
+        map_jobs(run_job, [(asdict(config), str(out), *j) for j in todo],
+                 workers=config.workers or os.cpu_count() or 1, scheduler=scheduler,
+                 on_done=lambda _r: bar.advance(tid))
     episodes = [read_json(out / "episodes" / f"p{p:02d}_s{s}_{c}_{r}.json")
                 for p, s, c, r in jobs]
     rows, tests = _stats(episodes, config.participants)

@@ -1,113 +1,15 @@
-"""The `adacorl` command line (typer).
-
-Every command checks its options and its output folder before any work. A bad option or
-input (an :class:`~adacorl.errors.AdacorlError`, or an option typer cannot parse) is one
-line on stderr, ``error: <message naming the option and the value>``, and exit status 2;
-an operating-system error (a full disk, say) is one line and exit status 1; Ctrl-C exits
-with 130. No traceback is shown for any of them.
-"""
+"""``adacorl reproduce ...``: the thesis's tables, ours beside the thesis's figures."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
-from typing import Any, Sequence
 
 import typer
-from typer.core import TyperGroup
 
+from . import _report, reproduce_app
 
-def _fail(message: str, code: int) -> None:
-    print(f"error: {' '.join(str(message).split())}", file=sys.stderr, flush=True)
-    sys.exit(code)
-
-
-def _given(exc: Exception, args: Sequence[str] | None) -> str:
-    """The words ``(got 'VALUE')`` for an option typer refused: the message shows the value."""
-    param = getattr(exc, "param", None)
-    opts = list(getattr(param, "opts", None) or ()) + list(
-        getattr(param, "secondary_opts", None) or ())
-    words = list(sys.argv[1:] if args is None else args)
-    for i, word in enumerate(words):
-        for opt in opts:
-            if word == opt and i + 1 < len(words):
-                return f" (got {words[i + 1]!r})"
-            if word.startswith(opt + "="):
-                return f" (got {word[len(opt) + 1:]!r})"
-    return ""
-
-
-class _Cli(TyperGroup):
-    """The top-level group: turns errors into one line on stderr (module doc)."""
-
-    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
-             complete_var: str | None = None, standalone_mode: bool = True,
-             **extra: Any) -> Any:
-        try:  # typer >= 0.2x carries its own copy of click
-            from typer._click import exceptions as click_exc
-        except ImportError:  # pragma: no cover  (older typer: click itself)
-            from click import exceptions as click_exc
-
-        from .errors import AdacorlError
-
-        try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click_exc.NoArgsIsHelpError as exc:  # `adacorl` alone: the help, as usual
-            exc.show()
-            sys.exit(exc.exit_code)
-        except AdacorlError as exc:
-            _fail(str(exc), 2)
-        except click_exc.ClickException as exc:  # options typer could not parse
-            _fail(exc.format_message() + _given(exc, args),
-                  2 if isinstance(exc, click_exc.UsageError) else exc.exit_code)
-        except typer.Abort:
-            _fail("aborted", 1)
-        except OSError as exc:
-            _fail(str(exc), 1)
-        if not standalone_mode:
-            return rv
-        sys.exit(rv if isinstance(rv, int) else 0)
-
-
-app = typer.Typer(cls=_Cli, add_completion=False, no_args_is_help=True,
-                  help="adacorl: learn, plan, evaluate.")
-reproduce_app = typer.Typer(no_args_is_help=True, help="Reproduce a table of the thesis.")
-app.add_typer(reproduce_app, name="reproduce")
-
-
-def _version(value: bool) -> None:
-    if value:
-        from . import __version__
-
-        print(f"adacorl {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="Print the version and exit.")) -> None:
-    """adacorl: learn, plan, evaluate."""
-
-
-@app.command()
-def demo() -> None:
-    """Run adacorl's most complete pipeline on its built-in default data."""
-    from .demo import run_demo
-
-    run_demo()
-
-
-def _report(run, out: Path) -> None:
-    """Check ``out`` (before any work), call ``run()`` (an experiment), print its table and
-    where it wrote. Errors are reported by the group (module doc)."""
-    from rich.console import Console
-
-    from ._io import check_output_dir
-
-    check_output_dir(out, "out")
-    result = run()
-    result.print()
-    Console().print(f"{result.seconds:.1f} s; results written to {out}/")
+SCHEDULER = typer.Option(None, help="Run the jobs on Dask: 'dask' (a local cluster of "
+                         "--workers processes) or a scheduler's address, e.g. tcp://host:8786.")
 
 
 # --- reproduce table-4.4 (h/sandwich) ---------------------------------------------------
@@ -132,7 +34,7 @@ def reproduce_table_4_4(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Thesis Table 4.4: Sup / Unsup / Semi-Sup AMM learning on the sandwich task."""
-    from .experiments import table_4_4
+    from ..experiments import table_4_4
 
     _report(lambda: table_4_4.run(
         n_trials, n_train, n_test, seed, out=out, verbose=0 if quiet else 1,
@@ -150,7 +52,7 @@ def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_it
                              quiet: bool) -> None:
     import importlib
 
-    mod = importlib.import_module(f".experiments.{module}", __package__)
+    mod = importlib.import_module(f"adacorl.experiments.{module}")
     _report(lambda: mod.run(
         n_trials, seed, out=out, verbose=0 if quiet else 1,
         columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
@@ -218,21 +120,26 @@ def _closed_loop_command(name: str, module: str, domain: str, doc: str):
                                        "the table does not depend on the machine."),
         K: int = typer.Option(500, "--K", help="R-DESPOT scenarios."),
         approaches: str = typer.Option(",".join(_APPROACHES), help="Comma-separated approaches."),
-        workers: int = typer.Option(0, help="Episode processes (0: every core)."),
+        workers: int = typer.Option(0, help="Worker processes for fits and episodes (0: every "
+                                    "core)."),
+        scheduler: str = SCHEDULER,
         seed: int = typer.Option(0, help="Master seed."),
         out: Path = typer.Option(Path(f"results/{name}"), help="Run folder (resumed if present)."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
     ) -> None:
         import importlib
 
-        from .experiments.closed_loop import Config
+        from ..experiments._parallel import check_scheduler
+        from ..experiments.closed_loop import Config
 
         config = Config(domain=domain, size=size, n_models=models, episodes=episodes,
                         budget=budget or None, max_trials=max_trials or None, K=K,
                         approaches=tuple(a.strip() for a in approaches.split(",") if a.strip()),
                         workers=workers, seed=seed)
-        mod = importlib.import_module(f".experiments.{module}", __package__)
-        _report(lambda: mod.run(config, out=out, verbose=0 if quiet else 1), out)
+        mod = importlib.import_module(f"adacorl.experiments.{module}")
+        check_scheduler(scheduler)
+        _report(lambda: mod.run(config, out=out, verbose=0 if quiet else 1,
+                                scheduler=scheduler), out)
 
     command.__name__ = command.__qualname__ = f"reproduce_{module}"
     command.__doc__ = doc
@@ -258,23 +165,64 @@ def reproduce_table_6_1(
     max_trials: int = typer.Option(0, help="Trials a decision (0: no cap)."),
     K: int = typer.Option(500, "--K", help="R-DESPOT scenarios."),
     workers: int = typer.Option(0, help="Episode processes (0: every core)."),
+    scheduler: str = SCHEDULER,
     seed: int = typer.Option(0, help="Master seed (participants, worlds, planners)."),
     out: Path = typer.Option(Path("results/table-6.1"), help="Run folder (resumed if present)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
-    """Thesis Table 6.1: Silent / Hand-crafted / POMDP-based communication with simulated
-    participants (the thesis's figures are from human participants)."""
-    from .experiments import table_6_1
+    """Thesis Table 6.1: Silent / Hand-crafted / POMDP-based communication.
 
+    With simulated participants (the thesis's figures are from human participants)."""
+    from ..experiments import table_6_1
+    from ..experiments._parallel import check_scheduler
+
+    check_scheduler(scheduler)
     config = table_6_1.Config(participants=participants, repetitions=repetitions,
                               budget=budget or None, max_trials=max_trials or None, K=K,
                               workers=workers, seed=seed)
-    _report(lambda: table_6_1.run(config, out=out, verbose=0 if quiet else 1), out)
+    _report(lambda: table_6_1.run(config, out=out, verbose=0 if quiet else 1,
+                                  scheduler=scheduler), out)
 
 
-def main() -> None:  # entry point of the `adacorl` script
-    app()
 
 
-if __name__ == "__main__":
-    main()
+@reproduce_app.command("all")
+def reproduce_all(
+    out: Path = typer.Option(Path("results"), help="Parent folder: one run folder per table."),
+    workers: int = typer.Option(0, help="Worker processes (0: every core)."),
+    scheduler: str = SCHEDULER,
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+) -> None:
+    """Every table of the thesis at its settings, one after the other.
+
+    Tables 4.2-4.4, 5.1, 5.2 and 6.1 (hours on two cores); each resumes where an earlier
+    run stopped."""
+    from rich.console import Console
+
+    from .._io import check_output_dir
+    from ..experiments import table_4_2, table_4_3, table_4_4, table_5_1, table_5_2, table_6_1
+    from ..experiments._parallel import check_scheduler
+    from ..experiments.closed_loop import Config
+
+    check_scheduler(scheduler)
+    names = ("table-4.4", "table-4.2", "table-4.3", "table-5.1", "table-5.2", "table-6.1")
+    for name in names:
+        check_output_dir(out / name, "out")
+    v = 0 if quiet else 1
+    runs = {
+        "table-4.4": lambda o: table_4_4.run(10, 16, 16, 0, out=o, verbose=v),
+        "table-4.2": lambda o: table_4_2.run(25, 0, out=o, verbose=v),
+        "table-4.3": lambda o: table_4_3.run(25, 0, out=o, verbose=v),
+        "table-5.1": lambda o: table_5_1.run(Config(domain="shared_workspace", workers=workers),
+                                             o, v, scheduler=scheduler),
+        "table-5.2": lambda o: table_5_2.run(Config(domain="handover", workers=workers), o, v,
+                                             scheduler=scheduler),
+        "table-6.1": lambda o: table_6_1.run(table_6_1.Config(workers=workers), o, v,
+                                             scheduler=scheduler),
+    }
+    console = Console()
+    for name in names:
+        console.rule(name)
+        result = runs[name](out / name)
+        result.print()
+        console.print(f"{result.seconds:.1f} s; results written to {out / name}/")
