@@ -8,6 +8,21 @@ latency decisions at 0.3 s): hours on a small machine. Shrink with the flags, e.
     .venv/bin/python benchmarks/bench_planning.py --episodes 20 --time-budget 0.1
 
 Prints a markdown section for benchmarks/RESULTS.md (``--out FILE`` also writes it).
+
+Side by side with the reference C++ DESPOT (AdaCompNUS/despot, built by the user, e.g.
+``cmake -DCMAKE_BUILD_TYPE=Release .. && make`` in its ``build`` folder):
+
+    .venv/bin/python benchmarks/bench_planning.py --reference PATH/TO/despot/build \
+        --problems rs78,rs1111,tag --episodes 20 --latency-decisions 0
+
+runs both planners episode by episode (ours, then the reference's binary, alternately) and
+reports returns, trials per step and trials per CPU-second of search. The reference stops
+a search on the CPU time of its trials; ours on wall-clock time: the speed comparison is
+on CPU time (ours: the process CPU time of the whole episode, belief updates and world
+included, all search threads summed; the reference's: the CPU time its trials report).
+``--bounds matched`` (the default) gives both the same bounds: the MDP upper bound, and
+the "east" default policy on RockSample (a closed form in both) or the mode-MDP default
+policy on Tag; ``--bounds own`` gives each its default bounds.
 """
 
 from __future__ import annotations
@@ -16,6 +31,8 @@ import argparse
 import json
 import os
 import platform
+import re
+import subprocess
 import sys
 import time
 
@@ -33,8 +50,25 @@ PUBLISHED = {
 PROBLEMS = {
     "rs78": ("RockSample(7, 8)", lambda: rock_sample(7, 8)),
     "rs1515": ("RockSample(15, 15)", lambda: rock_sample(15, 15)),
+    "rs1111": ("RockSample(11, 11)", lambda: rock_sample(11, 11)),
     "tag": ("Tag", tag),
 }
+
+# The reference's binary and size options per problem (its (7, 8) and (11, 11) layouts are
+# the published ones, as ours; its (15, 15) layout is random, so it is not compared).
+REFERENCE = {
+    "rs78": ("despot_rock_sample", ["--size", "7", "--number", "8"]),
+    "rs1111": ("despot_rock_sample", ["--size", "11", "--number", "11"]),
+    "tag": ("despot_tag", []),
+}
+# (our default policy, the reference's lower bound, its upper bound) per bounds choice.
+BOUNDS = {
+    "matched": {"rs78": (1, "EAST", "MDP"), "rs1111": (1, "EAST", "MDP"),
+                "tag": ("mode_mdp", "MODE-MDP", "MDP")},
+    "own": {"rs78": ("mode_mdp", "DEFAULT", "DEFAULT"), "rs1111": ("mode_mdp", "DEFAULT", "DEFAULT"),
+            "tag": ("mode_mdp", "DEFAULT", "DEFAULT")},
+}
+BOUND_NAMES = {1: "east", "mode_mdp": "mode-MDP"}
 
 
 def cpu_model() -> str:
@@ -52,7 +86,8 @@ def latency(args) -> dict:
     """Wall time of `planner.action` with the time budget only (no trial cap)."""
     model = PROBLEMS[args.latency_problem][1]()
     planner = solve(DespotConfig(K=args.K, D=args.D, time_budget=args.latency_budget,
-                                 random_state=args.seed, default_policy=args.default_policy),
+                                 random_state=args.seed, default_policy=args.default_policy,
+                                 threads=args.threads),
                     model)
     rng = np.random.default_rng(args.seed)
     belief = ParticleBelief(model, num_particles=args.K, seed=args.seed)
@@ -79,7 +114,8 @@ def returns(key: str, args) -> dict:
     model = make()
     planner = solve(DespotConfig(K=args.K, D=args.D, lambda_=args.lambda_,
                                  time_budget=args.time_budget, random_state=args.seed,
-                                 default_policy=args.default_policy), model)
+                                 default_policy=args.default_policy, threads=args.threads),
+                    model)
     records = []
     last = args.first_episode + args.episodes
     for ep in range(args.first_episode, last):
@@ -114,6 +150,113 @@ def summarize(records: list[dict]) -> dict:
                 trials_per_s=sum(x["trials"] for x in records) / secs if secs > 0 else float("nan"),
                 max_decision_s=max(x["max_decision_s"] for x in records),
                 wall_s=sum(x["wall_s"] for x in records))
+
+
+def find_binary(root: str, name: str) -> str:
+    """The path of the reference's executable ``name`` below ``root``."""
+    for d, _, files in os.walk(root):
+        if name in files and os.access(os.path.join(d, name), os.X_OK):
+            return os.path.join(d, name)
+    raise SystemExit(f"--reference: no executable {name} below {root}")
+
+
+REF_TRIALS = re.compile(r"Trials: no\. / max length = (\d+) / \d+")
+REF_CPU = re.compile(r"Time \(CPU s\): path / expansion / backup / total = \S+ / \S+ / \S+ / (\S+)")
+REF_WALL = re.compile(r"Time spent in \S*Search\(\): (\S+)")
+REF_RETURN = re.compile(r"Total discounted reward = (\S+)")
+
+
+def reference_episode(binary: str, key: str, args, seed: int) -> dict:
+    """One episode of the reference: its return and, per step, trials, CPU s, wall s."""
+    _, extra = REFERENCE[key]
+    _, lower, upper = BOUNDS[args.bounds][key]
+    cmd = [binary, *extra, "--runs", "1", "-r", str(seed), "-t", str(args.time_budget),
+           "-n", str(args.K), "-d", str(args.D), "-s", str(args.max_steps),
+           "-p", str(args.lambda_), "-l", lower, "-u", upper, "-v", "3"]
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True,
+                         timeout=60 + 10 * args.max_steps * args.time_budget)
+    text = out.stdout + out.stderr
+    trials = [int(x) for x in REF_TRIALS.findall(text)]
+    cpu = [float(x) for x in REF_CPU.findall(text)]
+    wall = [float(x) for x in REF_WALL.findall(text)]
+    ret = REF_RETURN.findall(text)
+    if not ret or len(trials) != len(cpu):
+        raise SystemExit(f"could not read the reference's output of {' '.join(cmd)}:\n"
+                         + text[-2000:])
+    return dict(discounted_return=float(ret[-1]), steps=len(trials), trials=sum(trials),
+                cpu_s=sum(cpu), search_s=sum(wall), wall_s=time.perf_counter() - t0)
+
+
+def side_by_side(key: str, args) -> dict:
+    """Episodes of ours and of the reference, alternately, with the same settings."""
+    name, make = PROBLEMS[key]
+    model = make()
+    ours_policy = BOUNDS[args.bounds][key][0]
+    planner = solve(DespotConfig(K=args.K, D=args.D, lambda_=args.lambda_,
+                                 epsilon_0=1e-6,  # the reference stops at a gap of 1e-6
+                                 time_budget=args.time_budget, random_state=args.seed,
+                                 default_policy=ours_policy, threads=args.threads), model)
+    binary = find_binary(args.reference, REFERENCE[key][0])
+    records = {"ours": [], "reference": []}
+    for ep in range(args.first_episode, args.first_episode + args.episodes):
+        seed = args.seed * 100003 + ep
+        c0, t0 = time.process_time(), time.perf_counter()
+        e = run_episode(planner, max_steps=args.max_steps, num_particles=args.K,
+                        random_state=seed)
+        ours = dict(discounted_return=float(e.discounted_return), steps=len(e.actions),
+                    trials=int(sum(s.trials for s in e.search)),
+                    cpu_s=time.process_time() - c0,
+                    search_s=float(sum(s.time_s for s in e.search)),
+                    wall_s=time.perf_counter() - t0)
+        ref = reference_episode(binary, key, args, seed % (1 << 31))
+        for side, rec in (("ours", ours), ("reference", ref)):
+            rec.update(problem=name, side=side, episode=ep, bounds=args.bounds,
+                       threads=args.threads if side == "ours" else 1, K=args.K, D=args.D,
+                       lambda_=args.lambda_, time_budget=args.time_budget)
+            records[side].append(rec)
+            if args.log:
+                with open(args.log, "a") as f:
+                    f.write(json.dumps(rec) + "\n")
+        print(f"  {name} episode {ep + 1}: ours {ours['discounted_return']:.2f} "
+              f"({ours['trials'] / max(ours['cpu_s'], 1e-9):.0f} trials/CPU s), reference "
+              f"{ref['discounted_return']:.2f} ({ref['trials'] / max(ref['cpu_s'], 1e-9):.0f})",
+              file=sys.stderr, flush=True)
+    return {side: speed_summary(recs) for side, recs in records.items()}
+
+
+def speed_summary(records: list[dict]) -> dict:
+    r = np.array([x["discounted_return"] for x in records])
+    steps = sum(x["steps"] for x in records)
+    trials = sum(x["trials"] for x in records)
+    return dict(episodes=len(r), mean=float(r.mean()),
+                se=float(r.std(ddof=1) / np.sqrt(len(r))) if len(r) > 1 else float("nan"),
+                steps=steps, trials_per_step=trials / max(steps, 1),
+                per_cpu_s=trials / sum(x["cpu_s"] for x in records),
+                per_wall_s=trials / sum(x["search_s"] for x in records))
+
+
+def side_by_side_table(args, keys: list[str]) -> list[str]:
+    lines = [f"Side by side with the reference C++ DESPOT, {args.time_budget} s a step (ours: "
+             f"wall clock, {args.threads} search thread(s); reference: CPU time, one thread), "
+             f"K = {args.K}, D = {args.D}, lambda = {args.lambda_}, at most {args.max_steps} "
+             f"steps, {args.bounds} bounds, episodes interleaved:", "",
+             "| problem | default policy | episodes | return, ours | return, reference |"
+             " trials a step, ours | reference | trials per CPU s, ours | reference | ratio |"
+             " trials per wall s of search, ours | reference |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for k in keys:
+        r = side_by_side(k, args)
+        o, f = r["ours"], r["reference"]
+        dp = BOUNDS[args.bounds][k]
+        pol = f"{BOUND_NAMES.get(dp[0], dp[0])} / {dp[1]}"
+        lines.append(
+            f"| {PROBLEMS[k][0]} | {pol} | {o['episodes']} | {o['mean']:.2f} ± {o['se']:.2f} | "
+            f"{f['mean']:.2f} ± {f['se']:.2f} | {o['trials_per_step']:.0f} | "
+            f"{f['trials_per_step']:.0f} | {o['per_cpu_s']:.0f} | {f['per_cpu_s']:.0f} | "
+            f"{o['per_cpu_s'] / f['per_cpu_s']:.2f} | {o['per_wall_s']:.0f} | "
+            f"{f['per_wall_s']:.0f} |")
+    return lines + [""]
 
 
 def load_logs(paths: list[str]) -> dict[str, list[dict]]:
@@ -152,6 +295,12 @@ def main(argv=None) -> int:
     p.add_argument("--from-logs", nargs="+", default=None, metavar="LOG",
                    help="run nothing: summarise per-episode JSONL logs into the returns table")
     p.add_argument("--out", default=None, help="also write the markdown section here")
+    p.add_argument("--reference", default=None, metavar="DIR",
+                   help="a folder where the reference C++ DESPOT was built: run it beside "
+                        "ours, episode by episode, on rs78, rs1111 and tag")
+    p.add_argument("--bounds", default="matched", choices=sorted(BOUNDS),
+                   help="with --reference: the same bounds for both, or each one's own")
+    p.add_argument("--threads", type=int, default=1, help="our search threads (0: one per core)")
     args = p.parse_args(argv)
 
     lines = ["## planning (R-DESPOT)", "",
@@ -167,6 +316,16 @@ def main(argv=None) -> int:
                   f"{lat['margin_max'] * 1e3:.1f} ms; {lat['trials']:.0f} trials "
                   f"per decision on average (p99 {lat['trials_p99']:.0f}).", ""]
     keys = [k for k in args.problems.split(",") if k]
+    if args.reference:
+        bad = [k for k in keys if k not in REFERENCE]
+        if bad:
+            p.error(f"--reference compares {','.join(REFERENCE)} only, not {','.join(bad)}")
+        lines += side_by_side_table(args, keys)
+        text = "\n".join(lines)
+        print(text)
+        if args.out:
+            atomic_write_text(args.out, text + "\n")
+        return 0
     logged = load_logs(args.from_logs) if args.from_logs else None
     if logged is not None:
         keys = [k for k in PROBLEMS if PROBLEMS[k][0] in logged]
@@ -186,9 +345,10 @@ def main(argv=None) -> int:
                   "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for k in keys:
             r = summarize(logged[PROBLEMS[k][0]]) if logged else returns(k, args)
-            pub = PUBLISHED[r["problem"]]
+            pub = PUBLISHED.get(r["problem"])
+            pub_text = f"{pub[0]:.2f} ± {pub[1]:.2f}" if pub else "-"
             lines.append(f"| {r['problem']} | {r['episodes']} | {r['mean']:.2f} ± {r['se']:.2f}"
-                         f" | {pub[0]:.2f} ± {pub[1]:.2f} | {r['trials_per_s']:.0f} |"
+                         f" | {pub_text} | {r['trials_per_s']:.0f} |"
                          f" {r['steps']} | {r['max_decision_s']:.3f} | {r['wall_s']:.0f} |")
         lines.append("")
     text = "\n".join(lines)

@@ -891,7 +891,7 @@ pub struct PyDespot {
 #[pymethods]
 impl PyDespot {
     #[new]
-    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed, time_margin=None))]
+    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed, time_margin=None, threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -907,6 +907,7 @@ impl PyDespot {
         default_policy: &Bound<'_, PyAny>,
         seed: &Bound<'_, PyAny>,
         time_margin: Option<&Bound<'_, PyAny>>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = Kind::Config;
         let m = args::pomdp("model", model)?;
@@ -922,6 +923,7 @@ impl PyDespot {
             upper_bound: parse_bound("upper_bound", upper_bound, false, m.as_ref())?,
             default_policy: parse_bound("default_policy", default_policy, true, m.as_ref())?,
             seed: args::seed("seed", seed)?,
+            threads: args::opt_size("threads", threads, cfg)?.unwrap_or(1),
         };
         let inner = py.allow_threads(|| Despot::new(m, config, &interrupted));
         Ok(PyDespot {

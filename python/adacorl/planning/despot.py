@@ -71,6 +71,10 @@ class DespotConfig:
         is then a table lookup, not a rollout.
     random_state : None, int or numpy Generator
         Seeds the planner's generator (scenarios and their random streams).
+    threads : int
+        Search threads (1; 0: one per core). With more than one, that many trials run at
+        once and their expansions are simulated in parallel: the same ``random_state``,
+        ``max_trials`` and ``threads`` give the same decisions (see docs/planning.md).
     """
 
     K: int = 500
@@ -84,6 +88,7 @@ class DespotConfig:
     upper_bound: Union[str, float, np.ndarray] = "mdp"
     default_policy: Union[str, int, np.ndarray] = "mode_mdp"
     random_state: object = 0
+    threads: int = 1
 
     def validated(self) -> dict:
         """Check every option; returns the keyword arguments of the Rust planner."""
@@ -113,7 +118,8 @@ class DespotConfig:
         return dict(k=k, depth=d, lambda_=lam, epsilon_0=eps, xi=xi, time_budget=budget,
                     max_trials=trials, upper_bound=_upper_bound(self.upper_bound),
                     default_policy=_default_policy(self.default_policy),
-                    seed=seed_of(self.random_state), time_margin=margin)
+                    seed=seed_of(self.random_state), time_margin=margin,
+                    threads=positive_int("threads", self.threads, minimum=0))
 
 
 def _table(name: str, value, dtype) -> Optional[np.ndarray]:

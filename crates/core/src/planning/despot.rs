@@ -16,10 +16,10 @@ use super::pomdp::{
     check_action, check_obs, GroupPolicy, GroupRollout, GroupValue, Obs, Pomdp, State,
 };
 use super::tree::{Particle, QNode, QNodeId, Tree, VNode, VNodeId};
+use super::workers::with_team;
 use crate::error::{CoreError, Result};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_pcg::Pcg64;
-use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -48,6 +48,10 @@ pub struct DespotConfig {
     pub upper_bound: BoundSpec,
     pub default_policy: BoundSpec,
     pub seed: u64,
+    /// Search threads; 0: one per core. With more than one, that many trials run at once
+    /// (their expansions in parallel, see `run_parallel`): the same seed, trial cap and
+    /// thread count give the same decisions.
+    pub threads: usize,
 }
 
 impl Default for DespotConfig {
@@ -64,6 +68,7 @@ impl Default for DespotConfig {
             upper_bound: BoundSpec::Mdp,
             default_policy: BoundSpec::Mdp,
             seed: 0,
+            threads: 1,
         }
     }
 }
@@ -81,6 +86,8 @@ fn short(x: f64) -> String {
 pub const MAX_DEPTH: usize = 1 << 16;
 /// The most random numbers a search draws, `K * (D + 1)`: 2^26 (512 MiB).
 pub const MAX_STREAM_NUMBERS: usize = 1 << 26;
+/// The most search threads.
+pub const MAX_THREADS: usize = 256;
 /// The longest time budget or margin, in seconds (about 11.6 days).
 pub const MAX_SECONDS: f64 = 1e6;
 
@@ -158,6 +165,15 @@ impl DespotConfig {
         if self.max_trials == Some(0) {
             return Err(CoreError::config("max_trials", "must be >= 1, got 0"));
         }
+        if self.threads > MAX_THREADS {
+            return Err(CoreError::config(
+                "threads",
+                format!(
+                    "must lie in 0..={MAX_THREADS} (0: one per core), got {}",
+                    self.threads
+                ),
+            ));
+        }
         Ok(())
     }
 }
@@ -196,6 +212,8 @@ pub struct Despot {
     pending: Option<(Tree, VNodeId, QNodeId, SearchStats)>,
     /// Overruns past the search's own deadline of the last clock-ended decisions.
     overruns: std::collections::VecDeque<f64>,
+    /// `config.threads` with 0 resolved to the number of cores.
+    threads: usize,
 }
 
 /// Decisions remembered by the adaptive time margin.
@@ -211,8 +229,9 @@ pub fn margin_rank(n: usize) -> usize {
     ((n + 1) / 256).max(1)
 }
 
-/// Below this many scenarios a node is expanded on one thread (rayon's overhead wins).
-const PARALLEL_MIN_PARTICLES: usize = 64;
+/// Up to this many distinct observations an expansion groups its scenarios by scanning for
+/// each; beyond, by a stable sort.
+const MAX_BUCKETS: usize = 8;
 
 /// The outcome of simulating one action from a node, before it enters the tree.
 struct Expansion {
@@ -233,7 +252,10 @@ struct Scratch {
 /// Check the clock every this many rollout depths (a clock read costs ~25 ns).
 const CLOCK_EVERY: usize = 4;
 
-struct Search<'a> {
+/// What a search reads and never changes: the model, the options, the bounds and the
+/// scenarios' random numbers. Expansions are pure functions of it and a node's scenarios,
+/// so the threads of a parallel search share it.
+struct Ctx<'a> {
     model: &'a dyn Pomdp,
     cfg: &'a DespotConfig,
     upper: &'a UpperBound,
@@ -242,6 +264,12 @@ struct Search<'a> {
     streams: Vec<f64>,
     discount_pow: Vec<f64>,
     inv_k: f64,
+}
+
+struct Search<'a> {
+    ctx: &'a Ctx<'a>,
+    /// Search threads; above 1, that many trials run at once (see `run_parallel`).
+    threads: usize,
     tree: Tree,
     root_action: Option<usize>,
     stats: SearchStats,
@@ -256,7 +284,7 @@ fn past(cut: Option<Instant>) -> bool {
     cut.is_some_and(|d| Instant::now() >= d)
 }
 
-impl<'a> Search<'a> {
+impl<'a> Ctx<'a> {
     #[inline]
     fn u(&self, scenario: u32, depth: usize) -> f64 {
         self.streams[depth.min(self.cfg.depth) * self.cfg.k + scenario as usize]
@@ -429,6 +457,76 @@ impl<'a> Search<'a> {
         Some((l0, u0))
     }
 
+    /// One action of an expansion: the weighted reward and, per observation, the child's
+    /// scenarios and `(l_0, u_0)`; `None` past `cut`.
+    fn simulate(
+        &self,
+        particles: &[Particle],
+        a: usize,
+        depth: usize,
+        cut: Option<Instant>,
+    ) -> Option<Expansion> {
+        let mut reward = 0.0;
+        let mut next: Vec<(Obs, Particle)> = Vec::with_capacity(particles.len());
+        // The distinct observations with their counts (a step yields one to a few), until
+        // there are more than MAX_BUCKETS.
+        let mut seen: Vec<(Obs, usize)> = Vec::new();
+        let mut many = false;
+        for p in particles {
+            let st = self.model.step(p.state, a, self.u(p.scenario, depth));
+            reward += st.reward;
+            if !st.terminal {
+                if !many {
+                    if let Some(x) = seen.iter_mut().find(|x| x.0 == st.obs) {
+                        x.1 += 1;
+                    } else if seen.len() == MAX_BUCKETS {
+                        many = true;
+                    } else {
+                        seen.push((st.obs, 1));
+                    }
+                }
+                next.push((
+                    st.obs,
+                    Particle {
+                        scenario: p.scenario,
+                        state: st.next,
+                    },
+                ));
+            }
+        }
+        // Children in increasing observation order, each group in the scenarios' order (so
+        // its steps read the streams in order): a pass per observation, or a stable sort.
+        let mut scratch = Scratch::default();
+        let mut children = Vec::new();
+        if !many {
+            seen.sort_unstable_by_key(|x| x.0);
+            for &(o, count) in &seen {
+                let mut group = Vec::with_capacity(count);
+                group.extend(next.iter().filter(|x| x.0 == o).map(|x| x.1));
+                let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
+                children.push((o, group, l0, u0));
+            }
+        } else {
+            next.sort_by_key(|x| x.0);
+            let mut i = 0;
+            while i < next.len() {
+                let o = next[i].0;
+                let j = i + next[i..].partition_point(|x| x.0 == o);
+                let group: Vec<Particle> = next[i..j].iter().map(|x| x.1).collect();
+                let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
+                children.push((o, group, l0, u0));
+                i = j;
+            }
+        }
+        Some(Expansion {
+            action: a,
+            reward: reward * self.discount_pow[depth] * self.inv_k,
+            children,
+        })
+    }
+}
+
+impl<'a> Search<'a> {
     fn new_vnode(
         &mut self,
         parent: Option<QNodeId>,
@@ -437,6 +535,7 @@ impl<'a> Search<'a> {
         particles: Vec<Particle>,
     ) -> VNodeId {
         let (l0, u0) = self
+            .ctx
             .evaluate(&particles, depth as usize, &mut Scratch::default(), None)
             .expect("no deadline");
         self.insert_vnode(parent, obs, depth, particles, l0, u0)
@@ -466,51 +565,7 @@ impl<'a> Search<'a> {
             upper: u0.max(l0),
             mu: l0,
             children: Vec::new(),
-            is_default: depth as usize >= self.cfg.depth,
-        })
-    }
-
-    /// One action of an expansion: the weighted reward and, per observation, the child's
-    /// scenarios and `(l_0, u_0)`; `None` past `cut`.
-    fn simulate(
-        &self,
-        particles: &[Particle],
-        a: usize,
-        depth: usize,
-        cut: Option<Instant>,
-    ) -> Option<Expansion> {
-        let mut reward = 0.0;
-        let mut next: Vec<(Obs, Particle)> = Vec::with_capacity(particles.len());
-        for p in particles {
-            let st = self.model.step(p.state, a, self.u(p.scenario, depth));
-            reward += st.reward;
-            if !st.terminal {
-                next.push((
-                    st.obs,
-                    Particle {
-                        scenario: p.scenario,
-                        state: st.next,
-                    },
-                ));
-            }
-        }
-        // Stable: a group keeps the scenarios' order, so its steps read the streams in order.
-        next.sort_by_key(|x| x.0);
-        let mut scratch = Scratch::default();
-        let mut children = Vec::new();
-        let mut i = 0;
-        while i < next.len() {
-            let o = next[i].0;
-            let j = i + next[i..].partition_point(|x| x.0 == o);
-            let group: Vec<Particle> = next[i..j].iter().map(|x| x.1).collect();
-            let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
-            children.push((o, group, l0, u0));
-            i = j;
-        }
-        Some(Expansion {
-            action: a,
-            reward: reward * self.discount_pow[depth] * self.inv_k,
-            children,
+            is_default: depth as usize >= self.ctx.cfg.depth,
         })
     }
 
@@ -518,36 +573,37 @@ impl<'a> Search<'a> {
     /// false, leaving `b` a leaf, when the deadline passed during the rollouts; the root is
     /// always expanded in full so that a decision has one level of look-ahead.
     fn expand(&mut self, b: VNodeId) -> bool {
-        let depth = self.tree.v(b).depth as usize;
-        let is_root = self.tree.v(b).parent.is_none();
+        let (actions, depth, cut) = self.expansion_of(b);
+        let particles = std::mem::take(&mut self.tree.v_mut(b).particles);
+        let expansions: Option<Vec<Expansion>> = actions
+            .iter()
+            .map(|&a| self.ctx.simulate(&particles, a, depth, cut))
+            .collect();
+        self.tree.v_mut(b).particles = particles;
+        match expansions {
+            Some(e) => {
+                self.insert_expansions(b, e);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The actions an expansion of `b` simulates (the root's given action in interleaved
+    /// mode), its depth and its deadline (none at the root).
+    fn expansion_of(&self, b: VNodeId) -> (Vec<usize>, usize, Option<Instant>) {
+        let v = self.tree.v(b);
+        let is_root = v.parent.is_none();
         let actions: Vec<usize> = match (self.root_action, is_root) {
             (Some(a), true) => vec![a],
-            _ => (0..self.model.num_actions()).collect(),
+            _ => (0..self.ctx.model.num_actions()).collect(),
         };
         let cut = if is_root { None } else { self.deadline };
-        let particles = std::mem::take(&mut self.tree.v_mut(b).particles);
-        // Simulations and rollouts in parallel (ordered collect: deterministic), tree
-        // insertion sequential.
-        let this = &*self;
-        // One thread: stay on this one (a pool hand-off per expansion costs two wake-ups,
-        // each a scheduler delay on a busy machine).
-        let parallel =
-            particles.len() >= PARALLEL_MIN_PARTICLES && rayon::current_num_threads() > 1;
-        let expansions: Option<Vec<Expansion>> = if parallel {
-            actions
-                .par_iter()
-                .map(|&a| this.simulate(&particles, a, depth, cut))
-                .collect()
-        } else {
-            actions
-                .iter()
-                .map(|&a| this.simulate(&particles, a, depth, cut))
-                .collect()
-        };
-        self.tree.v_mut(b).particles = particles;
-        let Some(expansions) = expansions else {
-            return false;
-        };
+        (actions, v.depth as usize, cut)
+    }
+
+    fn insert_expansions(&mut self, b: VNodeId, expansions: Vec<Expansion>) {
+        let depth = self.tree.v(b).depth;
         for e in expansions {
             let q = self.tree.add_q(QNode {
                 parent: b,
@@ -559,23 +615,22 @@ impl<'a> Search<'a> {
                 mu: 0.0,
             });
             for (o, group, l0, u0) in e.children {
-                let c = self.insert_vnode(Some(q), o, depth as u32 + 1, group, l0, u0);
+                let c = self.insert_vnode(Some(q), o, depth + 1, group, l0, u0);
                 self.tree.q_mut(q).children.push(c);
             }
-            self.tree.refresh_q(q, self.cfg.lambda);
+            self.tree.refresh_q(q, self.ctx.cfg.lambda);
             self.tree.v_mut(b).children.push(q);
         }
         self.tree.refresh_v(b);
-        true
     }
 
     fn weight(&self, b: VNodeId) -> f64 {
-        self.tree.v(b).particles.len() as f64 * self.inv_k
+        self.tree.v(b).particles.len() as f64 * self.ctx.inv_k
     }
 
     fn excess(&self, b: VNodeId, root_gap: f64) -> f64 {
         let v = self.tree.v(b);
-        (v.upper - v.lower) - self.cfg.xi * self.weight(b) * root_gap
+        (v.upper - v.lower) - self.ctx.cfg.xi * self.weight(b) * root_gap
     }
 
     fn make_default(&mut self, b: VNodeId) {
@@ -595,7 +650,7 @@ impl<'a> Search<'a> {
         loop {
             let v = self.tree.v(y);
             let n = (depth_b - v.depth + 1) as f64;
-            if v.upper - v.default_value <= self.cfg.lambda * n && self.cfg.lambda > 0.0 {
+            if v.upper - v.default_value <= self.ctx.cfg.lambda * n && self.ctx.cfg.lambda > 0.0 {
                 self.make_default(b);
                 return true;
             }
@@ -611,7 +666,7 @@ impl<'a> Search<'a> {
             self.tree.refresh_v(b);
             match self.tree.v(b).parent {
                 Some(q) => {
-                    self.tree.refresh_q(q, self.cfg.lambda);
+                    self.tree.refresh_q(q, self.ctx.cfg.lambda);
                     b = self.tree.q(q).parent;
                 }
                 None => return,
@@ -627,7 +682,7 @@ impl<'a> Search<'a> {
                 r.upper - r.lower
             };
             let v = self.tree.v(b);
-            if v.depth as usize >= self.cfg.depth {
+            if v.depth as usize >= self.ctx.cfg.depth {
                 self.make_default(b);
                 break;
             }
@@ -670,12 +725,22 @@ impl<'a> Search<'a> {
     }
 
     fn run(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
+        if self.threads > 1 {
+            self.run_parallel(root, interrupt)?;
+            self.close(root);
+            return Ok(());
+        }
         loop {
             let r = self.tree.v(root);
-            if r.upper - r.lower <= self.cfg.epsilon_0 || r.is_default {
+            if r.upper - r.lower <= self.ctx.cfg.epsilon_0 || r.is_default {
                 break;
             }
-            if self.cfg.max_trials.is_some_and(|m| self.stats.trials >= m) {
+            if self
+                .ctx
+                .cfg
+                .max_trials
+                .is_some_and(|m| self.stats.trials >= m)
+            {
                 break;
             }
             if past(self.deadline) {
@@ -688,13 +753,239 @@ impl<'a> Search<'a> {
             self.trial(root);
             self.stats.trials += 1;
         }
+        self.close(root);
+        Ok(())
+    }
+
+    /// The root's statistics at the end of a search.
+    fn close(&mut self, root: VNodeId) {
         let r = self.tree.v(root);
         self.stats.root_upper = r.upper;
         self.stats.root_lower = r.lower;
         self.stats.gap = r.upper - r.lower;
         self.stats.num_vnodes = self.tree.vnodes.len();
-        Ok(())
     }
+
+    /// Whether a new trial may start (the checks `run` makes before each trial); sets
+    /// `hit_deadline` when the clock says no.
+    fn may_start(&mut self, root: VNodeId, started: u64) -> bool {
+        let r = self.tree.v(root);
+        if r.upper - r.lower <= self.ctx.cfg.epsilon_0 || r.is_default {
+            return false;
+        }
+        if self.ctx.cfg.max_trials.is_some_and(|m| started >= m) {
+            return false;
+        }
+        if past(self.deadline) {
+            self.hit_deadline = true;
+            return false;
+        }
+        true
+    }
+
+    /// One trial's way down from `b`, as [`Search::trial`] takes it, until it must expand a
+    /// node, wait or end. `expanded`: `b` was just expanded for this trial (its checks were
+    /// made before). A child another trial of this round is expanding is passed over for
+    /// the best unclaimed child with positive excess, under the actions in decreasing upper
+    /// bound (a virtual loss); with none, the trial waits a round.
+    fn advance(
+        &mut self,
+        root: VNodeId,
+        mut b: VNodeId,
+        mut expanded: bool,
+        claimed: &[VNodeId],
+    ) -> Next {
+        loop {
+            let root_gap = {
+                let r = self.tree.v(root);
+                r.upper - r.lower
+            };
+            if !expanded {
+                let v = self.tree.v(b);
+                if v.depth as usize >= self.ctx.cfg.depth {
+                    self.make_default(b);
+                    return Next::End(b);
+                }
+                if v.is_default || (b != root && self.excess(b, root_gap) <= 0.0) || self.prune(b) {
+                    return Next::End(b);
+                }
+                if b != root && past(self.deadline) {
+                    return Next::End(b);
+                }
+                if self.tree.v(b).children.is_empty() {
+                    return if claimed.contains(&b) {
+                        Next::Wait(b)
+                    } else {
+                        Next::Expand(b)
+                    };
+                }
+            }
+            expanded = false;
+            let Some(q) = self.best_q(b, |q| q.upper) else {
+                return Next::End(b);
+            };
+            let next = self.tree.q(q).children.iter().copied().max_by(|&x, &y| {
+                self.excess(x, root_gap)
+                    .total_cmp(&self.excess(y, root_gap))
+            });
+            match next {
+                None => return Next::End(b),
+                Some(c) if !claimed.contains(&c) => b = c,
+                Some(_) => match self.unclaimed_child(b, root_gap, claimed) {
+                    Some(c) => b = c,
+                    None => return Next::Wait(b),
+                },
+            }
+        }
+    }
+
+    /// The child of `b` with the largest positive excess that no trial of this round is
+    /// expanding, under the first action (in decreasing upper bound) that has one.
+    fn unclaimed_child(&self, b: VNodeId, root_gap: f64, claimed: &[VNodeId]) -> Option<VNodeId> {
+        let mut qs: Vec<QNodeId> = self.tree.v(b).children.clone();
+        qs.sort_by(|&x, &y| self.tree.q(y).upper.total_cmp(&self.tree.q(x).upper));
+        qs.into_iter().find_map(|q| {
+            self.tree
+                .q(q)
+                .children
+                .iter()
+                .copied()
+                .filter(|c| !claimed.contains(c))
+                .map(|c| (c, self.excess(c, root_gap)))
+                .filter(|x| x.1 > 0.0)
+                .max_by(|x, y| x.1.total_cmp(&y.1))
+                .map(|x| x.0)
+        })
+    }
+
+    /// End the trial at `b`: back up its path and count it.
+    fn end_trial(&mut self, b: VNodeId) {
+        self.backup(b);
+        self.stats.trials += 1;
+    }
+
+    /// Parallel R-DESPOT: `threads` trials in flight, advanced in rounds. In a round every
+    /// trial goes down the tree, in a fixed order, to the node it must expand next (a node
+    /// another trial claimed this round is passed over, see [`Search::advance`]); then every
+    /// action of every claimed node is simulated on the team of threads (the expensive
+    /// part: steps, rollouts, bounds); then the expansions enter the tree in that order and
+    /// the trials go on. Trials start and end as in [`Search::run`]. Which thread simulates
+    /// what never changes a result, so the same seed, trial cap and thread count give the
+    /// same tree.
+    fn run_parallel(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
+        let ctx = self.ctx;
+        let work = |j: &Job| ctx.simulate(&j.particles, j.action, j.depth, j.cut);
+        with_team(self.threads - 1, &work, |team| {
+            let mut slots: Vec<Option<(VNodeId, bool)>> = vec![None; self.threads];
+            let mut started = 0u64;
+            let mut round = 0u64;
+            loop {
+                if round % 32 == 31 && interrupt() {
+                    return Err(CoreError::Interrupted);
+                }
+                round += 1;
+                let mut claimed: Vec<VNodeId> = Vec::new();
+                let mut owners: Vec<usize> = Vec::new();
+                for (i, slot) in slots.iter_mut().enumerate() {
+                    loop {
+                        let (b, expanded) = match *slot {
+                            Some(x) => x,
+                            None if self.may_start(root, started) => {
+                                started += 1;
+                                (root, false)
+                            }
+                            None => break,
+                        };
+                        match self.advance(root, b, expanded, &claimed) {
+                            Next::Expand(c) => {
+                                claimed.push(c);
+                                owners.push(i);
+                                *slot = Some((c, false));
+                                break;
+                            }
+                            Next::Wait(c) => {
+                                *slot = Some((c, false));
+                                break;
+                            }
+                            Next::End(c) => {
+                                self.end_trial(c);
+                                *slot = None;
+                            }
+                        }
+                    }
+                }
+                if claimed.is_empty() {
+                    // Nothing to expand: the in-flight trials (none can wait on no claim) end.
+                    for slot in slots.iter_mut() {
+                        if let Some((b, _)) = slot.take() {
+                            self.end_trial(b);
+                        }
+                    }
+                    return Ok(());
+                }
+                let mut jobs = Vec::new();
+                for (n, &b) in claimed.iter().enumerate() {
+                    let (actions, depth, cut) = self.expansion_of(b);
+                    let particles = Arc::new(std::mem::take(&mut self.tree.v_mut(b).particles));
+                    jobs.extend(actions.into_iter().map(|action| Job {
+                        claim: n,
+                        action,
+                        depth,
+                        cut,
+                        particles: particles.clone(),
+                    }));
+                }
+                let results = team.run(jobs);
+                let mut per_claim: Vec<Option<Vec<Expansion>>> =
+                    claimed.iter().map(|_| Some(Vec::new())).collect();
+                let mut returned: Vec<Option<Arc<Vec<Particle>>>> = vec![None; claimed.len()];
+                for (job, r) in results {
+                    returned[job.claim].get_or_insert(job.particles);
+                    match (r, &mut per_claim[job.claim]) {
+                        (Some(e), Some(list)) => list.push(e),
+                        (_, entry) => *entry = None,
+                    }
+                }
+                for (n, &b) in claimed.iter().enumerate() {
+                    if let Some(p) = returned[n].take() {
+                        self.tree.v_mut(b).particles =
+                            Arc::try_unwrap(p).unwrap_or_else(|p| p.as_ref().clone());
+                    }
+                    let slot = &mut slots[owners[n]];
+                    match per_claim[n].take() {
+                        Some(e) => {
+                            self.insert_expansions(b, e);
+                            *slot = Some((b, true));
+                        }
+                        None => {
+                            // The deadline passed during this expansion: the trial ends.
+                            self.end_trial(b);
+                            *slot = None;
+                        }
+                    }
+                }
+            }
+        })
+    }
+}
+
+/// Where a trial of the parallel search stands after [`Search::advance`].
+enum Next {
+    /// It must expand this node next.
+    Expand(VNodeId),
+    /// It waits at this node for another trial's expansion.
+    Wait(VNodeId),
+    /// It ends at this node.
+    End(VNodeId),
+}
+
+/// One action of one claimed node, for the team of a parallel search.
+struct Job {
+    claim: usize,
+    action: usize,
+    depth: usize,
+    cut: Option<Instant>,
+    particles: Arc<Vec<Particle>>,
 }
 
 /// The action R-DESPOT takes at belief node `b`: the action child with the largest
@@ -744,6 +1035,7 @@ impl Despot {
             interrupt,
         )?;
         let rng = Pcg64::seed_from_u64(config.seed);
+        let config_threads = config.threads;
         Ok(Despot {
             model,
             config,
@@ -753,6 +1045,10 @@ impl Despot {
             last: None,
             pending: None,
             overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
+            threads: match config_threads {
+                0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+                n => n,
+            },
         })
     }
 
@@ -847,7 +1143,7 @@ impl Despot {
         }
         let g = model.discount();
         let discount_pow = (0..=width).map(|d| g.powi(d as i32)).collect();
-        let mut s = Search {
+        let ctx = Ctx {
             model,
             cfg,
             upper: &self.upper,
@@ -855,6 +1151,10 @@ impl Despot {
             streams,
             discount_pow,
             inv_k: 1.0 / cfg.k as f64,
+        };
+        let mut s = Search {
+            ctx: &ctx,
+            threads: self.threads,
             tree: Tree::default(),
             root_action,
             stats: SearchStats {
@@ -959,17 +1259,23 @@ mod tests {
     #[test]
     fn tiger_listens_first_and_opens_when_confident() {
         let model: Arc<dyn Pomdp> = Arc::new(Tiger::default());
-        let mut p = Despot::new(model.clone(), cfg(300, 1), &|| false).unwrap();
-        let mut rng = Pcg64::seed_from_u64(3);
-        let mut b = ExactBelief::initial(model.as_ref(), &mut rng).unwrap();
-        assert_eq!(p.plan(&b, &|| false).unwrap(), 0);
-        for _ in 0..3 {
-            b.update(model.as_ref(), 0, 1, &mut rng).unwrap();
+        for threads in [1, 2] {
+            let config = DespotConfig {
+                threads,
+                ..cfg(300, 1)
+            };
+            let mut p = Despot::new(model.clone(), config, &|| false).unwrap();
+            let mut rng = Pcg64::seed_from_u64(3);
+            let mut b = ExactBelief::initial(model.as_ref(), &mut rng).unwrap();
+            assert_eq!(p.plan(&b, &|| false).unwrap(), 0);
+            for _ in 0..3 {
+                b.update(model.as_ref(), 0, 1, &mut rng).unwrap();
+            }
+            // After three "hear right" the tiger is right with prob ~0.995: open left.
+            assert_eq!(p.plan(&b, &|| false).unwrap(), 1);
+            let st = p.last_stats().unwrap();
+            assert!(st.trials > 0 && st.root_upper >= st.root_lower);
         }
-        // After three "hear right" the tiger is right with prob ~0.995: open left.
-        assert_eq!(p.plan(&b, &|| false).unwrap(), 1);
-        let st = p.last_stats().unwrap();
-        assert!(st.trials > 0 && st.root_upper >= st.root_lower);
     }
 
     #[test]
@@ -999,8 +1305,14 @@ mod tests {
             time_budget: Some(-1.0),
             ..Default::default()
         };
-        let err = Despot::new(model, bad, &|| false).err().unwrap();
+        let err = Despot::new(model.clone(), bad, &|| false).err().unwrap();
         assert!(matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "time_budget"));
+        let bad = DespotConfig {
+            threads: MAX_THREADS + 1,
+            ..Default::default()
+        };
+        let err = Despot::new(model, bad, &|| false).err().unwrap();
+        assert!(matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "threads"));
     }
 
     #[test]
@@ -1289,7 +1601,7 @@ mod tests {
         };
         let (upper, default) = resolve(model, &BoundSpec::Constant(0.0), dp, &|| false).unwrap();
         let mut rng = Pcg64::seed_from_u64(seed);
-        let s = Search {
+        let s = Ctx {
             model,
             cfg: &cfg,
             upper: &upper,
@@ -1297,11 +1609,6 @@ mod tests {
             streams: (0..64 * 31).map(|_| rng.gen::<f64>()).collect(),
             discount_pow: (0..=32).map(|d| model.discount().powi(d)).collect(),
             inv_k: 1.0 / 64.0,
-            tree: Tree::default(),
-            root_action: None,
-            stats: SearchStats::default(),
-            deadline: None,
-            hit_deadline: false,
         };
         s.rollout(group, depth, &mut Scratch::default(), None)
             .unwrap()
@@ -1359,6 +1666,49 @@ mod tests {
                     "{} {dp:?} depth {depth} n {n}: {fast} vs {slow}",
                     model.name()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_search_is_reproducible_and_keeps_the_bounds_ordered() {
+        use crate::planning::problems::{RockSample, Tag};
+        let models: Vec<Arc<dyn Pomdp>> = vec![
+            Arc::new(Tiger::default()),
+            Arc::new(RockSample::new(7, 8).unwrap()),
+            Arc::new(Tag::default()),
+        ];
+        for model in models {
+            for threads in [2, 3] {
+                let config = DespotConfig {
+                    k: 100,
+                    depth: 40,
+                    time_budget: None,
+                    max_trials: Some(60),
+                    threads,
+                    seed: 3,
+                    ..Default::default()
+                };
+                let run = || {
+                    let mut p = Despot::new(model.clone(), config.clone(), &|| false).unwrap();
+                    let mut rng = Pcg64::seed_from_u64(4);
+                    (0..3)
+                        .map(|_| {
+                            let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+                            let a = p.plan(&b, &|| false).unwrap();
+                            let st = p.last_stats().unwrap().clone();
+                            assert!(st.root_lower <= st.root_upper + 1e-9, "{st:?}");
+                            assert!(st.trials <= 60 && st.trials > 0, "{st:?}");
+                            (
+                                a,
+                                st.num_vnodes,
+                                st.root_lower.to_bits(),
+                                st.root_upper.to_bits(),
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(run(), run(), "{} threads {threads}", model.name());
             }
         }
     }

@@ -11,6 +11,7 @@ pub mod problems;
 pub mod tabular;
 pub mod tree;
 pub mod value_iteration;
+pub mod workers;
 
 pub use belief::{Belief, BeliefFallback, ExactBelief, ModelTag, ParticleBelief, MAX_PARTICLES};
 pub use bounds::{BoundSpec, DefaultPolicy, UpperBound};
