@@ -236,3 +236,38 @@ def test_the_learner_reports_every_iteration_to_its_callback(files):
     assert [e for *_, e in seen] == pytest.approx(list(lr.elbo_))
     with pytest.raises(InvalidConfigError, match="callback"):
         AMMLearner(3, callback=5).fit(data, n_states=12, n_actions=5)
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    from adacorl._io import atomic_write_text
+
+    p = atomic_write_text(tmp_path / "x.txt", "hi")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask
+
+
+def test_index_arrays_refuse_what_they_cannot_hold_exactly():
+    from adacorl._validate import index_array
+    from adacorl.errors import InvalidDataError
+
+    for bad in ([True, False], [2.0**70], np.array([2**63], dtype=np.uint64), [0.5]):
+        with pytest.raises(InvalidDataError, match="idx"):
+            index_array("idx", bad, 10)
+    assert index_array("idx", [1.0, 2.0], 10).tolist() == [1, 2]
+
+
+def test_constraint_files_name_the_file_in_their_errors(tmp_path):
+    from adacorl.amm.constraints import ConstraintSet
+
+    bad = tmp_path / "rules.yaml"
+    bad.write_text("constraints: [{kind: ratio}")
+    with pytest.raises(InvalidConfigError, match="rules.yaml: not valid YAML"):
+        ConstraintSet.from_yaml(bad)
+    wrong = tmp_path / "rules.json"
+    wrong.write_text('{"constraints": 3}')
+    with pytest.raises(InvalidConfigError, match="rules.json: constraints: expected a list"):
+        ConstraintSet.from_json(wrong)

@@ -68,6 +68,12 @@ def check_output_file(path: Any, name: str = "path") -> Path:
     return p
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None], *,
                  name: str = "path") -> Path:
     """Call ``write(tmp_path)`` then rename the temporary file onto ``path``. A bad ``path``
@@ -84,6 +90,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], *,
     try:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
         os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is for the temporary name only
         write(tmp)
         os.replace(tmp, target)
         tmp = None

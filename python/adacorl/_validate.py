@@ -66,16 +66,25 @@ def index_array(name: str, value: Any, upper: int, *, allow_missing: bool = Fals
 
     With ``allow_missing`` the entry -1 (unknown) is also accepted.
     """
-    arr = np.asarray(value)
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise error(f"{name}: cannot be read as indices ({exc})") from None
     if arr.ndim != 1:
         raise error(f"{name}: expected a 1-D sequence of indices, got shape {arr.shape}")
+    if arr.size and arr.dtype == np.bool_:
+        raise error(f"{name}: expected integer indices, got booleans: {_show(arr)}")
     if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        # Whole-number floats are indices; beyond 2**62 a float is no longer exact.
         if np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(
             arr == np.round(arr)
-        ):
+        ) and np.all(np.abs(arr) < 2.0**62):
             arr = arr.astype(np.int64)
         else:
             raise error(f"{name}: expected integer indices, got dtype {arr.dtype}: {_show(arr)}")
+    if arr.size and arr.dtype == np.uint64 and int(arr.max()) > np.iinfo(np.int64).max:
+        i = int(np.argmax(arr > np.iinfo(np.int64).max))
+        raise error(f"{name}: entry {i} is {int(arr[i])}, far outside [0, {upper})")
     arr = arr.astype(np.int64, copy=False)
     low = -1 if allow_missing else 0
     bad = (arr < low) | (arr >= upper)

@@ -369,11 +369,12 @@ class ConstraintSet:
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "ConstraintSet":
-        text = _read_text(text_or_path)
+        text, where = _read_text(text_or_path)
         try:
-            return cls.from_dict(json.loads(text))
+            doc = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise InvalidConfigError(f"constraints: not valid JSON ({exc})") from None
+            raise InvalidConfigError(f"{where}: not valid JSON ({exc})") from None
+        return _from_doc(cls, doc, where)
 
     def to_yaml(self, path: str | Path | None = None) -> str:
         import yaml
@@ -387,11 +388,13 @@ class ConstraintSet:
     def from_yaml(cls, text_or_path: str | Path) -> "ConstraintSet":
         import yaml
 
-        text = _read_text(text_or_path)
+        text, where = _read_text(text_or_path)
         try:
-            return cls.from_dict(yaml.safe_load(text))
+            doc = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise InvalidConfigError(f"constraints: not valid YAML ({exc})") from None
+            raise InvalidConfigError(f"{where}: not valid YAML ({' '.join(str(exc).split())})"
+                                     ) from None
+        return _from_doc(cls, doc, where)
 
     # ------------------------------------------------------------------ validation
     def validate(self, n_latent: int, n_states: int, n_actions: int) -> None:
@@ -485,12 +488,29 @@ class ConstraintSet:
             )
 
 
-def _read_text(text_or_path: str | Path) -> str:
+def _from_doc(cls, doc: Any, where: str) -> "ConstraintSet":
+    """``cls.from_dict(doc)`` with errors prefixed by the file they came from."""
+    try:
+        return cls.from_dict(doc)
+    except InvalidConfigError as exc:
+        if where == "constraints":
+            raise
+        raise InvalidConfigError(f"{where}: {exc}") from None
+
+
+def _read_text(text_or_path: str | Path) -> tuple[str, str]:
+    """The text and where it came from: a file's name, or ``"constraints"`` for text."""
+    def read(p: Path) -> str:
+        try:
+            return p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InvalidConfigError(f"constraints: cannot read {str(p)!r} ({exc})") from None
+
     if isinstance(text_or_path, Path):
-        return text_or_path.read_text()
+        return read(text_or_path), text_or_path.name
     text = str(text_or_path)
     if "\n" not in text and len(text) < 4096:
         p = Path(text)
         if p.suffix.lower() in (".json", ".yaml", ".yml") and p.exists():
-            return p.read_text()
-    return text
+            return read(p), p.name
+    return text, "constraints"
