@@ -109,6 +109,38 @@ def latency(args) -> dict:
                 margin_p50=float(np.percentile(margins, 50)), margin_max=float(max(margins)))
 
 
+def thread_scaling(args) -> list[str]:
+    """Trials and tree nodes a decision with 1 and with ``--scaling-threads`` search threads,
+    alternately on the same fresh initial beliefs, at the latency budget."""
+    lines = [f"Thread scaling, {args.latency_budget} s a decision (wall clock, adaptive margin), "
+             f"K = {args.K}, D = {args.D}, {args.scaling_decisions} decisions each from fresh "
+             f"initial beliefs, one thread and {args.scaling_threads} threads alternately:", "",
+             "| problem | default policy | trials a decision, 1 thread | "
+             f"{args.scaling_threads} threads | ratio | nodes a decision, 1 thread | "
+             f"{args.scaling_threads} threads | CPU s a decision, 1 thread | "
+             f"{args.scaling_threads} threads |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for key in [k for k in args.problems.split(",") if k]:
+        model = PROBLEMS[key][1]()
+        dp = BOUNDS["matched"].get(key, ("mode_mdp",))[0]
+        planners = {t: solve(DespotConfig(K=args.K, D=args.D, time_budget=args.latency_budget,
+                                          random_state=args.seed, default_policy=dp, threads=t),
+                             model) for t in (1, args.scaling_threads)}
+        stats = {t: [] for t in planners}
+        for i in range(args.scaling_decisions):
+            belief = ParticleBelief(model, num_particles=args.K, seed=args.seed * 7919 + i)
+            for t, planner in planners.items():
+                c0 = time.process_time()
+                planner.plan(belief)
+                info = planner.action_info()
+                stats[t].append((info.trials, info.num_nodes, time.process_time() - c0))
+        m = {t: np.mean(np.array(v), axis=0) for t, v in stats.items()}
+        one, many = m[1], m[args.scaling_threads]
+        lines.append(f"| {PROBLEMS[key][0]} | {BOUND_NAMES.get(dp, dp)} | {one[0]:.0f} | "
+                     f"{many[0]:.0f} | {many[0] / one[0]:.2f} | {one[1]:.0f} | {many[1]:.0f} | "
+                     f"{one[2]:.3f} | {many[2]:.3f} |")
+    return lines + [""]
+
+
 def returns(key: str, args) -> dict:
     name, make = PROBLEMS[key]
     model = make()
@@ -301,16 +333,35 @@ def main(argv=None) -> int:
     p.add_argument("--bounds", default="matched", choices=sorted(BOUNDS),
                    help="with --reference: the same bounds for both, or each one's own")
     p.add_argument("--threads", type=int, default=1, help="our search threads (0: one per core)")
+    p.add_argument("--scaling-decisions", type=int, default=0,
+                   help="run only the thread-scaling comparison, this many decisions a problem")
+    p.add_argument("--scaling-threads", type=int, default=2)
+    p.add_argument("--busy", action="store_true",
+                   help="keep a second core busy (a spinning process) during the latency run")
     args = p.parse_args(argv)
 
     lines = ["## planning (R-DESPOT)", "",
              f"Machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}.",
              "Command: `.venv/bin/python benchmarks/bench_planning.py "
              + " ".join(sys.argv[1:] if argv is None else argv) + "`", ""]
+    if args.scaling_decisions > 0:
+        lines += thread_scaling(args)
+        text = "\n".join(lines)
+        print(text)
+        if args.out:
+            atomic_write_text(args.out, text + "\n")
+        return 0
     if args.latency_decisions > 0:
-        lat = latency(args)
+        busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
+        try:
+            lat = latency(args)
+        finally:
+            if busy is not None:
+                busy.kill()
+                busy.wait()
         lines += [f"Decision latency, {lat['problem']}, {lat['n']} decisions, budget "
-                  f"{lat['budget']} s (K = {args.K}): p50 {lat['p50']:.4f} s, p99 "
+                  f"{lat['budget']} s (K = {args.K}, {args.threads} search thread(s)"
+                  + (", a spinning process beside it" if args.busy else "") + f"): p50 {lat['p50']:.4f} s, p99 "
                   f"{lat['p99']:.4f} s, max {lat['max']:.4f} s; {lat['over']} decisions over "
                   f"the budget; adaptive time margin p50 {lat['margin_p50'] * 1e3:.1f} ms, max "
                   f"{lat['margin_max'] * 1e3:.1f} ms; {lat['trials']:.0f} trials "

@@ -229,3 +229,51 @@ def test_per_state_policy_with_an_unknown_action_is_rejected():
     n = len(value_iteration(tag()).policy)
     with pytest.raises(InvalidConfigError, match="default_policy: action 99 of state 0"):
         solve(config(default_policy=np.full(n, 99)), tag())
+
+
+@pytest.mark.parametrize("make", [tiger, tag, lambda: rock_sample(7, 8)])
+def test_parallel_search_is_reproducible_and_bounds_stay_ordered(make):
+    model = make()
+
+    def decisions(threads):
+        planner = solve(config(trials=40, seed=3, K=100, D=30, threads=threads), model)
+        out = []
+        for i in range(3):
+            planner_belief = ParticleBelief(model, num_particles=100, seed=i)
+            a = planner.plan(planner_belief)
+            info = planner.action_info()
+            assert 0 < info.trials <= 40
+            assert info.root_lower <= info.root_upper + 1e-9
+            out.append((a, info.num_nodes, info.root_lower, info.root_upper))
+        return out
+
+    assert decisions(2) == decisions(2)
+    assert decisions(1) == decisions(1)
+
+
+def test_parallel_search_solves_tiger():
+    model = tiger()
+    planner = solve(config(threads=2), model)
+    b = ExactBelief(model)
+    assert planner.plan(b) == LISTEN
+    for _ in range(3):
+        b.update(LISTEN, 1)
+    assert planner.plan(b) == OPEN_LEFT
+
+
+@pytest.mark.parametrize("threads", [-1, 1.5, True, "2", 10**6])
+def test_bad_thread_counts_are_rejected(threads):
+    with pytest.raises(InvalidConfigError, match="threads"):
+        solve(config(threads=threads), tiger())
+
+
+@pytest.mark.parametrize("default_policy", ["mode_mdp", 1])
+def test_closed_form_rollouts_keep_rock_sample_bounds_ordered(default_policy):
+    # RockSample's default-policy values come from its closed form (no per-scenario
+    # simulation); the lower bound must stay below the MDP upper bound at every decision.
+    model = rock_sample(7, 8)
+    planner = solve(config(trials=30, seed=2, K=200, default_policy=default_policy), model)
+    e = run_episode(planner, max_steps=12, random_state=4)
+    for info in e.search:
+        assert info.root_lower <= info.root_upper + 1e-9
+        assert not info.bounds_crossed and info.crossed_nodes == 0

@@ -210,6 +210,10 @@ pub struct Despot {
     rng: Pcg64,
     last: Option<SearchStats>,
     pending: Option<(Tree, VNodeId, QNodeId, SearchStats)>,
+    /// The last decision's tree, released at the start of the next search: inside that
+    /// decision's budget (the search then starts later and stops on time), not after the
+    /// deadline of the decision that grew it.
+    released: Option<Tree>,
     /// Overruns past the search's own deadline of the last clock-ended decisions.
     overruns: std::collections::VecDeque<f64>,
     /// `config.threads` with 0 resolved to the number of cores.
@@ -1044,6 +1048,7 @@ impl Despot {
             rng,
             last: None,
             pending: None,
+            released: None,
             overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
             threads: match config_threads {
                 0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -1106,6 +1111,7 @@ impl Despot {
         start: Instant,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
+        self.released = None; // the last tree, freed inside this decision's budget
         let margin = self.margin();
         let model = self.model.as_ref();
         let cfg = &self.config;
@@ -1191,7 +1197,7 @@ impl Despot {
         self.pending = None;
         let (tree, root, mut stats, hit) = self.search(belief, None, start, interrupt)?;
         let a = best_action(&tree, root, self.model.as_ref(), &self.default);
-        drop(tree); // releasing a large tree takes time the caller waits for
+        self.released = Some(tree);
         self.finish(start, hit, &mut stats);
         self.last = Some(stats);
         Ok(a)
@@ -1227,13 +1233,15 @@ impl Despot {
         check_obs(self.model.as_ref(), "obs", obs)?;
         belief.check_model(self.model.as_ref())?;
         if let Some((tree, _root, q, mut stats)) = self.pending.take() {
-            if let Some(c) = tree.child_by_obs(q, obs) {
-                if !tree.v(c).children.is_empty() {
-                    stats.reused_tree = true;
-                    let a = best_action(&tree, c, self.model.as_ref(), &self.default);
-                    self.last = Some(stats);
-                    return Ok(a);
-                }
+            let reused = tree
+                .child_by_obs(q, obs)
+                .filter(|&c| !tree.v(c).children.is_empty())
+                .map(|c| best_action(&tree, c, self.model.as_ref(), &self.default));
+            self.released = Some(tree);
+            if let Some(a) = reused {
+                stats.reused_tree = true;
+                self.last = Some(stats);
+                return Ok(a);
             }
         }
         self.plan(belief, interrupt)
