@@ -135,6 +135,7 @@ def int_values(what: str, values: np.ndarray, *, minimum: int,
     elif kind == "i":
         out = values.astype(np.int64, copy=False)
     elif kind == "f":
+        values = values.astype(np.float64)  # float16's 2**63 is inf
         with np.errstate(invalid="ignore"):
             bad = ~np.isfinite(values) | (values != np.round(values)) | (
                 np.abs(values) >= 2.0**63)

@@ -72,14 +72,17 @@ def index_array(name: str, value: Any, upper: int, *, allow_missing: bool = Fals
         raise error(f"{name}: cannot be read as indices ({exc})") from None
     if arr.ndim != 1:
         raise error(f"{name}: expected a 1-D sequence of indices, got shape {arr.shape}")
-    if arr.size and arr.dtype == np.bool_:
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.dtype == np.bool_:
         raise error(f"{name}: expected integer indices, got booleans: {_show(arr)}")
     if arr.size and not np.issubdtype(arr.dtype, np.integer):
         # Whole-number floats are indices; beyond 2**62 a float is no longer exact.
-        if np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(
-            arr == np.round(arr)
-        ) and np.all(np.abs(arr) < 2.0**62):
-            arr = arr.astype(np.int64)
+        wide = arr.astype(np.float64) if np.issubdtype(arr.dtype, np.floating) else None
+        if wide is not None and np.all(np.isfinite(wide)) and np.all(
+            wide == np.round(wide)
+        ) and np.all(np.abs(wide) < 2.0**62):
+            arr = wide.astype(np.int64)
         else:
             raise error(f"{name}: expected integer indices, got dtype {arr.dtype}: {_show(arr)}")
     if arr.size and arr.dtype == np.uint64 and int(arr.max()) > np.iinfo(np.int64).max:
@@ -152,6 +155,9 @@ def open_probability(name: str, value: Any) -> float:
 def positive_array(name: str, value: Any, shape: tuple[int, ...],
                    error: type[Exception] = InvalidConfigError) -> np.ndarray:
     """Broadcast ``value`` (scalar or array) to ``shape``; all entries finite and > 0."""
+    if np.iscomplexobj(value) or isinstance(value, (str, bytes)) or np.asarray(
+            value).dtype.kind in "bOSU":
+        raise error(f"{name}: expected positive real numbers, got {_show(np.asarray(value))}")
     try:
         arr = np.broadcast_to(np.asarray(value, dtype=np.float64), shape).copy()
     except ValueError:
@@ -176,3 +182,24 @@ def seed_of(random_state: Any) -> int:
     raise InvalidConfigError(
         f"random_state: expected None, an int or a numpy Generator, got {random_state!r}"
     )
+
+
+def physical_memory_bytes() -> int:
+    """This machine's physical memory (bytes; a large number where it cannot be read)."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return 1 << 46
+
+
+def check_allocation(name: str, what: str, n_bytes: int,
+                     error: type[Exception] = InvalidConfigError) -> None:
+    """Refuse, naming ``name``, an allocation of ``n_bytes`` (``what`` says of what) larger
+    than the machine's physical memory: an error now instead of a MemoryError or a swapping
+    machine later."""
+    limit = physical_memory_bytes()
+    if n_bytes > limit:
+        raise error(f"{name}: {what} needs {n_bytes / 2**30:.3g} GiB, more than this "
+                    f"machine's {limit / 2**30:.3g} GiB of memory")

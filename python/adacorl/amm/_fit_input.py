@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import probability_table
+from .._validate import check_allocation, probability_table
 from ..errors import InvalidConfigError, InvalidDataError, InvalidModelError
 from .data import Trajectories
 
@@ -31,6 +31,13 @@ def check_fit_input(data: Any, T_s: Any, n_latent: int | None) -> np.ndarray:
         raise InvalidDataError(f"s: state {int(data.s.max())} in data is outside T_s's S = {S}")
     if int(data.a.max()) >= A:
         raise InvalidDataError(f"a: action {int(data.a.max())} in data is outside T_s's A = {A}")
+    if n_latent is not None:
+        # The largest tables a fit holds: T_x (K, S, A, K) with its posterior, pi, and the
+        # per-step marginals of the E-step.
+        entries = 3 * n_latent * n_latent * S * A + 3 * n_latent * S * A + \
+            4 * n_latent * data.n_steps
+        check_allocation("n_latent", f"a fit with K = {n_latent}, S = {S}, A = {A} over "
+                         f"{data.n_steps} steps", 8 * entries)
     if n_latent is not None and data.x is not None and int(data.x.max()) >= n_latent:
         raise InvalidDataError(
             f"x: label {int(data.x.max())} in data is outside [0, n_latent = {n_latent})"

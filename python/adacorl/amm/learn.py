@@ -196,9 +196,10 @@ class AMMLearner:
             positive_int("init_iter", self.init_iter)
         if self.callback is not None and not callable(self.callback):
             raise InvalidConfigError(f"callback: expected a callable, got {self.callback!r}")
-        if self.init not in INITS:
+        if not isinstance(self.init, str) or self.init not in INITS:
             raise InvalidConfigError(f"init: expected one of {INITS}, got {self.init!r}")
-        if self.unlabelled_tail not in _TAILS:
+        if not isinstance(self.unlabelled_tail, (str, type(None))) or \
+                self.unlabelled_tail not in _TAILS:
             raise InvalidConfigError(f"unlabelled_tail: expected one of {_TAILS}, got "
                                      f"{self.unlabelled_tail!r}")
         tx_shape(K, 1, 1, self.tx_depends_on)  # validates the names

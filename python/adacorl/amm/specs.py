@@ -20,8 +20,11 @@ By default PS1-PS3 hold in every known state and after every action (``s``/``a``
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
+
+import numpy as np
 
 from ..errors import InvalidConfigError
 from .constraints import DEFAULT_ZERO_EPS, Constraint, ConstraintSet, lower, ratio, upper
@@ -33,9 +36,12 @@ _FACTORS = ("x", "s", "a")
 
 
 def _index(name: str, v: Any) -> int:
-    if isinstance(v, bool) or not hasattr(v, "__index__"):
-        raise InvalidConfigError(f"{name}: expected a latent state index, got {v!r}")
-    return int(v)
+    if not isinstance(v, (bool, np.bool_)):
+        try:
+            return operator.index(v)
+        except TypeError:  # floats, strings, arrays that are not one integer
+            pass
+    raise InvalidConfigError(f"{name}: expected a latent state index, got {v!r}")
 
 
 def _check_latent(name: str, v: int, K: int) -> None:
@@ -149,8 +155,13 @@ class PS4:
             raise InvalidConfigError(
                 f"PS4.depends_on: expected a collection of factor names, got {self.depends_on!r}"
             )
-        names = tuple(self.depends_on)
-        bad = [n for n in names if n not in _FACTORS]
+        try:
+            names = tuple(self.depends_on)
+            bad = [n for n in names if not isinstance(n, str) or n not in _FACTORS]
+        except TypeError:
+            raise InvalidConfigError(
+                f"PS4.depends_on: expected a collection of factor names, got {self.depends_on!r}"
+            ) from None
         if bad:
             raise InvalidConfigError(
                 f"PS4.depends_on: unknown factor(s) {bad}; choose from {list(_FACTORS)}"
