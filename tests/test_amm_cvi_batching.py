@@ -9,7 +9,7 @@ from scipy.special import zeta
 
 from adacorl.amm.constraints import ConstraintSet
 from adacorl.amm.cvi import CVIRowSolver, kkt_residual, kkt_residual_rows, solve_row
-from adacorl.amm.cvi_objective import row_objective, trigamma_tetragamma
+from adacorl.amm.cvi import row_objective, trigamma_tetragamma
 from adacorl.amm.specs import compile_specs
 from adacorl.datasets.overcooked import task_order_specs
 

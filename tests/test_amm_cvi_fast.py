@@ -1,10 +1,11 @@
-"""CVI's vectorised active-set Newton path (adacorl.amm._cvi_fast) against SLSQP, the reference."""
+"""CVI's fast solver (adacorl.amm.cvi.fast) against SLSQP, the reference."""
 
 import numpy as np
 import pytest
 
 from adacorl.amm import AMMLearner
-from adacorl.amm._cvi_fast import center, segment_start, solve_rows, violation
+from adacorl.amm.cvi.fast import segment_start, solve_rows
+from adacorl.amm.cvi.problem import lp_center, violation
 from adacorl.amm.constraints import ConstraintSet, lower, ratio, upper, value
 from adacorl.amm.cvi import CVIRowSolver, kkt_residual, row_objective, solve_row
 from adacorl.errors import InfeasibleConstraintsError
@@ -49,8 +50,8 @@ def test_fast_matches_slsqp_on_random_rows_and_constraints():
     worst = 0.0
     for n, solver, E in _cases(0, 25):
         g = solver.compiled.groups["pi"][0]
-        c = center(g.A_eq, g.A_in, n)
-        c = solver.interior[("pi", 0)] if c is None else c
+        t, c = lp_center(g.A_eq, g.A_in, n, slacks=True)
+        c = solver.interior[("pi", 0)] if t <= 1e-12 else c
         lam, conv, _ = solve_rows(E, g.A_eq, g.A_in, segment_start(E, g.A_eq, g.A_in, c))
         assert conv.all()
         theta = lam / lam.sum(axis=1, keepdims=True)
@@ -123,7 +124,7 @@ def test_warm_start_never_lowers_the_objective():
     g = cs.compile(4, 1, 1).groups["T_x"][0]
     rng = np.random.default_rng(4)
     E = rng.gamma(1, 6, size=(50, 4)) + 0.3
-    lam0 = segment_start(E, g.A_eq, g.A_in, center(g.A_eq, g.A_in, 4))
+    lam0 = segment_start(E, g.A_eq, g.A_in, lp_center(g.A_eq, g.A_in, 4, slacks=True)[1])
     first, _, _ = solve_rows(E, g.A_eq, g.A_in, lam0)
     E2 = E * rng.uniform(0.7, 1.4, size=E.shape)  # the counts move between VI iterations
     second, conv, it = solve_rows(E2, g.A_eq, g.A_in, first)
@@ -158,7 +159,7 @@ def test_long_rows_match_slsqp():
     rng = np.random.default_rng(6)
     E = rng.gamma(1.0, 3.0, size=(4, n)) + 0.2
     lam, conv, _ = solve_rows(E, g.A_eq, g.A_in,
-                              segment_start(E, g.A_eq, g.A_in, center(g.A_eq, g.A_in, n)))
+                              segment_start(E, g.A_eq, g.A_in, lp_center(g.A_eq, g.A_in, n, slacks=True)[1]))
     assert conv.all()
     for b in range(E.shape[0]):
         with np.errstate(all="ignore"):

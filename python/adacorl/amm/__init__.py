@@ -21,7 +21,7 @@ __all__ += ["Constraint", "ConstraintSet", "ratio", "value", "upper", "lower", "
             "PS1", "PS2", "PS3", "PS4", "compile_specs", "explain", "read_spec_file"]
 
 # nonparametric iAMM pieces and stochastic VI
-from .cvi_lower import SelfTransitionSolver  # noqa: E402
+from .cvi import SelfTransitionSolver  # noqa: E402
 from .svi import StochasticAMMLearner, write_parquet_stream  # noqa: E402
 
 __all__ += ["StochasticAMMLearner", "write_parquet_stream", "SelfTransitionSolver"]

@@ -34,8 +34,8 @@ import numpy as np
 
 from .._io import check_output_dir
 from .._validate import positive_float, positive_int
-from ..amm.constraints import ConstraintSet, lower
-from ..amm.cvi_lower import SelfTransitionSolver
+from ..amm.constraints import ConstraintSet
+from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
 from ..amm.data import Trajectories
 from ..amm.learn import AMMLearner
 from ..amm.model import AgentMarkovModel
@@ -147,7 +147,7 @@ class Trial:
     def constraints(self) -> ConstraintSet | SelfTransitionSolver:
         """The global input for a hybrid learner: C4 constraints (``cvi_solver="slsqp"``: the
         general :class:`~adacorl.amm.cvi.CVIRowSolver`) or the same constraints solved by the
-        batched :class:`~adacorl.amm.cvi_lower.SelfTransitionSolver` (default, same optimum)."""
+        ready-made :class:`~adacorl.amm.cvi.SelfTransitionSolver` (default, same optimum)."""
         c = self.config
         if c.cvi_solver == "slsqp":
             return no_switch_constraints(self.no_switch, c.truncation, c.no_switch_bound)
@@ -158,14 +158,7 @@ def no_switch_constraints(mask: np.ndarray, n_latent: int, bound: float) -> Cons
     """C4 ``T_x(x | x, s, a) >= bound`` for every latent slot ``x < n_latent`` and every row
     ``(s, a)`` of ``mask`` (shape ``(S, A)``): "here the agent keeps its latent state",
     knowledge that needs no names for the latent states (it holds for every slot)."""
-    mask = np.asarray(mask, dtype=bool)
-    items = []
-    for s in np.flatnonzero(mask.any(axis=1)):
-        acts = tuple(int(a) for a in np.flatnonzero(mask[s]))
-        for x in range(n_latent):
-            items.append(lower("T_x", x, bound, x=x, s=int(s), a=acts,
-                               note="global input: no latent switch here"))
-    return ConstraintSet(items)
+    return self_transition_constraints(mask, n_latent, bound)
 
 
 def _int_seed(ss: np.random.SeedSequence) -> int:

@@ -1,4 +1,4 @@
-"""Vectorised primal active-set Newton for many constrained Dirichlet rows at once (Eq. 4.34).
+"""CVI's fast solver: vectorised primal active-set Newton for many Dirichlet rows (Eq. 4.34).
 
 Rows that share ``n`` and the numbers of constraints are solved together (each row may carry
 its own ``A_eq``, ``A_in``: the rows of every :class:`~adacorl.amm.constraints.RowGroup` with
@@ -26,7 +26,7 @@ Per row (variables ``lambda``; constraints linear and homogeneous in ``lambda``)
 * At a stationary point of ``W`` (``||g + M_W^T nu|| = ||Q d||`` small): drop the inequality
   with the most negative multiplier, or stop when all are ``>= 0`` (a KKT point).
 
-The caller (:class:`adacorl.amm.cvi.CVIRowSolver`) checks every answer (KKT residual,
+The caller (:class:`adacorl.amm.cvi.solver.CVIRowSolver`) checks every answer (KKT residual,
 feasibility, ``L`` not below the warm start) and hands rows that fail to SLSQP, the reference
 solver.
 """
@@ -34,21 +34,14 @@ solver.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import digamma, gammaln
 
-from .cvi_objective import trigamma_tetragamma
+from .problem import per_row, row_objective, trigamma_tetragamma
+
+__all__ = ["solve_rows", "segment_start"]
 
 _ARMIJO = 1e-4
 _STEP = 4.0  # largest factor an entry of lambda may move by in one step
 _DELTA = 1e-13  # multiplier-block regularisation: keeps dependent active rows solvable
-
-
-def objective(lam: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """``L(lambda; e)`` per row (as :func:`adacorl.amm.cvi_objective.row_objective`),
-    ``(B, n) -> (B,)``."""
-    s = lam.sum(axis=1)
-    return (((e - lam) * (digamma(lam) - digamma(s)[:, None])).sum(axis=1)
-            + gammaln(lam).sum(axis=1) - gammaln(s))
 
 
 def _terms(lam: np.ndarray, e: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -137,14 +130,6 @@ def _newton(lam, e, A, n_eq, W, nu0):
     return g, d, nu, np.linalg.norm(Qd, axis=1)
 
 
-def per_row(A: np.ndarray, B: int, n: int) -> np.ndarray:
-    """``(m, n)`` shared or ``(B, m, n)`` per row -> ``(B, m, n)``."""
-    A = np.asarray(A, dtype=np.float64)
-    if A.ndim == 3:
-        return A
-    return np.broadcast_to(A.reshape(-1, n)[None], (B, A.reshape(-1, n).shape[0], n))
-
-
 def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarray,
                max_iter: int = 100, rtol: float = 1e-11) -> tuple[np.ndarray, np.ndarray, int]:
     """Maximise ``L(lambda; e_b)`` for every row ``b`` from the feasible start ``lam0``.
@@ -164,7 +149,7 @@ def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarr
     a_scale = np.maximum(np.abs(A_in).sum(axis=2), 1e-300)
     tight = 1e-12 * lam.sum(axis=1, keepdims=True) * a_scale
     W = np.einsum("bn,bmn->bm", lam, A_in) <= tight  # start with the (nearly) active ones
-    Lval = objective(lam, e)
+    Lval = row_objective(lam, e)
     done = np.zeros(B, bool)
     conv = np.zeros(B, bool)
     NU = np.zeros((B, A.shape[1]))
@@ -231,7 +216,7 @@ def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarr
                 okp = np.all(tr > 0, axis=1)
                 ti = np.flatnonzero(tiny)[okp]
                 accepted[ti] = True
-                newL[ti] = objective(tr[okp], er[ti])
+                newL[ti] = row_objective(tr[okp], er[ti])
                 POL[live[r[ti]]] += 1
             for _ in range(40):
                 todo = np.flatnonzero(~accepted)
@@ -239,7 +224,7 @@ def solve_rows(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray, lam0: np.ndarr
                     break
                 trial = lr[todo] + alpha[todo, None] * dr[todo]
                 with np.errstate(invalid="ignore"):
-                    Lt = objective(np.maximum(trial, 1e-300), er[todo])
+                    Lt = row_objective(np.maximum(trial, 1e-300), er[todo])
                 ok = np.isfinite(Lt) & (Lt >= Lv[r][todo] + _ARMIJO * alpha[todo] * slope[todo])
                 ok &= np.all(trial > 0, axis=1)
                 accepted[todo[ok]] = True
@@ -285,36 +270,3 @@ def segment_start(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray,
         t = np.where(off > 1e-12 * (1.0 + np.abs(A_eq).max(axis=(1, 2))), 0.0, t)
     t = np.clip(t * shrink, 0.0, 1.0)
     return E * (c + t[:, None] * d)
-
-
-def center(A_eq: np.ndarray, A_in: np.ndarray, n: int) -> np.ndarray | None:
-    """LP: a ``theta`` in the simplex with ``A_eq theta = 0`` maximising the smallest of
-    ``theta_k`` and the normalised slacks ``a_i . theta / |a_i|_1`` (so the segment start
-    can move off it); ``None`` when no point has positive slack everywhere."""
-    from scipy.optimize import linprog
-
-    an = A_in / np.maximum(np.abs(A_in).sum(axis=1, keepdims=True), 1e-300)
-    A_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]),
-                      np.hstack([-an, np.ones((an.shape[0], 1))])])
-    A_e = np.vstack([np.append(np.ones(n), 0.0)[None], np.hstack([A_eq, np.zeros((A_eq.shape[0], 1))])])
-    b_e = np.zeros(A_e.shape[0])
-    b_e[0] = 1.0
-    c = np.zeros(n + 1)
-    c[-1] = -1.0
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(A_ub.shape[0]), A_eq=A_e, b_eq=b_e,
-                  bounds=[(0.0, 1.0)] * (n + 1), method="highs")
-    if res.status != 0 or res.x[-1] <= 1e-12:
-        return None
-    return np.asarray(res.x[:n])
-
-
-def violation(theta: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray) -> np.ndarray:
-    """Largest constraint violation per row of ``theta (B, n)``, constraints per row or shared."""
-    B, n = theta.shape
-    v = np.zeros(B)
-    A_eq, A_in = per_row(A_eq, B, n), per_row(A_in, B, n)
-    if A_eq.shape[1]:
-        v = np.maximum(v, np.abs(np.einsum("bn,bmn->bm", theta, A_eq)).max(axis=1))
-    if A_in.shape[1]:
-        v = np.maximum(v, (-np.einsum("bn,bmn->bm", theta, A_in)).max(axis=1))
-    return v
