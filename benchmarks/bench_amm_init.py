@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_amm_learn import cpu_name, write_section  # noqa: E402
 
 from adacorl.amm import init as amm_init  # noqa: E402
-from adacorl.amm.learn import AMMLearner  # noqa: E402
+from adacorl.amm.learners import AMMLearner  # noqa: E402
 from adacorl.experiments import table_4_4  # noqa: E402
 from adacorl.metrics import hamming_distance  # noqa: E402
 

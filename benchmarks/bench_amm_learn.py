@@ -25,9 +25,9 @@ import numpy as np
 
 from adacorl._io import atomic_write_text
 from adacorl.amm import AgentMarkovModel
-from adacorl.amm.gibbs import GibbsSampler
-from adacorl.amm.learn import AMMLearner
-from adacorl.amm.local import LocalStep
+from adacorl.amm.learners.gibbs import GibbsSampler
+from adacorl.amm.learners import AMMLearner
+from adacorl.amm.estep import LocalStep
 from adacorl.amm.posterior import DirichletPosterior, make_prior
 from adacorl.amm.vi import elbo, global_update
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from adacorl.amm import AgentMarkovModel
-from adacorl.amm.gibbs import GibbsSampler, sample_dirichlet_rows
-from adacorl.amm.learn import AMMLearner
+from adacorl.amm.learners.gibbs import GibbsSampler, sample_dirichlet_rows
+from adacorl.amm.learners import AMMLearner
 from adacorl.errors import InvalidConfigError, InvalidDataError
 
 K, S, A = 2, 3, 3

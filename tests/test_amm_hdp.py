@@ -1,4 +1,4 @@
-"""Pure pieces of the iAMM (adacorl.amm.hdp): GEM density, beta*, the truncated row factors."""
+"""Pure pieces of the iAMM (adacorl.amm.priors): GEM density, beta*, the truncated row factors."""
 import numpy as np
 import pytest
 from scipy.integrate import dblquad
@@ -6,7 +6,7 @@ from scipy.optimize import approx_fprime
 from scipy.special import digamma
 
 from adacorl import InvalidConfigError
-from adacorl.amm.hdp import (HDPPrior, beta_objective, gem_log_density, gem_mean, update_beta,
+from adacorl.amm.priors import (HDPPrior, beta_objective, gem_log_density, gem_mean, update_beta,
                              used_states)
 from adacorl.amm.posterior import DirichletPosterior
 from adacorl.amm.vi import kl_dirichlet

@@ -7,7 +7,7 @@ from adacorl.amm import AgentMarkovModel, Trajectories
 from adacorl.amm.counts import sequence_counts
 from adacorl.amm.init import (INITS, align_to_labels, kmeans, kmeans_posterior,
                               posterior_from_labels, window_features)
-from adacorl.amm.learn import ELBO_RTOL, AMMLearner
+from adacorl.amm.learners import ELBO_RTOL, AMMLearner
 from adacorl.amm.posterior import DirichletPosterior, make_prior
 from adacorl.errors import InvalidConfigError, InvalidDataError
 

@@ -8,8 +8,8 @@ from scipy.special import digamma, logsumexp
 from scipy.stats import dirichlet
 
 from adacorl.amm import AgentMarkovModel, Trajectories
-from adacorl.amm.learn import ELBO_RTOL, AMMLearner
-from adacorl.amm.local import LocalStep
+from adacorl.amm.learners import ELBO_RTOL, AMMLearner
+from adacorl.amm.estep import LocalStep
 from adacorl.amm.posterior import DirichletPosterior, make_prior, tx_shape
 from adacorl.amm.vi import elbo, global_update, kl_dirichlet, kl_divergence
 from adacorl.errors import InvalidConfigError, InvalidDataError, InvalidModelError

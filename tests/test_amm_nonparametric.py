@@ -4,9 +4,9 @@ import pytest
 
 from adacorl import InvalidConfigError, InvalidDataError
 from adacorl.amm.data import Trajectories
-from adacorl.amm.learn import AMMLearner
+from adacorl.amm.learners import AMMLearner
 from adacorl.amm.model import AgentMarkovModel
-from adacorl.amm.svi import StochasticAMMLearner, step_sizes
+from adacorl.amm.learners.stochastic import StochasticAMMLearner, step_sizes
 from adacorl.domains.line_world import LineWorld
 
 

@@ -225,7 +225,7 @@ def test_workflow_api_errors(files):
 
 def test_the_learner_reports_every_iteration_to_its_callback(files):
     from adacorl.amm.data import read_traces
-    from adacorl.amm.learn import AMMLearner
+    from adacorl.amm.learners import AMMLearner
 
     seen = []
     data = read_traces(files / "traces.parquet").without_labels()

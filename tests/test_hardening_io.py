@@ -17,7 +17,7 @@ import pytest
 from adacorl._io import atomic_write, atomic_write_json, check_output_dir
 from adacorl.amm import AgentMarkovModel, Trajectories
 from adacorl.amm.data import read_traces
-from adacorl.amm.svi import StochasticAMMLearner, write_parquet_stream
+from adacorl.amm.learners.stochastic import StochasticAMMLearner, write_parquet_stream
 from adacorl.errors import (AdacorlError, InvalidConfigError, InvalidDataError,
                             InvalidModelError)
 from adacorl.sim import load_records, save_records

@@ -1,11 +1,11 @@
-"""The Agent Markov Model: model, data, inference kernels, learners, constraints."""
+"""The Agent Markov Model: model, data, inference kernels, E-step, priors, learners, constraints, CVI."""
 
 from .data import Trace, Trajectories, read_traces
 from .model import AgentMarkovModel
 
 # learners
-from .gibbs import GibbsSampler  # noqa: E402
-from .learn import AMMLearner  # noqa: E402
+from .learners import AMMLearner, GibbsSampler, StochasticAMMLearner  # noqa: E402
+from .learners import write_parquet_stream  # noqa: E402
 from .posterior import DirichletPosterior  # noqa: E402
 
 __all__ = ["AgentMarkovModel", "Trajectories", "Trace", "read_traces"]
@@ -22,6 +22,5 @@ __all__ += ["Constraint", "ConstraintSet", "ratio", "value", "upper", "lower", "
 
 # nonparametric iAMM pieces and stochastic VI
 from .cvi import SelfTransitionSolver  # noqa: E402
-from .svi import StochasticAMMLearner, write_parquet_stream  # noqa: E402
 
 __all__ += ["StochasticAMMLearner", "write_parquet_stream", "SelfTransitionSolver"]

@@ -35,7 +35,7 @@ __all__ = ["INITS", "DEFAULT_WINDOW", "window_features", "kmeans", "align_to_lab
            "posterior_from_labels", "kmeans_posterior"]
 
 INITS = ("random", "gibbs", "kmeans")
-"""Initialisations :class:`adacorl.amm.learn.AMMLearner` accepts as ``init``."""
+"""Initialisations :class:`adacorl.amm.AMMLearner` accepts as ``init``."""
 
 DEFAULT_WINDOW = (0, 10)
 """``(back, ahead)`` steps of the feature window: the step itself and the 10 after it. The

@@ -30,7 +30,7 @@ from ..errors import InvalidConfigError
 from .constraints import DEFAULT_ZERO_EPS, Constraint, ConstraintSet, lower, ratio, upper
 
 __all__ = ["PS1", "PS2", "PS3", "PS4", "CompiledSpecs", "compile_specs", "explain",
-           "resolve_constraints"]
+           "resolve_constraints", "check_constraints", "as_compiled"]
 
 _FACTORS = ("x", "s", "a")
 
@@ -236,34 +236,65 @@ def explain(specs: Iterable[Any] | CompiledSpecs, n_latent: int | None = None,
     return "\n".join(lines)
 
 
+def _row_solver_of(constraints: Any):
+    """The row solver ``constraints`` stands for, or None when it is C1-C4 / PS1-PS4 input."""
+    if constraints is None or isinstance(constraints, (ConstraintSet, CompiledSpecs, list, tuple)):
+        return None
+    if callable(constraints):
+        return constraints
+    if callable(getattr(constraints, "row_solver", None)):
+        return constraints.row_solver
+    raise InvalidConfigError(
+        f"constraints: expected None, a ConstraintSet, a list of PS1-PS4/Constraint items, "
+        f"a row solver callable or an object with a row_solver method, got "
+        f"{type(constraints).__name__}"
+    )
+
+
+def check_constraints(constraints: Any) -> None:
+    """Check that ``constraints`` is one of the kinds :func:`resolve_constraints` accepts
+    (before the sizes are known: the learners' option check)."""
+    _row_solver_of(constraints)
+
+
+def as_compiled(constraints: Any, n_latent: int, n_states: int, n_actions: int) -> CompiledSpecs:
+    """Every C1-C4 / PS1-PS4 input as the one type learners use, :class:`CompiledSpecs`:
+    a :class:`ConstraintSet` (also what constraint files read into), a list of PS1-PS4 /
+    :class:`Constraint` / :class:`ConstraintSet` items (also what spec files read into,
+    :func:`adacorl.amm.spec_files.read_spec_file`), or a :class:`CompiledSpecs`."""
+    if constraints is None:
+        return CompiledSpecs(ConstraintSet(), None, ())
+    if isinstance(constraints, CompiledSpecs):
+        return constraints
+    if isinstance(constraints, ConstraintSet):
+        return CompiledSpecs(constraints, None, ())
+    if isinstance(constraints, (list, tuple)):
+        return compile_specs(constraints, n_latent, n_states, n_actions)
+    raise InvalidConfigError(
+        f"constraints: expected None, a ConstraintSet, a list of PS1-PS4/Constraint items "
+        f"or a CompiledSpecs, got {type(constraints).__name__}"
+    )
+
+
 def resolve_constraints(constraints: Any, n_latent: int, n_states: int, n_actions: int,
                         tx_depends_on: Sequence[str], default_depends_on: Sequence[str]
                         = _FACTORS, **solver_options: Any):
-    """Turn ``AMMLearner(constraints=...)`` into ``(row_solver | None, tx_depends_on)``.
+    """The one place ``AMMLearner(constraints=...)`` is normalised: ``(row_solver | None,
+    tx_depends_on)``.
 
-    Accepts None, a row-solver callable (used as is), a :class:`ConstraintSet`, a
-    :class:`CompiledSpecs`, or a list of PS1-PS4 / :class:`Constraint` items. A PS4 sets the
-    tying; it conflicts with an explicit, different ``tx_depends_on``. Feasibility is checked
-    here, before any optimisation.
+    Accepts None, a row-solver callable or an object with a ``row_solver`` method (used as
+    is), or C1-C4 / PS1-PS4 input (:func:`as_compiled`), compiled into a
+    :class:`~adacorl.amm.cvi.CVIRowSolver`. A PS4 sets the tying; it conflicts with an
+    explicit, different ``tx_depends_on``. Feasibility is checked here, before any
+    optimisation.
     """
     from .cvi import CVIRowSolver
     from .posterior import tx_shape
 
-    if constraints is None:
-        return None, tuple(tx_depends_on)
-    if callable(constraints) and not isinstance(constraints, ConstraintSet):
-        return constraints, tuple(tx_depends_on)
-    if isinstance(constraints, ConstraintSet):
-        compiled = CompiledSpecs(constraints, None, ())
-    elif isinstance(constraints, CompiledSpecs):
-        compiled = constraints
-    elif isinstance(constraints, (list, tuple)):
-        compiled = compile_specs(constraints, n_latent, n_states, n_actions)
-    else:
-        raise InvalidConfigError(
-            f"constraints: expected None, a ConstraintSet, a list of PS1-PS4/Constraint items "
-            f"or a row-solver callable, got {type(constraints).__name__}"
-        )
+    solver = _row_solver_of(constraints)
+    if solver is not None:
+        return solver, tuple(tx_depends_on)
+    compiled = as_compiled(constraints, n_latent, n_states, n_actions)
     dep = tuple(tx_depends_on)
     if compiled.tx_depends_on is not None:
         if set(dep) != set(default_depends_on) and set(dep) != set(compiled.tx_depends_on):

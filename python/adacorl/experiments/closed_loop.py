@@ -144,7 +144,7 @@ def _seed(*parts: int) -> int:
 # --------------------------------------------------------------------------- models
 def _fit(domain, config: Config, approach: str, i: int, test):
     """Model ``i`` of a learned approach: ``(model, test error, learner)``."""
-    from ..amm.learn import AMMLearner
+    from ..amm.learners import AMMLearner
     from ..amm.specs import PS4
     from ..metrics import hamming_distance, match_latent
 

@@ -37,7 +37,7 @@ from .._validate import positive_float, positive_int
 from ..amm.constraints import ConstraintSet
 from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
 from ..amm.data import Trajectories
-from ..amm.learn import AMMLearner
+from ..amm.learners import AMMLearner
 from ..amm.model import AgentMarkovModel
 from ..baselines.maxent_irl import MaxEntIRL
 from ..errors import InvalidConfigError

@@ -130,7 +130,7 @@ class Config:
             v = getattr(self, name)
             if v is not None:
                 positive_int(name, v, minimum=2 if name == "max_steps" else 1)
-        from ..amm.learn import AMMLearner
+        from ..amm.learners import AMMLearner
 
         AMMLearner(5, alpha=self.alpha, rho=self.rho, max_iter=self.max_iter, tol=self.tol,
                    init=self.init)._check_config()
@@ -174,7 +174,7 @@ def _truncate(data: Trajectories, max_traces: int | None, max_steps: int | None)
 
 
 def _learner(config: Config, seed: int, **kw: Any):
-    from ..amm.learn import AMMLearner
+    from ..amm.learners import AMMLearner
 
     opts = dict(alpha=config.alpha, rho=config.rho, max_iter=config.max_iter, tol=config.tol,
                 init=config.init, tx_depends_on=("x", "s", "a"), random_state=seed,
@@ -459,7 +459,7 @@ def time_hybrid_fit(layout: str = "asymmetric_advantages", *, held_object: bool 
     would have given before ``T_s`` became optional: the ELBO, hence the relative stopping
     rule, includes its constant). Returns wall and CPU seconds of the fit, of its CVI global
     steps, the iterations, the final ELBO and the CVI statistics."""
-    from ..amm.learn import AMMLearner
+    from ..amm.learners import AMMLearner
     from ..datasets.overcooked import load, task_order_specs
 
     ds = load(layout, "train", held_object=held_object, data_dir=data_dir, cache_dir=cache_dir)

@@ -80,7 +80,7 @@ METRICS: tuple[tuple[str, str], ...] = (
 class Config:
     """Everything that fixes a run (stored in the results). Learner options are shared by all
     columns: ``alpha``/``rho`` Dirichlet priors, ``max_iter``/``tol`` stopping rule,
-    ``n_init``/``init`` initialisation (see :class:`adacorl.amm.learn.AMMLearner`).
+    ``n_init``/``init`` initialisation (see :class:`adacorl.amm.AMMLearner`).
 
     ``init="kmeans"`` (:func:`adacorl.amm.init.kmeans_posterior`): on the 10 default trials
     its VI run ends at a higher ELBO than a random start in 10 of 10 trials (mean -2619 vs
@@ -126,7 +126,7 @@ class Config:
         # that a bad one stops the run before its first trial, not in the middle of it.
         for name in ("alpha", "rho"):
             positive_array(name, getattr(self, name), np.shape(getattr(self, name)))
-        from ..amm.learn import AMMLearner
+        from ..amm.learners import AMMLearner
 
         AMMLearner(self.task.n_latent, alpha=self.alpha, rho=self.rho, max_iter=self.max_iter,
                    tol=self.tol, n_init=self.n_init, init=self.init, init_iter=self.init_iter,
@@ -164,7 +164,7 @@ class Trial:
     def learner(self, **overrides: Any):
         """An unfitted :class:`AMMLearner` with the shared configuration (``overrides`` win,
         e.g. ``constraints=...`` for a hybrid column)."""
-        from ..amm.learn import AMMLearner
+        from ..amm.learners import AMMLearner
 
         c = self.config
         kw = dict(alpha=c.alpha, rho=c.rho, max_iter=c.max_iter, tol=c.tol, n_init=c.n_init,

@@ -137,7 +137,7 @@ _CACHE: dict = {}
 def _models(config: Config):
     key = json.dumps(config.identity(), sort_keys=True)
     if key not in _CACHE:
-        from ..amm.learn import AMMLearner
+        from ..amm.learners import AMMLearner
         from ..planning import bounds
         from ..robot import compile
 

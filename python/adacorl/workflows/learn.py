@@ -8,7 +8,7 @@ with the same options and inputs reads the fit back instead of fitting again.
 ``T_s`` comes from ``task`` when one is given (the task's human dynamics, thesis Sec.
 5.3.2); without one the sizes come from ``n_states`` / ``n_actions`` (default: one past the
 largest index in the traces) and the fit runs without ``T_s``, which cannot change what is
-learned (see :mod:`adacorl.amm.learn`); the saved model then carries the traces' empirical
+learned (see :mod:`adacorl.amm.learners`); the saved model then carries the traces' empirical
 ``T_s`` (counts with add-``ts_smoothing`` smoothing), so that it can be sampled from.
 """
 
@@ -136,7 +136,7 @@ def learn(config: LearnConfig, out: str | Path, *,
     """Fit the AMM of ``config`` into the run folder ``out`` (module docs).
     ``progress(iteration, elbo)`` is called after every VI iteration."""
     from ..amm.data import read_traces
-    from ..amm.learn import AMMLearner
+    from ..amm.learners import AMMLearner
     from ..amm.model import AgentMarkovModel
     from ..amm.spec_files import read_spec_file
 

@@ -1,4 +1,4 @@
-"""``AMMLearner``: mean-field VI for the Bayesian AMM (thesis Alg. 4.1 with K = |X|, Sec. 4.4.3).
+"""``AMMLearner``: mean-field VI for the Bayesian AMM and the iAMM (thesis Alg. 4.1, Sec. 4.3-4.4.3).
 
 One estimator covers every parametric variant of Table 4.1; what is learned follows from
 what the data carries:
@@ -11,8 +11,11 @@ what the data carries:
 * change-points ``data.c`` with confidence ``data.p_c`` -> the likelihood of Eq. 4.30 enters
   the messages (Eq. 4.31-4.33) in the Rust forward-backward.
 
-Each iteration does the local step (:class:`adacorl.amm.local.LocalStep`), records the ELBO
-of the current global factors, then the global update (:func:`adacorl.amm.vi.global_update`).
+Each iteration does the local step (the E-step, :class:`adacorl.amm.estep.LocalStep`),
+records the ELBO of the current global factors, then the global update of the prior family
+(:mod:`adacorl.amm.priors`: the Dirichlet prior of the Bayesian AMM, or the HDP prior of the
+iAMM with ``truncation=K``, whose ``beta*`` moves too). The iAMM adds merge moves after VI
+(:mod:`adacorl.amm.learners.merge`).
 
 ``T_s`` is optional: it multiplies every latent path of a trace by the same factor, so the
 learned ``pi``, ``T_x`` and ``b_x`` never depend on it; it only adds the constant
@@ -34,31 +37,24 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import positive_float, positive_int
-from ..errors import InvalidConfigError, InvalidDataError
-from ._fit_input import check_fit_input, rng_of
-from .counts import log_T_s_total
-from .data import Trajectories
-from .gibbs import GibbsSampler, sample_dirichlet_rows
-from .init import INITS, kmeans_posterior
-from .local import LocalStep
-from .model import AgentMarkovModel
-from .constraints import ConstraintSet
-from .hdp import (PriorFamily, check_latent_config, make_family, merge_states,
-                  summarize_family)
-from .posterior import DirichletPosterior, tx_shape
-from .specs import CompiledSpecs, resolve_constraints
-from .vi import RowSolver, global_update, resolve_T_s
+from ..._validate import positive_float, positive_int
+from ...errors import InvalidConfigError
+from ..counts import log_T_s_total
+from ..data import Trajectories
+from ..estep import LocalStep
+from ..init import INITS, kmeans_posterior
+from ..posterior import DirichletPosterior, tx_shape
+from ..priors import PriorFamily, check_latent, make_family
+from ..specs import check_constraints, resolve_constraints
+from ..vi import global_update
+from .base import ELBO_RTOL, BaseLearner, FitSetup
+from .gibbs import run_chain, sample_dirichlet_rows
+from .merge import VIRun, merge_states
 
 __all__ = ["AMMLearner", "ELBO_RTOL"]
 
-ELBO_RTOL = 1e-9
-"""Relative ELBO decrease treated as float noise (forward-backward sums of ~10^4 log terms
-lose ~1e-12 relative); a larger decrease means a bug or a row solver that does not
-maximise, and is reported once per fit with a ``RuntimeWarning``."""
 
-
-class AMMLearner:
+class AMMLearner(BaseLearner):
     """Variational Bayesian learner of an Agent Markov Model.
 
     Parameters
@@ -74,11 +70,11 @@ class AMMLearner:
     n_init : restarts; the run with the best ELBO is kept (never chosen by labels).
     init_iter : ``None`` runs every restart to the end; an int runs each of the ``n_init``
         starts for ``init_iter`` iterations, then only the best one on to ``max_iter``.
-    init : ``"random"`` (``lambda = prior + labelled counts + random counts`` of the data's
-        size from a seeded Generator), ``"gibbs"`` (``lambda = prior + counts`` of the last
-        sample of a ``gibbs_iter``-sweep blocked Gibbs chain, Alg. 4.2) or ``"kmeans"``
-        (``lambda = prior + counts`` of a k-means clustering of windowed state/action
-        histograms, labelled steps kept; :func:`adacorl.amm.init.kmeans_posterior`).
+    init : ``"random"`` (default: ``lambda = prior + labelled counts + random counts`` of the
+        data's size from a seeded Generator), ``"kmeans"`` (``lambda = prior + counts`` of a
+        k-means clustering of windowed state/action histograms, labelled steps kept;
+        :func:`adacorl.amm.init.kmeans_posterior`) or ``"gibbs"`` (``lambda = prior + counts`` of the last
+        sample of a ``gibbs_iter``-sweep blocked Gibbs chain, Alg. 4.2).
     tx_depends_on : factors the next latent state depends on (PS4), a subset of
         ``("x", "s", "a")``; dropped factors become size-1 axes of ``T_x``.
     constraints : ``None``, a :class:`adacorl.amm.constraints.ConstraintSet` (C1-C4), a list
@@ -87,12 +83,12 @@ class AMMLearner:
         replaces the closed-form global update for the rows it constrains. A PS4 sets
         ``tx_depends_on``.
     truncation, gamma, beta : the nonparametric iAMM (give ``truncation=K`` and leave
-        ``n_latent=None``; :mod:`adacorl.amm.hdp`): HDP prior truncated at ``K`` with stick
+        ``n_latent=None``; :mod:`adacorl.amm.priors`): HDP prior truncated at ``K`` with stick
         concentration ``gamma`` (> 0) and DP concentration ``alpha`` (one number > 0);
         ``beta=None`` learns the point estimate ``beta*``, an array holds it fixed. Fitted
         extras: ``beta_``, ``occupancy_``, ``used_states_``, ``n_used_``.
     merge_moves : iAMM only: after VI converges, try merging duplicated latent states and
-        keep a merge when it raises the ELBO (:func:`adacorl.amm.hdp.merge_states`).
+        keep a merge when it raises the ELBO (:func:`adacorl.amm.learners.merge.merge_states`).
     unlabelled_tail : what a fit does with traces that are labelled on every step but a
         trailing run of unlabelled ones (labels derived from the future of a trace leave the
         steps after its last event unknown). ``"infer"``: keep them; they are inferred with
@@ -165,33 +161,17 @@ class AMMLearner:
         self.verbose = verbose
         self.callback = callback
 
-    # ------------------------------------------------------------------ sklearn plumbing
-    _PARAMS = ("n_latent", "alpha", "rho", "max_iter", "tol", "n_init", "init", "gibbs_iter",
-               "init_iter", "tx_depends_on", "constraints", "truncation", "gamma", "beta",
-               "merge_moves", "unlabelled_tail", "random_state", "verbose", "callback")
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        return {name: getattr(self, name) for name in self._PARAMS}
-
-    def set_params(self, **params: Any) -> "AMMLearner":
-        for name, value in params.items():
-            if name not in self._PARAMS:
-                raise InvalidConfigError(f"{name}: not a parameter of AMMLearner")
-            setattr(self, name, value)
-        return self
-
     def __repr__(self) -> str:
         return f"AMMLearner(n_latent={self.n_latent!r}, init={self.init!r}, n_init={self.n_init!r})"
 
-    # ------------------------------------------------------------------ fitting
-    def _check_config(self) -> tuple[int, RowSolver | None]:
-        K = check_latent_config(self)
+    # ------------------------------------------------------------------ step 1: setup
+    def _check_config(self) -> int:
+        K = check_latent(self.n_latent, self.truncation, self.gamma, self.alpha)
         positive_int("max_iter", self.max_iter)
         positive_float("tol", self.tol, allow_zero=True)
         positive_int("n_init", self.n_init)
         positive_int("gibbs_iter", self.gibbs_iter)
-        positive_int("verbose", int(self.verbose) if isinstance(self.verbose, bool) else self.verbose,
-                     minimum=0)
+        self._check_verbose()
         if self.init_iter is not None:
             positive_int("init_iter", self.init_iter)
         if self.callback is not None and not callable(self.callback):
@@ -203,97 +183,70 @@ class AMMLearner:
             raise InvalidConfigError(f"unlabelled_tail: expected one of {_TAILS}, got "
                                      f"{self.unlabelled_tail!r}")
         tx_shape(K, 1, 1, self.tx_depends_on)  # validates the names
-        c = self.constraints
-        if c is None or isinstance(c, (ConstraintSet, CompiledSpecs, list, tuple)):
-            solver = None  # C1-C4 / PS1-PS4: bound to the model sizes in fit (CVI, Sec. 4.7)
-        elif callable(c):
-            solver = c
-        elif callable(getattr(c, "row_solver", None)):
-            solver = c.row_solver
-        else:
-            raise InvalidConfigError(
-                f"constraints: expected None, a row solver callable or an object with a "
-                f"row_solver method, got {type(c).__name__}"
-            )
-        return K, solver
+        check_constraints(self.constraints)
+        return K
 
-    def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
-            n_states: int | None = None, n_actions: int | None = None) -> "AMMLearner":
-        """Learn the posterior from ``data`` given the known-state dynamics ``T_s (S, A, S)``.
+    def _setup(self, data: Any, T_s: Any, n_states: Any, n_actions: Any) -> FitSetup:
+        setup = super()._setup(data, T_s, n_states, n_actions)
+        setup.data, self.unlabelled_tail_, self.n_trimmed_steps_ = _handle_tail(
+            setup.data, self.unlabelled_tail)
+        self._bind_constraints(setup)
+        return setup
 
-        ``T_s`` may be left out (it cannot change what is learned, see the module doc); the
-        sizes then come from ``n_states`` and ``n_actions``, which must cover ``data``. The
-        stopping rule ``tol`` is relative to ``|ELBO|``, which the ``T_s`` constant enlarges:
-        without it a fit may take a few more iterations to the same fixed point.
-        """
-        K, solver = self._check_config()
-        self.T_s_given_ = T_s is not None
-        T_s = resolve_T_s(data, T_s, n_states, n_actions)
-        T_s = check_fit_input(data, T_s, K)
-        full_data = data
-        data, self.unlabelled_tail_, self.n_trimmed_steps_ = _handle_tail(
-            data, self.unlabelled_tail)
-        S, A = T_s.shape[0], T_s.shape[1]
-        if solver is None:  # LP feasibility check happens here, before any optimisation
-            solver, tx_dep = resolve_constraints(self.constraints, K, S, A, self.tx_depends_on)
-        else:
-            tx_dep = tuple(self.tx_depends_on)
-        self.tx_depends_on_ = tx_dep
-        self.row_solver_ = solver
-        rng = rng_of(self.random_state)
-        prior = make_family(self, K, S, A, tx_dep).prior
-        plan = LocalStep(data, {name: lam.shape for name, lam in prior.items()})
-        log_ts = log_T_s_total(data, T_s) if self.T_s_given_ else 0.0
+    def _bind_constraints(self, setup: FitSetup) -> None:
+        """C1-C4 / PS1-PS4 bound to the sizes (the LP feasibility check happens here, before
+        any optimisation, CVI Sec. 4.7); sets ``row_solver_`` and ``tx_depends_on_``."""
+        setup.solver, setup.tx_depends_on = resolve_constraints(
+            self.constraints, setup.K, setup.n_states, setup.n_actions, self.tx_depends_on)
+        self.tx_depends_on_ = setup.tx_depends_on
+        self.row_solver_ = setup.solver
 
-        best, best_run = None, 0
+    def _family(self, setup: FitSetup) -> PriorFamily:
+        """A fresh prior family (iAMM: ``beta*`` restarts from the GEM mean)."""
+        return make_family(setup.K, setup.n_states, setup.n_actions, setup.tx_depends_on,
+                           alpha=self.alpha, rho=self.rho, truncation=self.truncation,
+                           gamma=self.gamma, beta=self.beta)
+
+    # ------------------------------------------------------------------ step 2: VI
+    def _infer(self, setup: FitSetup) -> tuple[VIRun, LocalStep]:
+        data, solver = setup.data, setup.solver
+        plan = LocalStep(data, {name: lam.shape for name, lam in self._family(setup).prior.items()})
+        log_ts = log_T_s_total(data, setup.T_s) if self.T_s_given_ else 0.0
+        best: VIRun | None = None
+        best_run = 0
         n_runs = self.n_init if plan.needs_inference else 1  # supervised: one exact answer
         short = self.init_iter if n_runs > 1 and self.init_iter is not None else None
         for run in range(n_runs):
-            family = make_family(self, K, S, A, tx_dep)  # iAMM: beta* restarts from the GEM mean
-            lam0 = self._initial(plan, family.prior, data, T_s, rng)
+            family = self._family(setup)
+            lam0 = self._initial(plan, family.prior, setup)
             if solver is not None and plan.needs_inference:
                 # CVI: start from the feasible posterior closest to the initial one (Eq. 4.34
                 # with e = lambda0), so every recorded ELBO is that of a feasible posterior
                 lam0 = global_update(family.prior, {n: getattr(lam0, n) - p
                                                     for n, p in family.prior.items()}, solver)
-            result = self._run_vi(plan, family, lam0, solver, log_ts, run, short)
+            result = self._run_vi(plan, VIRun(lam0, [], False, family), solver, log_ts, run,
+                                  short)
             if short is None:
-                result = merge_states(self, plan, family, result, solver, log_ts, run)  # iAMM
-            if best is None or result[1][-1] > best[1][-1]:
-                best, best_run = result + (family,), run
-        posterior, elbos, converged, family = best
-        if short is not None and not converged and short < self.max_iter:
+                result = self._after_vi(plan, result, solver, log_ts, run)
+            if best is None or result.elbos[-1] > best.elbos[-1]:
+                best, best_run = result, run
+        if short is not None and not best.converged and short < self.max_iter:
             # Continue the best short run; its first ELBO repeats the last one recorded.
-            posterior, more, converged = self._run_vi(plan, family, posterior, solver, log_ts,
-                                                      best_run, self.max_iter - short + 1)
-            elbos = list(elbos) + more[1:]
-            posterior, elbos, converged = merge_states(
-                self, plan, family, (posterior, elbos, converged), solver, log_ts, best_run)
-        prior = family.prior
-        self.prior_ = prior
-        self.posterior_ = posterior
-        self.elbo_ = np.asarray(elbos)
-        self.n_iter_ = len(elbos)
-        self.converged_ = converged
-        self.model_ = posterior.mean(T_s)
-        self.n_latent_ = K
-        self.labels_ = self._decode(full_data, "viterbi", use_labels=True,
-                                    use_changepoints=True)
-        summarize_family(self, family, plan, posterior)
-        return self
+            more = self._run_vi(plan, best, solver, log_ts, best_run, self.max_iter - short + 1)
+            best = self._after_vi(plan, VIRun(more.posterior, list(best.elbos) + more.elbos[1:],
+                                              more.converged, more.family),
+                                  solver, log_ts, best_run)
+        return best, plan
 
-    def _initial(self, plan: LocalStep, prior: DirichletPosterior, data: Trajectories,
-                 T_s: np.ndarray, rng: np.random.Generator) -> DirichletPosterior:
+    def _initial(self, plan: LocalStep, prior: DirichletPosterior,
+                 setup: FitSetup) -> DirichletPosterior:
         if not plan.needs_inference:
             return prior
+        rng = setup.rng
         if self.init == "kmeans":
-            return kmeans_posterior(prior, data, rng)
+            return kmeans_posterior(prior, setup.data, rng)
         if self.init == "gibbs":
-            chain = GibbsSampler(prior.n_latent, self.alpha, self.rho, n_samples=1,
-                                 burn_in=self.gibbs_iter - 1, tx_depends_on=self.tx_depends_on_,
-                                 random_state=rng)
-            chain._run(data, T_s, prior, rng, 1, self.gibbs_iter - 1)
-            return chain.posterior_
+            return run_chain(setup.data, setup.T_s, prior, rng, 1, self.gibbs_iter - 1).posterior
         # Random counts sized like the unlabelled data: each row gets a random direction
         # (a Dir(1) draw) times the average number of unlabelled steps per row.
         n_free = plan.rest_steps.size
@@ -306,14 +259,15 @@ class AMMLearner:
             lam[name] = lam_p + plan.labelled_counts[name] + noise
         return DirichletPosterior(**lam)
 
-    def _run_vi(self, plan: LocalStep, family: PriorFamily, lam: DirichletPosterior,
-                solver: RowSolver | None, log_ts: float, run: int, max_iter: int | None = None
-                ) -> tuple[DirichletPosterior, list[float], bool]:
+    def _run_vi(self, plan: LocalStep, start: VIRun, solver: Any, log_ts: float, run: int,
+                max_iter: int | None = None) -> VIRun:
+        """VI iterations from ``start.posterior`` (Alg. 4.1): E-step, ELBO, global step."""
+        family, lam = start.family, start.posterior
         if not plan.needs_inference:  # Sec. 4.5: exact counts, one global step is exact
             lam = family.update(None, plan.labelled_counts, solver)
             value = family.elbo(plan.labelled_log_z(family.expected_log(lam)) + log_ts, lam)
             self._say(run, 1, value, None)
-            return lam, [value], True
+            return VIRun(lam, [value], True, family)
         elbos: list[float] = []
         warned = False
         max_iter = self.max_iter if max_iter is None else max_iter
@@ -326,15 +280,23 @@ class AMMLearner:
                 change = (value - prev) / max(abs(prev), 1e-300)
                 if change < -ELBO_RTOL and not warned:
                     warnings.warn(f"AMMLearner: ELBO decreased by {-change:.3g} (relative) at "
-                                  f"iteration {it + 1}", RuntimeWarning, stacklevel=3)
+                                  f"iteration {it + 1}", RuntimeWarning, stacklevel=4)
                     warned = True
             elbos.append(value)
             self._say(run, it + 1, value, change)
             if change is not None and abs(change) < self.tol:
-                return lam, elbos, True
+                return VIRun(lam, elbos, True, family)
             if it + 1 < max_iter:
                 lam = family.update(lam, local.counts, solver)
-        return lam, elbos, False
+        return VIRun(lam, elbos, False, family)
+
+    def _after_vi(self, plan: LocalStep, result: VIRun, solver: Any, log_ts: float,
+                  run: int) -> VIRun:
+        """The iAMM's merge moves (a no-op for the Bayesian AMM, or without inference)."""
+        if not (result.family.nonparametric and plan.needs_inference and self.merge_moves):
+            return result
+        return merge_states(result, plan, solver, log_ts,
+                            lambda start: self._run_vi(plan, start, solver, log_ts, run))
 
     def _say(self, run: int, it: int, value: float, change: float | None) -> None:
         if self.callback is not None:
@@ -344,96 +306,23 @@ class AMMLearner:
             print(f"AMMLearner init {run + 1}/{self.n_init} iter {it}: ELBO {value:.8g}{extra}",
                   flush=True)
 
-    # ------------------------------------------------------------------ using the fit
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "model_"):
-            raise InvalidConfigError("AMMLearner: call fit(data, T_s) before using the model")
-
-    def _decode(self, data: Trajectories, method: str, *, use_labels: bool,
-                use_changepoints: bool) -> np.ndarray:
-        from .inference import filter_decode, marginal_decode, viterbi
-
-        m: AgentMarkovModel = self.model_
-        if not isinstance(data, Trajectories):
-            raise InvalidDataError(f"data: expected adacorl.amm.Trajectories, got {type(data).__name__}")
-        data.check_against(m.n_states, m.n_actions, m.n_latent if use_labels else None)
-        with np.errstate(divide="ignore"):
-            logs = (np.log(m.b_x), np.log(m.T_x), np.log(m.pi))
-        kw = dict(use_labels=use_labels, use_changepoints=use_changepoints)
-        if method == "viterbi":
-            return np.asarray(viterbi(data, *logs, **kw)[0])
-        if method == "marginal":
-            return np.asarray(marginal_decode(data, *logs, **kw))
-        if method == "filter":
-            return np.asarray(filter_decode(data, *logs, **kw))
-        raise InvalidConfigError(f"method: expected 'viterbi', 'marginal' or 'filter', got "
-                                 f"{method!r}")
-
-    def predict(self, data: Trajectories, method: str = "viterbi", *, use_labels: bool = False,
-                use_changepoints: bool = False) -> np.ndarray:
-        """Decode the latent states of ``data`` under ``model_``: flat ``(T,)``.
-
-        ``method="viterbi"`` gives the most probable joint path, ``"marginal"`` the per-step
-        most probable state given the whole trace (smoothing), ``"filter"`` the per-step
-        most probable state given the trace up to that step (online decoding: what a robot
-        acting alongside the human can know). By default only ``(s, a)`` are used, so labels carried by test
-        data can be compared against the prediction honestly; pass ``use_labels`` /
-        ``use_changepoints`` to condition on them.
-        """
-        self._check_fitted()
-        return self._decode(data, method, use_labels=use_labels, use_changepoints=use_changepoints)
-
-    def score(self, data: Trajectories, per_step: bool = False) -> float:
-        """``ln p(data)`` under ``model_`` (latent states marginalised, labels and
-        change-points ignored, ``T_s`` terms included); with ``per_step=True`` the mean
-        per-step predictive log-likelihood of the actions instead,
-        ``mean_t ln p(a_t | s_0..t, a_0..t-1)`` over every step of every trace (``T_s``
-        terms left out: the human's actions only). That mean is ``sum_i ln Z_i / T`` of the
-        forward pass, so it costs one forward-backward call."""
-        self._check_fitted()
-        if not isinstance(per_step, (bool, np.bool_)):
-            raise InvalidConfigError(f"per_step: expected True or False, got {per_step!r}")
-        if not per_step:
-            return self.model_.log_likelihood(data)
-        from .inference import forward_backward
-
-        self._check_data(data)
-        res = forward_backward(data.without_labels().with_changepoints(None, None),
-                               *self._logs(), return_gamma=False)
-        return float(np.sum(res.log_normalizer) / data.n_steps)
-
-    def log_predictive(self, data: Trajectories) -> np.ndarray:
-        """``ln p(a_t | s_0..t, a_0..t-1)`` under ``model_`` at every step, shape ``(T,)``
-        (latent states marginalised by the forward filter; labels, change-points and ``T_s``
-        left out). Its mean is ``score(data, per_step=True)``."""
-        return self._filtered(data).log_predictive
-
-    def predict_action_proba(self, data: Trajectories) -> np.ndarray:
-        """The one-step predictive distribution of the action, ``p(a_t = a | s_0..t,
-        a_0..t-1)``, shape ``(T, A)``: the filter's prediction of ``x_t`` (before ``a_t``)
-        mixed over ``pi(. | s_t, x_t)``. Rows sum to 1."""
-        res = self._filtered(data)
-        pi = np.asarray(self.model_.pi)
-        return np.einsum("tk,tka->ta", res.predicted, pi[:, data.s, :].transpose(1, 0, 2))
-
-    def _filtered(self, data: Trajectories):
-        from .inference import forward_filter
-
-        self._check_fitted()
-        self._check_data(data)
-        return forward_filter(data.without_labels().with_changepoints(None, None),
-                              *self._logs())
-
-    def _logs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        m = self.model_
-        with np.errstate(divide="ignore"):
-            return np.log(m.b_x), np.log(m.T_x), np.log(m.pi)
-
-    def _check_data(self, data: Trajectories) -> None:
-        if not isinstance(data, Trajectories):
-            raise InvalidDataError(f"data: expected adacorl.amm.Trajectories, got "
-                                   f"{type(data).__name__}")
-        data.check_against(self.model_.n_states, self.model_.n_actions)
+    # ------------------------------------------------------------------ step 3: results
+    def _set_fitted(self, setup: FitSetup, result: tuple[VIRun, LocalStep]) -> None:
+        best, plan = result
+        family, posterior = best.family, best.posterior
+        self.prior_ = family.prior
+        self.posterior_ = posterior
+        self.elbo_ = np.asarray(best.elbos)
+        self.n_iter_ = len(best.elbos)
+        self.converged_ = best.converged
+        self.model_ = posterior.mean(setup.T_s)
+        self.n_latent_ = setup.K
+        self.labels_ = self._decode(setup.full_data, "viterbi", use_labels=True,
+                                    use_changepoints=True)
+        occupancy = (plan(family.expected_log(posterior)).counts["pi"].sum(axis=(1, 2))
+                     if family.nonparametric else None)
+        for name, value in family.fitted(occupancy).items():
+            setattr(self, name, value)
 
 
 _TAILS = (None, "infer", "trim")

@@ -20,8 +20,8 @@ trace): each epoch visits the row groups in a random order and reads ``batch_siz
 a time with ``pyarrow.parquet.ParquetFile.iter_batches``, so memory holds one batch and the
 parameters, never the dataset.
 
-Design choice: one estimator class, :class:`StochasticAMMLearner`, a subclass of
-:class:`AMMLearner` with the same options (``n_latent`` or ``truncation``, priors,
+Design choice: one estimator class, :class:`StochasticAMMLearner`, a variant of
+:class:`AMMLearner` that overrides its setup, inference and result steps, with the same options (``n_latent`` or ``truncation``, priors,
 constraints, ``init``) plus ``batch_size``, ``learning_rate`` and ``n_epochs``.
 ``learning_rate`` may also be a constant in ``(0, 1]``; a constant is not Robbins-Monro but
 ``learning_rate=1.0`` with the whole dataset as the batch is exactly batch VI.
@@ -34,18 +34,17 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from .._readers import open_parquet, require_columns, short
-from .._validate import positive_float, positive_int
-from ..errors import InvalidConfigError, InvalidDataError
-from ._fit_input import check_fit_input, rng_of
-from .counts import log_T_s_total
-from .data import Trajectories
-from .hdp import HDPPrior, make_family, used_states
-from .learn import AMMLearner
-from .local import LocalStep
-from .posterior import DirichletPosterior
-from .specs import resolve_constraints
-from .vi import global_update
+from ..._readers import open_parquet, require_columns, short
+from ..._validate import positive_int
+from ...errors import InvalidConfigError, InvalidDataError
+from .._fit_input import check_fit_input, rng_of
+from ..counts import log_T_s_total
+from ..data import Trajectories
+from ..estep import LocalStep
+from ..posterior import DirichletPosterior
+from ..vi import global_update
+from .base import FitSetup
+from .variational import AMMLearner
 
 __all__ = ["StochasticAMMLearner", "step_sizes", "MinibatchSource", "write_parquet_stream"]
 
@@ -145,7 +144,7 @@ def write_parquet_stream(path: str | Path, chunks: Iterator[Trajectories],
     (row groups of ``row_group_size`` traces); written to a temporary name, then renamed."""
     import pyarrow.parquet as pq
 
-    from .._io import atomic_write
+    from ..._io import atomic_write
 
     row_group_size = positive_int("row_group_size", row_group_size)
 
@@ -168,7 +167,8 @@ def write_parquet_stream(path: str | Path, chunks: Iterator[Trajectories],
 
 # ---------------------------------------------------------------------- the estimator
 class StochasticAMMLearner(AMMLearner):
-    """SVI version of :class:`AMMLearner` (module doc). Extra parameters:
+    """SVI version of :class:`AMMLearner` (module doc): the same options and setup, its own
+    inference step (minibatches, Eq. 4.21) and fitted attributes. Extra parameters:
 
     batch_size : traces per minibatch (>= 1).
     learning_rate : ``(tau, kappa)`` with ``tau >= 0``, ``kappa`` in (0.5, 1] (default
@@ -185,45 +185,54 @@ class StochasticAMMLearner(AMMLearner):
     def __init__(self, n_latent: int | None = None, *, batch_size: int = 100,
                  learning_rate: Any = (1.0, 0.7), n_epochs: int = 5, max_iter: int | None = None,
                  **kwargs: Any) -> None:
-        super().__init__(n_latent, max_iter=1 if max_iter is None else max_iter, **kwargs)
-        self.max_iter = max_iter
+        super().__init__(n_latent, max_iter=max_iter, **kwargs)
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.n_epochs = n_epochs
-
-    _PARAMS = AMMLearner._PARAMS + ("batch_size", "learning_rate", "n_epochs")
 
     def __repr__(self) -> str:
         return (f"StochasticAMMLearner(n_latent={self.n_latent!r}, truncation={self.truncation!r}, "
                 f"batch_size={self.batch_size!r}, learning_rate={self.learning_rate!r})")
 
-    def fit(self, data: Trajectories | str | Path, T_s: np.ndarray) -> "StochasticAMMLearner":
-        max_iter, self.max_iter = self.max_iter, (1 if self.max_iter is None else self.max_iter)
-        try:
-            K, solver = self._check_config()
+    # ------------------------------------------------------------------ step 1: setup
+    def _check_config(self) -> int:
+        max_iter = self.max_iter
+        try:  # max_iter=None means "no cap beyond the epochs" here, not a VI iteration count
+            self.max_iter = 1 if max_iter is None else max_iter
+            K = super()._check_config()
         finally:
             self.max_iter = max_iter
         _check_learning_rate(self.learning_rate)
-        n_epochs = positive_int("n_epochs", self.n_epochs)
+        positive_int("n_epochs", self.n_epochs)
+        return K
+
+    def fit(self, data: Trajectories | str | Path, T_s: np.ndarray) -> "StochasticAMMLearner":
+        """Learn from ``data`` (:class:`Trajectories` or a Parquet path) given ``T_s``."""
+        return super().fit(data, T_s)
+
+    def _setup(self, data: Any, T_s: Any, n_states: Any, n_actions: Any) -> FitSetup:
+        K = self._check_config()
         source = MinibatchSource(data, self.batch_size)
+        self.T_s_given_ = True
+        rng = rng_of(self.random_state)  # the init draws from it exactly as AMMLearner's does
+        T_s = check_fit_input(data if isinstance(data, Trajectories) else
+                              _first_batch(source), T_s, K)
+        setup = FitSetup(source, data, T_s, K, rng)
+        self._bind_constraints(setup)
+        return setup
+
+    # ------------------------------------------------------------------ step 2: SVI
+    def _infer(self, setup: FitSetup) -> dict[str, Any]:
+        source: MinibatchSource = setup.data
+        K, T_s, solver, rng = setup.K, setup.T_s, setup.solver, setup.rng
+        n_epochs = int(self.n_epochs)
         cap = n_epochs * -(-source.n_traces // source.batch_size)
         if self.max_iter is not None:
             cap = min(cap, positive_int("max_iter", self.max_iter))
         rates = step_sizes(self.learning_rate, cap)
-        rng = rng_of(self.random_state)  # the init draws from it exactly as AMMLearner's does
         shuffle = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])
-        T_s = check_fit_input(data if isinstance(data, Trajectories) else
-                              _first_batch(source), T_s, K)
-        S, A = T_s.shape[0], T_s.shape[1]
-        if solver is None:  # C1-C4 / PS1-PS4 bound to the sizes, as in AMMLearner.fit
-            solver, tx_dep = resolve_constraints(self.constraints, K, S, A, self.tx_depends_on)
-        else:
-            tx_dep = tuple(self.tx_depends_on)
-        self.tx_depends_on_ = tx_dep
-        self.row_solver_ = solver
-        family = make_family(self, K, S, A, tx_dep)
+        family = self._family(setup)
         D = source.n_traces
-
         lam: DirichletPosterior | None = None
         elbos: list[float] = []
         occupancy = np.zeros(K)
@@ -237,7 +246,7 @@ class StochasticAMMLearner(AMMLearner):
                 plan = LocalStep(batch, {n: v.shape for n, v in family.prior.items()})
                 scale = D / batch.n_traces
                 if lam is None:  # the learner's own init, its counts scaled to the dataset
-                    lam0 = self._initial(plan, family.prior, batch, T_s, rng)
+                    lam0 = self._initial(plan, family.prior, FitSetup(batch, batch, T_s, K, rng))
                     extra = {n: scale * (getattr(lam0, n) - p) for n, p in family.prior.items()}
                     lam = (global_update(family.prior, extra, solver) if solver is not None
                            else DirichletPosterior(**{n: p + extra[n]
@@ -254,25 +263,26 @@ class StochasticAMMLearner(AMMLearner):
                       f"nu = {rates[t - 1]:.4f}, minibatch ELBO {elbos[-1]:.8g}", flush=True)
             if t >= cap:
                 break
+        return {"family": family, "posterior": lam, "elbos": elbos, "rates": rates[:t],
+                "occupancy": occupancy}
+
+    # ------------------------------------------------------------------ step 3: results
+    def _set_fitted(self, setup: FitSetup, result: dict[str, Any]) -> None:
+        family, lam = result["family"], result["posterior"]
         self.prior_ = family.prior
         self.posterior_ = lam
-        self.elbo_ = np.asarray(elbos)
-        self.step_sizes_ = rates[:t]
-        self.n_iter_ = t
+        self.elbo_ = np.asarray(result["elbos"])
+        self.step_sizes_ = result["rates"]
+        self.n_iter_ = int(self.step_sizes_.size)
         self.converged_ = False
-        self.model_ = lam.mean(T_s)
-        self.n_latent_ = K
+        self.model_ = lam.mean(setup.T_s)
+        self.n_latent_ = setup.K
+        data = setup.full_data
         self.labels_ = (self._decode(data, "viterbi", use_labels=True, use_changepoints=True)
                         if isinstance(data, Trajectories) else None)
-        if isinstance(family, HDPPrior):
-            self.beta_ = family.beta.copy()
-            self.occupancy_ = occupancy
-            self.used_states_ = used_states(occupancy)
-            self.n_used_ = int(self.used_states_.size)
-        else:
-            self.beta_ = None
-            self.n_used_ = K
-        return self
+        occupancy = result["occupancy"] if family.nonparametric else None
+        for name, value in family.fitted(occupancy).items():
+            setattr(self, name, value)
 
 
 def _first_batch(source: MinibatchSource) -> Trajectories:

@@ -1,4 +1,6 @@
-"""The infinite AMM (iAMM, thesis Sec. 4.3): HDP prior under the direct-assignment truncation.
+"""The AMM's priors: the Bayesian AMM's Dirichlet prior and the iAMM's HDP prior (Sec. 4.3).
+
+The infinite AMM uses the HDP prior under the direct-assignment truncation.
 
 Prior (Eq. 4.3-4.5): ``beta ~ GEM(gamma)``; every row of ``T_x`` and ``b_x`` ~ ``DP(alpha beta)``;
 policy rows ``pi(.|s, x) ~ Dir(rho)``. The direct-assignment truncation at ``K`` (Johnson &
@@ -31,10 +33,12 @@ factors), then sets ``lambda = alpha beta + counts`` and ``lambda_rest = alpha b
 
 CVI constraints (Sec. 4.7) act on the rows' first ``K`` outcomes: the row solver sees
 ``prior = alpha beta_1:K`` and the counts, as for the Bayesian AMM (the mean model
-conditions on ``x <= K`` anyway). :func:`merge_states` adds ELBO-gated merge moves.
+conditions on ``x <= K`` anyway).
 
-:class:`ParametricPrior` and :class:`HDPPrior` expose the same three operations
-(``expected_log``, ``elbo``, ``update``) so that one VI loop (``AMMLearner``) runs both.
+:class:`ParametricPrior` (the Bayesian AMM's fixed Dirichlet prior, Sec. 4.4.1) and
+:class:`HDPPrior` expose the same operations (``expected_log``, ``elbo``, ``update``,
+``fitted``) so that one VI loop (:mod:`adacorl.amm.learners`) runs both; :func:`make_family`
+picks one. The iAMM's merge moves live with the learners (:mod:`adacorl.amm.learners.merge`).
 """
 
 from __future__ import annotations
@@ -51,13 +55,22 @@ from .posterior import DirichletPosterior, make_prior
 from .vi import RowSolver, elbo, global_update, kl_dirichlet
 
 __all__ = ["gem_mean", "gem_log_density", "beta_objective", "update_beta", "ParametricPrior",
-           "HDPPrior", "used_states", "merge_states", "OCCUPANCY_THRESHOLD"]
+           "HDPPrior", "PriorFamily", "used_states", "check_latent", "make_family",
+           "OCCUPANCY_THRESHOLD"]
 
 OCCUPANCY_THRESHOLD = 0.02
 """A latent state counts as used when its expected occupancy (expected number of steps spent
 in it, ``sum_t q(x_t = k)``, over the training data) is at least this fraction of all steps."""
 
 _BETA_FLOOR = 1e-10
+
+
+def _dp_concentration(alpha: Any) -> float:
+    if isinstance(alpha, dict) or np.ndim(alpha) != 0:
+        raise InvalidConfigError(
+            f"alpha: the iAMM's DP concentration must be one number > 0, got {alpha!r}"
+        )
+    return positive_float("alpha", alpha)
 
 
 # ---------------------------------------------------------------------- GEM(gamma)
@@ -176,8 +189,14 @@ def update_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
 class ParametricPrior:
     """The Bayesian AMM's fixed Dirichlet prior (Sec. 4.4.1) behind the family interface."""
 
+    nonparametric = False
+
     def __init__(self, prior: DirichletPosterior) -> None:
         self.prior = prior
+
+    def fitted(self, occupancy: np.ndarray | None = None) -> dict[str, Any]:
+        """The family's fitted attributes for the learner: ``beta_ = None``, ``n_used_ = K``."""
+        return {"beta_": None, "n_used_": self.prior.n_latent}
 
     def expected_log(self, lam: DirichletPosterior) -> dict[str, np.ndarray]:
         return lam.expected_log()
@@ -204,16 +223,14 @@ class HDPPrior:
     Stateful: :meth:`update` moves ``beta`` and the posterior's rest parameter.
     """
 
+    nonparametric = True
+
     def __init__(self, truncation: int, n_states: int, n_actions: int, *, alpha: Any = 1.0,
                  gamma: float = 1.0, rho: Any = 1.0, tx_depends_on: Iterable[str] = ("x", "s", "a"),
                  beta: Any = None) -> None:
         self.K = positive_int("truncation", truncation)
         self.gamma = positive_float("gamma", gamma)
-        if isinstance(alpha, dict) or np.ndim(alpha) != 0:
-            raise InvalidConfigError(
-                f"alpha: the iAMM's DP concentration must be one number > 0, got {alpha!r}"
-            )
-        self.alpha = positive_float("alpha", alpha)
+        self.alpha = _dp_concentration(alpha)
         self.rho = rho
         self.tx_depends_on = tx_depends_on
         self.S, self.A = n_states, n_actions
@@ -310,6 +327,15 @@ class HDPPrior:
                                      for name, new in target.items()})
 
 
+    def fitted(self, occupancy: np.ndarray) -> dict[str, Any]:
+        """The iAMM's fitted attributes for the learner: ``beta_`` (K+1,), ``occupancy_`` (K,)
+        expected steps per latent state, ``used_states_`` and ``n_used_`` (the rule of
+        :data:`OCCUPANCY_THRESHOLD`)."""
+        used = used_states(occupancy)
+        return {"beta_": self.beta.copy(), "occupancy_": np.asarray(occupancy),
+                "used_states_": used, "n_used_": int(used.size)}
+
+
 def used_states(occupancy: np.ndarray, threshold: float = OCCUPANCY_THRESHOLD) -> np.ndarray:
     """Indices of latent states whose expected occupancy (shape ``(K,)``, expected steps per
     state) is at least ``threshold`` times the total (see :data:`OCCUPANCY_THRESHOLD`)."""
@@ -317,118 +343,40 @@ def used_states(occupancy: np.ndarray, threshold: float = OCCUPANCY_THRESHOLD) -
     return np.flatnonzero(occ >= threshold * occ.sum())
 
 
-# ---------------------------------------------------------------------- learner plumbing
+# ---------------------------------------------------------------------- choosing a family
 PriorFamily = ParametricPrior | HDPPrior
-"""What ``AMMLearner``'s VI loop needs of a prior: ``prior``, ``expected_log(lam)``,
-``elbo(log_z, lam)`` and ``update(lam, counts, solver, step=1.0)``."""
+"""What a learner's VI loop needs of a prior: ``prior``, ``nonparametric``,
+``expected_log(lam)``, ``elbo(log_z, lam)``, ``update(lam, counts, solver, step=1.0)`` and
+``fitted(occupancy)``."""
 
 
-def check_latent_config(learner: Any) -> int:
+def check_latent(n_latent: Any, truncation: Any, gamma: Any, alpha: Any) -> int:
     """``K`` from ``n_latent`` (Bayesian AMM) or ``truncation`` (iAMM), validating ``gamma``
     and ``alpha`` for the iAMM. Exactly one of the two must be given."""
-    if learner.truncation is not None:
-        if learner.n_latent is not None:
+    if truncation is not None:
+        if n_latent is not None:
             raise InvalidConfigError(
                 f"truncation: give n_latent (Bayesian AMM) or truncation (iAMM), not both "
-                f"(n_latent={learner.n_latent!r}, truncation={learner.truncation!r})"
+                f"(n_latent={n_latent!r}, truncation={truncation!r})"
             )
-        K = positive_int("truncation", learner.truncation)
-        positive_float("gamma", learner.gamma)
-        if isinstance(learner.alpha, dict) or np.ndim(learner.alpha) != 0:
-            raise InvalidConfigError(
-                f"alpha: the iAMM's DP concentration must be one number > 0, got {learner.alpha!r}"
-            )
-        positive_float("alpha", learner.alpha)
+        K = positive_int("truncation", truncation)
+        positive_float("gamma", gamma)
+        _dp_concentration(alpha)
         return K
-    if learner.n_latent is None:
+    if n_latent is None:
         raise InvalidConfigError(
             "n_latent: the number of latent states is required (got None); for the "
             "nonparametric iAMM give truncation=K instead"
         )
-    return positive_int("n_latent", learner.n_latent)
+    return positive_int("n_latent", n_latent)
 
 
-def make_family(learner: Any, K: int, S: int, A: int, tx_depends_on: Any = None) -> PriorFamily:
-    """The learner's prior family: :class:`HDPPrior` when ``truncation`` is set, else the
-    Bayesian AMM's Dirichlet prior. ``tx_depends_on`` defaults to the learner's."""
-    dep = learner.tx_depends_on if tx_depends_on is None else tx_depends_on
-    if learner.truncation is not None:
-        return HDPPrior(K, S, A, alpha=learner.alpha, gamma=learner.gamma, rho=learner.rho,
-                        tx_depends_on=dep, beta=getattr(learner, "beta", None))
-    return ParametricPrior(make_prior(K, S, A, learner.alpha, learner.rho, dep))
-
-
-def _merge_counts(counts: dict[str, np.ndarray], j: int, k: int) -> dict[str, np.ndarray]:
-    """Counts with latent state ``k`` folded into ``j`` (rows and outcomes), ``k`` emptied."""
-    out = {}
-    for name, u in counts.items():
-        u = u.copy()
-        axes = [0] if name != "T_x" else ([0] if u.shape[0] > 1 else []) + [3]
-        for ax in axes:
-            src = [slice(None)] * u.ndim
-            dst = [slice(None)] * u.ndim
-            src[ax], dst[ax] = k, j
-            u[tuple(dst)] += u[tuple(src)]
-            u[tuple(src)] = 0.0
-        out[name] = u
-    return out
-
-
-def merge_states(learner: Any, plan: Any, family: PriorFamily, result: tuple, solver: Any,
-                 log_ts: float, run: int, max_rounds: int = 10, max_tries: int = 15) -> tuple:
-    """Merge moves for the iAMM (after Hughes, Kim & Sudderth, AISTATS 2015): VI leaves
-    duplicated states (one true state split over several truncation slots) as a local
-    optimum. Each round ranks pairs of occupied states by the distance of their mean
-    policies, folds one into the other's expected counts, takes one global and one local
-    step, and keeps the first merge that raises the ELBO; VI then resumes from it.
-    The ELBO still never decreases. No-op for the Bayesian AMM or when VI was not needed.
-    """
-    import copy
-
-    if not isinstance(family, HDPPrior) or not plan.needs_inference or not getattr(
-            learner, "merge_moves", True):
-        return result
-    lam, elbos, converged = result
-    elbos = list(elbos)
-    for _ in range(max_rounds):
-        local = plan(family.expected_log(lam))
-        occ = local.counts["pi"].sum(axis=(1, 2))
-        live = np.flatnonzero(occ >= 1e-3 * occ.sum())
-        mean_pi = lam.pi / lam.pi.sum(axis=-1, keepdims=True)
-        w = local.counts["pi"].sum(axis=2)  # (K, S) expected visits
-        pairs = sorted(
-            ((float(np.sum((w[j] + w[k]) * np.abs(mean_pi[j] - mean_pi[k]).sum(-1))), int(j), int(k))
-             for a, j in enumerate(live) for k in live[a + 1:]),
-        )[:max_tries]
-        accepted = False
-        for _, j, k in pairs:
-            keep, drop = (j, k) if occ[j] >= occ[k] else (k, j)
-            trial = copy.deepcopy(family)
-            lam_try = trial.update(lam, _merge_counts(local.counts, keep, drop), solver)
-            value = trial.elbo(plan(trial.expected_log(lam_try)).log_z + log_ts, lam_try)
-            if value > elbos[-1]:
-                family.__dict__.update(trial.__dict__)
-                accepted = True
-                break
-        if not accepted:
-            break
-        lam, more, converged = learner._run_vi(plan, family, lam_try, solver, log_ts, run)
-        elbos.extend(more)
-    return lam, elbos, converged
-
-
-def summarize_family(learner: Any, family: PriorFamily, plan: Any,
-                     posterior: DirichletPosterior) -> None:
-    """Set the iAMM's fitted attributes on ``learner``: ``beta_`` (K+1,), ``occupancy_`` (K,)
-    expected steps per latent state under the final factors, ``used_states_`` and
-    ``n_used_`` (the rule of :data:`OCCUPANCY_THRESHOLD`). The Bayesian AMM gets
-    ``beta_ = None`` and ``n_used_ = K`` without the extra pass."""
-    if not isinstance(family, HDPPrior):
-        learner.beta_ = None
-        learner.n_used_ = posterior.n_latent
-        return
-    counts = plan(family.expected_log(posterior)).counts["pi"]
-    learner.beta_ = family.beta.copy()
-    learner.occupancy_ = counts.sum(axis=(1, 2))
-    learner.used_states_ = used_states(learner.occupancy_)
-    learner.n_used_ = int(learner.used_states_.size)
+def make_family(K: int, S: int, A: int, tx_depends_on: Iterable[str], *, alpha: Any,
+                rho: Any, truncation: int | None = None, gamma: float = 1.0,
+                beta: Any = None) -> PriorFamily:
+    """The prior family: :class:`HDPPrior` when ``truncation`` is set (the iAMM, ``K`` its
+    truncation), else the Bayesian AMM's Dirichlet prior (:class:`ParametricPrior`)."""
+    if truncation is not None:
+        return HDPPrior(K, S, A, alpha=alpha, gamma=gamma, rho=rho, tx_depends_on=tx_depends_on,
+                        beta=beta)
+    return ParametricPrior(make_prior(K, S, A, alpha, rho, tx_depends_on))

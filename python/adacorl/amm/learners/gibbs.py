@@ -11,19 +11,20 @@ a seeded numpy Generator; each FFBS call gets a u64 seed from the same Generator
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .._validate import positive_int
-from .counts import changepoint_log_prob, counts_log_prob, log_T_s_total, sequence_counts
-from .data import Trajectories
-from .local import LocalStep
-from .model import AgentMarkovModel
-from .posterior import DirichletPosterior, make_prior
-from ._fit_input import check_fit_input, rng_of
+from ..._validate import positive_int
+from ..counts import changepoint_log_prob, counts_log_prob, log_T_s_total, sequence_counts
+from ..data import Trajectories
+from ..estep import LocalStep
+from ..model import AgentMarkovModel
+from ..posterior import DirichletPosterior, make_prior
+from .base import BaseLearner, FitSetup
 
-__all__ = ["GibbsSampler", "sample_dirichlet_rows"]
+__all__ = ["GibbsSampler", "GibbsChain", "run_chain", "sample_dirichlet_rows"]
 
 
 def sample_dirichlet_rows(lam: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -45,7 +46,61 @@ def _log(p: np.ndarray) -> np.ndarray:
         return np.log(p)
 
 
-class GibbsSampler:
+@dataclass
+class GibbsChain:
+    """One chain's kept draws: ``theta {"b_x": (n, K), "T_x": (n, Kx, Sx, Ax, K), "pi": (n,
+    K, S, A)}``, latent sequences ``x (n, T)``, ``ln p(data, x | theta)`` of every sweep
+    (burn-in included) and ``posterior`` = prior + counts of the last sequence."""
+
+    theta: dict[str, np.ndarray]
+    x: np.ndarray
+    log_likelihood: np.ndarray
+    posterior: DirichletPosterior
+
+
+def run_chain(data: Trajectories, T_s: np.ndarray, prior: DirichletPosterior,
+              rng: np.random.Generator, n_samples: int, burn_in: int, *,
+              log_ts: float | None = None, verbose: int = 0) -> GibbsChain:
+    """Alg. 4.2 on ``data``: ``burn_in`` discarded sweeps, then ``n_samples`` kept.
+    ``log_ts`` is the constant ``T_s`` term of the log-likelihoods (default: computed from
+    ``T_s``; 0 when ``T_s`` is a placeholder)."""
+    from ..inference import ffbs
+
+    shapes = {name: lam.shape for name, lam in prior.items()}
+    K = prior.n_latent
+    plan = LocalStep(data, shapes)
+    log_ts = log_T_s_total(data, T_s) if log_ts is None else log_ts
+    # Line 1: random latent sequences where not labelled.
+    x = rng.integers(0, K, size=data.n_steps)
+    if data.x is not None:
+        x = np.where(data.x >= 0, data.x, x)
+    kept, kept_x, trace = [], [], []
+    counts = sequence_counts(data, x, shapes)
+    for sweep in range(burn_in + n_samples):
+        theta = {name: sample_dirichlet_rows(lam + counts[name], rng)
+                 for name, lam in prior.items()}  # lines 3-5
+        logs = {name: _log(v) for name, v in theta.items()}
+        if plan.rest_data is not None:  # line 6
+            seed = int(rng.integers(0, 2**63))
+            x = x.copy()
+            x[plan.rest_steps] = ffbs(plan.rest_data, logs["b_x"], logs["T_x"], logs["pi"],
+                                      seed, use_labels=True, use_changepoints=True)
+            counts = sequence_counts(data, x, shapes)
+        ll = counts_log_prob(counts, logs) + changepoint_log_prob(data, x) + log_ts
+        trace.append(ll)
+        if verbose:
+            print(f"gibbs sweep {sweep + 1}/{burn_in + n_samples}: ln p(data, x | theta) = {ll:.6g}",
+                  flush=True)
+        if sweep >= burn_in:
+            kept.append(theta)
+            kept_x.append(x)
+    return GibbsChain(
+        theta={name: np.stack([th[name] for th in kept]) for name in kept[0]},
+        x=np.stack(kept_x), log_likelihood=np.asarray(trace),
+        posterior=DirichletPosterior(**{n: lam + counts[n] for n, lam in prior.items()}))
+
+
+class GibbsSampler(BaseLearner):
     """Blocked Gibbs sampler with FFBS for the Bayesian AMM (Alg. 4.2).
 
     Parameters
@@ -85,70 +140,36 @@ class GibbsSampler:
         self.random_state = random_state
         self.verbose = verbose
 
-    def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
-            n_states: int | None = None, n_actions: int | None = None) -> "GibbsSampler":
-        """Sample from ``data`` given ``T_s (S, A, S)``. ``T_s`` may be left out (the draws
-        never depend on it): the sizes then come from ``n_states`` / ``n_actions``,
-        ``log_likelihood_`` leaves out its constant and ``model_.T_s`` is a uniform
-        placeholder (``T_s_given_`` is False)."""
-        from .vi import resolve_T_s
+    def __repr__(self) -> str:
+        return f"GibbsSampler(n_latent={self.n_latent!r}, n_samples={self.n_samples!r})"
 
+    def _check_config(self) -> int:
         K = positive_int("n_latent", self.n_latent)
-        n_samples = positive_int("n_samples", self.n_samples)
-        burn_in = positive_int("burn_in", self.burn_in, minimum=0)
-        positive_int("verbose", int(self.verbose) if isinstance(self.verbose, bool) else self.verbose,
-                     minimum=0)
-        self.T_s_given_ = T_s is not None
-        T_s = check_fit_input(data, resolve_T_s(data, T_s, n_states, n_actions), K)
-        S, A = T_s.shape[0], T_s.shape[1]
-        prior = make_prior(K, S, A, self.alpha, self.rho, self.tx_depends_on)
-        rng = rng_of(self.random_state)
-        self._run(data, T_s, prior, rng, n_samples, burn_in)
-        return self
+        positive_int("n_samples", self.n_samples)
+        positive_int("burn_in", self.burn_in, minimum=0)
+        self._check_verbose()
+        return K
 
-    def _run(self, data: Trajectories, T_s: np.ndarray, prior: DirichletPosterior,
-             rng: np.random.Generator, n_samples: int, burn_in: int) -> None:
-        from .inference import ffbs
+    def _infer(self, setup: FitSetup) -> GibbsChain:
+        prior = make_prior(setup.K, setup.n_states, setup.n_actions, self.alpha, self.rho,
+                           self.tx_depends_on)
+        return run_chain(setup.data, setup.T_s, prior, setup.rng, int(self.n_samples),
+                         int(self.burn_in), log_ts=None if self.T_s_given_ else 0.0,
+                         verbose=self.verbose)
 
-        shapes = {name: lam.shape for name, lam in prior.items()}
-        K = prior.n_latent
-        plan = LocalStep(data, shapes)
-        log_ts = log_T_s_total(data, T_s) if getattr(self, "T_s_given_", True) else 0.0
-        # Line 1: random latent sequences where not labelled.
-        x = rng.integers(0, K, size=data.n_steps)
-        if data.x is not None:
-            x = np.where(data.x >= 0, data.x, x)
-        kept, kept_x, trace = [], [], []
-        counts = sequence_counts(data, x, shapes)
-        for sweep in range(burn_in + n_samples):
-            theta = {name: sample_dirichlet_rows(lam + counts[name], rng)
-                     for name, lam in prior.items()}  # lines 3-5
-            logs = {name: _log(v) for name, v in theta.items()}
-            if plan.rest_data is not None:  # line 6
-                seed = int(rng.integers(0, 2**63))
-                x = x.copy()
-                x[plan.rest_steps] = ffbs(plan.rest_data, logs["b_x"], logs["T_x"], logs["pi"],
-                                          seed, use_labels=True, use_changepoints=True)
-                counts = sequence_counts(data, x, shapes)
-            ll = counts_log_prob(counts, logs) + changepoint_log_prob(data, x) + log_ts
-            trace.append(ll)
-            if self.verbose:
-                print(f"gibbs sweep {sweep + 1}/{burn_in + n_samples}: ln p(data, x | theta) = {ll:.6g}",
-                      flush=True)
-            if sweep >= burn_in:
-                kept.append(theta)
-                kept_x.append(x)
-        self.theta_samples_ = {name: np.stack([th[name] for th in kept]) for name in theta}
-        self._T_s = T_s
+    def _set_fitted(self, setup: FitSetup, chain: GibbsChain) -> None:
+        K = setup.K
+        self.theta_samples_ = chain.theta
+        self._T_s = setup.T_s
         self._models = None
-        self.x_samples_ = np.stack(kept_x)
-        self.x_ = kept_x[-1]
-        self.log_likelihood_ = np.asarray(trace)
-        mean = {name: v.mean(axis=0) for name, v in self.theta_samples_.items()}
+        self.x_samples_ = chain.x
+        self.x_ = chain.x[-1]
+        self.log_likelihood_ = chain.log_likelihood
+        mean = {name: v.mean(axis=0) for name, v in chain.theta.items()}
         for name in mean:  # renormalise away float drift of the average (sums to 1 +- 1e-16)
             mean[name] = mean[name] / mean[name].sum(axis=-1, keepdims=True)
-        self.model_ = AgentMarkovModel(mean["b_x"], mean["T_x"], T_s, mean["pi"])
-        self.posterior_ = DirichletPosterior(**{n: lam + counts[n] for n, lam in prior.items()})
+        self.model_ = AgentMarkovModel(mean["b_x"], mean["T_x"], setup.T_s, mean["pi"])
+        self.posterior_ = chain.posterior
         votes = np.stack([(self.x_samples_ == k).sum(axis=0) for k in range(K)])
         self.labels_ = np.argmax(votes, axis=0)
         self.n_latent_ = K
@@ -163,4 +184,3 @@ class GibbsSampler:
             self._models = [AgentMarkovModel(th["b_x"][i], th["T_x"][i], self._T_s, th["pi"][i])
                             for i in range(th["pi"].shape[0])]
         return self._models
-
