@@ -101,8 +101,10 @@ def test_true_constraints_improve_recovery():
         for cons in (None, true_constraints(T_x)):
             with warnings.catch_warnings():
                 warnings.simplefilter("error", RuntimeWarning)  # the ELBO never decreases
+                # random starts (written before k-means became the default): from
+                # k-means starts both fits already reach Hamming ~0.30 and tie
                 m = AMMLearner(K, tx_depends_on=("x",), constraints=cons, max_iter=40,
-                               random_state=seed).fit(data.without_labels(), T_s)
+                               init="random", random_state=seed).fit(data.without_labels(), T_s)
             perm = match(data.x, m.labels_, K)
             out += [hamming(data.x, m.labels_, K),
                     wkl_T_x(T_x, m.model_.T_x, data.x, data.offsets, perm)]

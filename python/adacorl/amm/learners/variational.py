@@ -70,10 +70,13 @@ class AMMLearner(BaseLearner):
     n_init : restarts; the run with the best ELBO is kept (never chosen by labels).
     init_iter : ``None`` runs every restart to the end; an int runs each of the ``n_init``
         starts for ``init_iter`` iterations, then only the best one on to ``max_iter``.
-    init : ``"random"`` (default: ``lambda = prior + labelled counts + random counts`` of the
-        data's size from a seeded Generator), ``"kmeans"`` (``lambda = prior + counts`` of a
-        k-means clustering of windowed state/action histograms, labelled steps kept;
-        :func:`adacorl.amm.init.kmeans_posterior`) or ``"gibbs"`` (``lambda = prior + counts`` of the last
+    init : ``"kmeans"`` (default: ``lambda = prior + counts`` of a k-means clustering of
+        windowed state/action histograms, labelled steps kept;
+        :func:`adacorl.amm.init.kmeans_posterior`; on the sandwich task it ends VI at a higher
+        ELBO than a random start in 10 of 10 trials and in ~60 instead of ~210 iterations,
+        benchmarks/RESULTS.md "AMM initialisation"), ``"random"`` (``lambda = prior +
+        labelled counts + random counts`` of the data's size from a seeded Generator) or
+        ``"gibbs"`` (``lambda = prior + counts`` of the last
         sample of a ``gibbs_iter``-sweep blocked Gibbs chain, Alg. 4.2).
     tx_depends_on : factors the next latent state depends on (PS4), a subset of
         ``("x", "s", "a")``; dropped factors become size-1 axes of ``T_x``.
@@ -135,7 +138,7 @@ class AMMLearner(BaseLearner):
     """
 
     def __init__(self, n_latent: int | None = None, *, alpha: Any = 1.0, rho: Any = 1.0,
-                 max_iter: int = 300, tol: float = 1e-6, n_init: int = 1, init: str = "random",
+                 max_iter: int = 300, tol: float = 1e-6, n_init: int = 1, init: str = "kmeans",
                  gibbs_iter: int = 50, init_iter: int | None = None,
                  tx_depends_on=("x", "s", "a"), constraints=None,
                  truncation: int | None = None, gamma: float = 1.0, beta=None,
