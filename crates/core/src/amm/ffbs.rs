@@ -8,7 +8,8 @@ use rayon::prelude::*;
 
 use super::chunks::{partition, split_steps, Chunk};
 use super::forward_backward::{fill_emissions, forward_scaled};
-use super::params::{LogParams, Tables, Traces};
+use super::gather::Gathered;
+use super::params::{LogParams, Traces};
 use super::rng::{categorical, trace_rng};
 use crate::error::Result;
 
@@ -18,27 +19,27 @@ const PURPOSE_FFBS: u64 = 2;
 struct Scratch {
     alpha: Vec<f64>,
     emis: Vec<f64>,
-    scale: Vec<f64>,
+    inv: Vec<f64>,
     w: Vec<f64>,
 }
 
 fn run_chunk(
-    tab: &Tables,
+    gt: &Gathered,
     tr: &Traces<'_>,
     ch: Chunk,
     seed: u64,
     scr: &mut Scratch,
     out: &mut [i64],
 ) {
-    let k = tab.dims.k;
+    let k = gt.tab.dims.k;
     scr.w.resize(k, 0.0);
     for i in ch.traces.0..ch.traces.1 {
         let lo = tr.offsets[i] as usize;
         let hi = tr.offsets[i + 1] as usize;
         let n = hi - lo;
         let path = &mut out[lo - ch.steps.0..hi - ch.steps.0];
-        fill_emissions::<0>(tab, tr, lo, hi, &mut scr.emis);
-        let lz = forward_scaled::<0>(tab, tr, lo, &scr.emis, &mut scr.alpha, &mut scr.scale);
+        fill_emissions::<0>(gt, tr, lo, hi, &mut scr.emis);
+        let lz = forward_scaled::<0>(gt, tr, lo, &mut scr.emis, &mut scr.alpha, &mut scr.inv);
         if lz == f64::NEG_INFINITY {
             path.fill(-1);
             continue;
@@ -49,7 +50,7 @@ fn run_chunk(
         path[n - 1] = x as i64;
         for t in (0..n - 1).rev() {
             let g = lo + t;
-            let base = tab.t_base(tr.s[g] as usize, tr.a[g] as usize);
+            let base = gt.t_base(g);
             let psi = tr.psi(g);
             let mut total = 0.0;
             for kk in 0..k {
@@ -63,7 +64,7 @@ fn run_chunk(
                         }
                     }
                 };
-                let v = scr.alpha[t * k + kk] * tab.t[base + kk * tab.sk + x] * f;
+                let v = scr.alpha[t * k + kk] * gt.tab.t[base + kk * gt.tab.sk + x] * f;
                 scr.w[kk] = v;
                 total += v;
             }
@@ -79,7 +80,7 @@ fn run_chunk(
 pub fn ffbs(traces: &Traces<'_>, params: &LogParams<'_>, seed: u64) -> Result<Vec<i64>> {
     let dims = params.check()?;
     traces.check(&dims)?;
-    let tab = Tables::new(params, dims);
+    let gt = Gathered::new(params, dims, traces)?;
     let chunks = partition(traces.offsets);
     let mut out = vec![0i64; traces.n_steps()];
     let parts = split_steps(&mut out, &chunks, 1);
@@ -87,7 +88,7 @@ pub fn ffbs(traces: &Traces<'_>, params: &LogParams<'_>, seed: u64) -> Result<Ve
         .par_iter()
         .zip(parts)
         .for_each_init(Scratch::default, |scr, (ch, p)| {
-            run_chunk(&tab, traces, *ch, seed, scr, p)
+            run_chunk(&gt, traces, *ch, seed, scr, p)
         });
     Ok(out)
 }

@@ -7,6 +7,7 @@
 mod chunks;
 pub mod ffbs;
 pub mod forward_backward;
+mod gather;
 pub mod params;
 mod rng;
 pub mod sample;

@@ -403,3 +403,173 @@ fn bad_inputs_name_the_argument() {
     tr.x = Some(&x_bad);
     assert_eq!(name_of(forward_backward(&tr, &m.params(), false)), "x");
 }
+
+/// Textbook scaled forward-backward over the whole (un-gathered) tables, one trace at a time,
+/// each step normalised before use: the dense reference of the gathered kernels.
+// Index loops mirror the equations' subscripts.
+#[allow(clippy::needless_range_loop)]
+fn dense_reference(m: &Model, d: &Data) -> Smoothed {
+    let k = m.k;
+    let e = |g: usize, j: usize| {
+        if d.x[g] >= 0 && d.x[g] as usize != j {
+            return 0.0;
+        }
+        m.log_pi[(j * m.s + d.s[g] as usize) * m.a + d.a[g] as usize].exp()
+    };
+    let tr = |g: usize, i: usize, j: usize| {
+        let f = match d.c[g] {
+            1 if i == j => d.p_c,
+            1 => 1.0 - d.p_c,
+            0 if i == j => 1.0 - d.p_c,
+            0 => d.p_c,
+            _ => 1.0,
+        };
+        m.log_t[m.t_index(i, d.s[g] as usize, d.a[g] as usize, j)].exp() * f
+    };
+    let mut out = Smoothed {
+        log_normalizer: vec![],
+        gamma: Some(vec![0.0; d.s.len() * k]),
+        counts: ExpectedCounts {
+            b_x: vec![0.0; k],
+            t_x: vec![0.0; m.log_t.len()],
+            pi: vec![0.0; k * m.s * m.a],
+        },
+    };
+    for w in d.offsets.windows(2) {
+        let (lo, hi) = (w[0] as usize, w[1] as usize);
+        let n = hi - lo;
+        let mut al = vec![vec![0.0; k]; n];
+        let mut cs = vec![0.0; n];
+        let mut lz = 0.0;
+        for t in 0..n {
+            for j in 0..k {
+                al[t][j] = e(lo + t, j)
+                    * if t == 0 {
+                        m.log_b[j].exp()
+                    } else {
+                        (0..k).map(|i| al[t - 1][i] * tr(lo + t - 1, i, j)).sum()
+                    };
+            }
+            cs[t] = al[t].iter().sum();
+            lz += cs[t].ln();
+            let c = cs[t];
+            al[t].iter_mut().for_each(|v| *v /= c);
+        }
+        if !lz.is_finite() {
+            out.log_normalizer.push(f64::NEG_INFINITY);
+            continue;
+        }
+        out.log_normalizer.push(lz);
+        let mut be = vec![1.0; k];
+        for t in (0..n).rev() {
+            let g = lo + t;
+            for j in 0..k {
+                let gm = al[t][j] * be[j];
+                out.gamma.as_mut().unwrap()[g * k + j] = gm;
+                out.counts.pi[(j * m.s + d.s[g] as usize) * m.a + d.a[g] as usize] += gm;
+                if t == 0 {
+                    out.counts.b_x[j] += gm;
+                }
+            }
+            if t == 0 {
+                break;
+            }
+            let mut prev = vec![0.0; k];
+            for i in 0..k {
+                for j in 0..k {
+                    let v = tr(g - 1, i, j) * e(g, j) * be[j] / cs[t];
+                    prev[i] += v;
+                    let idx = m.t_index(i, d.s[g - 1] as usize, d.a[g - 1] as usize, j);
+                    out.counts.t_x[idx] += al[t - 1][i] * v;
+                }
+            }
+            be = prev;
+        }
+    }
+    out
+}
+
+/// `got` equals `want` within `rel` of the largest magnitude of `want`.
+fn assert_rel(name: &str, got: &[f64], want: &[f64], rel: f64) {
+    let scale = want.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+    assert_close(name, got, want, rel * scale);
+}
+
+fn assert_matches_reference(what: &str, m: &Model, d: &Data) {
+    let want = dense_reference(m, d);
+    let got = forward_backward(&d.traces(), &m.params(), true).unwrap();
+    assert_eq!(got.log_normalizer.len(), want.log_normalizer.len());
+    for (i, (g, w)) in got
+        .log_normalizer
+        .iter()
+        .zip(&want.log_normalizer)
+        .enumerate()
+    {
+        assert!(
+            g == w || (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{what}: log_z[{i}]: got {g}, want {w}"
+        );
+    }
+    let tag = |n: &str| format!("{what}: {n}");
+    let (gg, wg) = (got.gamma.unwrap(), want.gamma.unwrap());
+    assert_rel(&tag("gamma"), &gg, &wg, 1e-12);
+    assert_rel(&tag("u_b"), &got.counts.b_x, &want.counts.b_x, 1e-12);
+    assert_rel(&tag("u_t"), &got.counts.t_x, &want.counts.t_x, 1e-12);
+    assert_rel(&tag("u_pi"), &got.counts.pi, &want.counts.pi, 1e-12);
+    // FFBS runs the same forward pass: its paths stay inside the posterior's support.
+    let x = ffbs(&d.traces(), &m.params(), 3).unwrap();
+    for (t, &xt) in x.iter().enumerate() {
+        if xt >= 0 {
+            assert!(wg[t * m.k + xt as usize] > 0.0, "{what}: ffbs step {t}");
+        }
+    }
+}
+
+/// Every tied `T_x` shape `(K|1, S|1, A|1, K)`, on traces that visit a few blocks of large
+/// tables (gathered path) and on traces that visit every block (whole-table path).
+#[test]
+fn gathered_and_whole_tables_match_dense_reference() {
+    for (k, s, a) in [(3, 40, 30), (5, 3, 2), (7, 4, 3)] {
+        for bits in 0..8 {
+            let shape = [
+                if bits & 1 != 0 { k } else { 1 },
+                if bits & 2 != 0 { s } else { 1 },
+                if bits & 4 != 0 { a } else { 1 },
+                k,
+            ];
+            let m = model(100 + bits, k, s, a, shape, 0.1);
+            let lengths: Vec<usize> = (0..40).map(|i| 1 + (i * 7) % 23).collect();
+            let d = data(200 + bits, &m, &lengths, 0.1, 0.2);
+            assert_matches_reference(&format!("K={k} S={s} A={a} T_x {shape:?}"), &m, &d);
+        }
+    }
+}
+
+/// One short trace on a large model (the gathered path at K = 20, no labels) and many
+/// traces on a small one (several lanes, every block visited).
+#[test]
+fn small_and_large_calls_match_dense_reference() {
+    let m = model(7, 20, 50, 100, [20, 50, 100, 20], 0.0);
+    let mut d = data(8, &m, &[200], 0.0, 0.0);
+    d.x.fill(-1);
+    assert_matches_reference("one trace, K = 20", &m, &d);
+    let m = model(9, 5, 6, 4, [5, 6, 4, 5], 0.05);
+    let lengths: Vec<usize> = (0..400).map(|i| 50 + i % 61).collect();
+    let d = data(10, &m, &lengths, 0.02, 0.05);
+    assert_matches_reference("400 traces, K = 5", &m, &d);
+}
+
+/// Steps of tiny scale (an emission far below the others) take the eagerly normalised
+/// order of the forward pass and still match the reference.
+#[test]
+fn tiny_scales_match_dense_reference() {
+    let mut m = model(11, 3, 2, 2, [3, 2, 2, 3], 0.0);
+    // Action 1 in state 0 is 1e-120 times as likely as elsewhere: steps with a = 1 after a
+    // confident x = 0 have scales near 1e-120.
+    for si in 0..2 {
+        m.log_pi[si * 2 + 1] = -276.0;
+    }
+    m.log_b = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let d = data(12, &m, &[30, 30, 30], 0.0, 0.0);
+    assert_matches_reference("tiny scales", &m, &d);
+}

@@ -1,0 +1,212 @@
+//! Linear-domain tables over the `(s, a)` blocks the traces visit.
+//!
+//! A call exponentiates, stores and accumulates counts for only the blocks of `T_x` and
+//! `pi` that some step uses; the rest of the caller's tables is never read past validation.
+//! The gathered blocks are numbered in first-visit order and held in a [`Tables`] of that
+//! many blocks (same layouts and values as the whole-table conversion, block by block);
+//! every step carries the offsets of its blocks, and counts summed in the compact layout are
+//! scattered once into the callers' full layouts. When the traces visit nearly every block,
+//! the whole-table conversion ([`Tables::new`], in storage order) is used instead.
+
+use super::params::{Dims, LogParams, Tables, Traces};
+use crate::error::{CoreError, Result};
+
+/// Marks a block no step has visited yet.
+const UNSEEN: u32 = u32::MAX;
+
+/// Above this share of the table entries visited, the whole tables are converted.
+const DENSE_SHARE: f64 = 0.9;
+
+fn finite_or_zero(m: f64) -> f64 {
+    if m.is_finite() {
+        m
+    } else {
+        0.0
+    }
+}
+
+fn max_of(v: impl Iterator<Item = f64>) -> f64 {
+    finite_or_zero(v.fold(f64::NEG_INFINITY, f64::max))
+}
+
+/// The tables of one call and where each step finds its blocks in them.
+pub(crate) struct Gathered {
+    /// `e` and `t` hold the visited blocks (block `c` of `e` is emission block `e_src[c]`,
+    /// block `c` of `t` is transition block `t_src[c]`); `orig` and `sk` as in [`Tables`].
+    pub tab: Tables,
+    /// `s * A + a` of each block of `tab.e`.
+    pub e_src: Vec<u32>,
+    /// [`Dims::t_block`] of each block of `tab.t`.
+    pub t_src: Vec<u32>,
+    /// Block of `tab.e` (and index in `tab.shift_e`) of every flat step, `(T,)`.
+    pub step_e: Vec<u32>,
+    /// Offset in `tab.t` of row `T_x[0, s_t, a_t, :]` of every flat step (add `k * sk` for
+    /// row `k`), `(T,)`; the transition `t -> t+1`, unused on a trace's last step.
+    pub step_t: Vec<u32>,
+    /// Index in `tab.shift_t` of every flat step's transition block, `(T,)`.
+    pub step_ts: Vec<u32>,
+}
+
+impl Gathered {
+    /// Gather the blocks that validated `traces` visit from validated `params`.
+    pub fn new(p: &LogParams<'_>, dims: Dims, tr: &Traces<'_>) -> Result<Self> {
+        let Dims { k, s, a, kx, .. } = dims;
+        let n = tr.n_steps();
+        let n_blk = dims.n_t_blocks();
+        let full_len = (s * a + n_blk * kx) * k;
+        if n >= UNSEEN as usize || full_len >= UNSEEN as usize {
+            return Err(CoreError::data(
+                "s",
+                format!(
+                    "{n} steps with tables of {full_len} entries: one call takes fewer than {UNSEEN} of each"
+                ),
+            ));
+        }
+        // Emission blocks in first-visit order; each brings its transition block.
+        let mut e_map = vec![UNSEEN; s * a];
+        let mut t_map = vec![UNSEEN; n_blk];
+        let mut e_src = Vec::new();
+        let mut t_src = Vec::new();
+        let mut e_to_t = Vec::new();
+        let mut step_e = vec![0u32; n];
+        for (g, (&si, &ai)) in tr.s.iter().zip(tr.a).enumerate() {
+            let eb = si as usize * a + ai as usize;
+            let mut c = e_map[eb];
+            if c == UNSEEN {
+                c = e_src.len() as u32;
+                e_map[eb] = c;
+                e_src.push(eb as u32);
+                let tb = dims.t_block(si as usize, ai as usize);
+                if t_map[tb] == UNSEEN {
+                    t_map[tb] = t_src.len() as u32;
+                    t_src.push(tb as u32);
+                }
+                e_to_t.push(t_map[tb]);
+            }
+            step_e[g] = c;
+        }
+        let visited = (e_src.len() + t_src.len() * kx) * k;
+        let dense = visited as f64 >= DENSE_SHARE * full_len as f64;
+        let tab = if dense {
+            Tables::new(p, dims)
+        } else {
+            compact_tables(p, dims, &e_src, &t_src)
+        };
+        let mut step_t = vec![0u32; n];
+        let mut step_ts = vec![0u32; n];
+        if dense {
+            for (g, (&si, &ai)) in tr.s.iter().zip(tr.a).enumerate() {
+                let (si, ai) = (si as usize, ai as usize);
+                step_e[g] = (si * a + ai) as u32;
+                step_t[g] = tab.t_base(si, ai) as u32;
+                step_ts[g] = dims.t_block(si, ai) as u32;
+            }
+            e_src = (0..(s * a) as u32).collect();
+            t_src = (0..n_blk as u32).collect();
+        } else {
+            for (g, c) in step_e.iter().enumerate() {
+                let ct = e_to_t[*c as usize];
+                step_ts[g] = ct;
+                step_t[g] = ct * (kx * k) as u32;
+            }
+        }
+        Ok(Gathered {
+            tab,
+            e_src,
+            t_src,
+            step_e,
+            step_t,
+            step_ts,
+        })
+    }
+
+    /// Offset in `tab.t` of row `T_x[0, s_g, a_g, :]` for flat step `g`.
+    #[inline(always)]
+    pub fn t_base(&self, g: usize) -> usize {
+        self.step_t[g] as usize
+    }
+
+    /// Offset in `tab.e` of the emission row of flat step `g`.
+    #[inline(always)]
+    pub fn e_base(&self, g: usize) -> usize {
+        self.step_e[g] as usize * self.tab.dims.k
+    }
+
+    /// Scatter counts in the layout of `tab.t` into the caller's `T_x` layout.
+    pub fn scatter_t(&self, compact: &[f64]) -> Vec<f64> {
+        let Dims { k, kx, sx, ax, .. } = self.tab.dims;
+        let (osk, oss, osa) = self.tab.orig;
+        let mut out = vec![0.0; kx * sx * ax * k];
+        for (c, &tb) in self.t_src.iter().enumerate() {
+            let (s2, a2) = (tb as usize / ax, tb as usize % ax);
+            for kk in 0..kx {
+                let base = kk * osk + s2 * oss + a2 * osa;
+                out[base..base + k].copy_from_slice(&compact[(c * kx + kk) * k..][..k]);
+            }
+        }
+        out
+    }
+
+    /// Scatter counts in the layout of `tab.e` into `(K, S, A)`.
+    pub fn scatter_e(&self, compact: &[f64]) -> Vec<f64> {
+        let Dims { k, s, a, .. } = self.tab.dims;
+        let mut out = vec![0.0; k * s * a];
+        for (c, &eb) in self.e_src.iter().enumerate() {
+            for j in 0..k {
+                out[j * s * a + eb as usize] = compact[c * k + j];
+            }
+        }
+        out
+    }
+}
+
+/// [`Tables`] of the listed blocks only, in the listed order (values as [`Tables::new`]).
+fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -> Tables {
+    let Dims { k, s, a, kx, .. } = dims;
+    let shift_b = max_of(p.log_b_x.iter().cloned());
+    let b = p.log_b_x.iter().map(|v| (v - shift_b).exp()).collect();
+    let mut e = vec![0.0; e_src.len() * k];
+    let mut shift_e = vec![0.0; e_src.len()];
+    for ((&eb, sh), dst) in e_src.iter().zip(&mut shift_e).zip(e.chunks_exact_mut(k)) {
+        let at = |j: usize| p.log_pi[j * s * a + eb as usize];
+        *sh = max_of((0..k).map(at));
+        for (j, d) in dst.iter_mut().enumerate() {
+            *d = (at(j) - *sh).exp();
+        }
+    }
+    let orig = dims.t_strides();
+    let (osk, oss, osa) = orig;
+    let mut t = vec![0.0; t_src.len() * kx * k];
+    let mut shift_t = vec![0.0; t_src.len()];
+    for ((&tb, sh), dst) in t_src
+        .iter()
+        .zip(&mut shift_t)
+        .zip(t.chunks_exact_mut(kx * k))
+    {
+        let (s2, a2) = (tb as usize / dims.ax, tb as usize % dims.ax);
+        let row = |kk: usize| &p.log_t_x[kk * osk + s2 * oss + a2 * osa..][..k];
+        let mut m = f64::NEG_INFINITY;
+        for kk in 0..kx {
+            for &v in row(kk) {
+                m = m.max(v);
+            }
+        }
+        *sh = finite_or_zero(m);
+        for (kk, d) in dst.chunks_exact_mut(k).enumerate() {
+            for (d, &v) in d.iter_mut().zip(row(kk)) {
+                *d = (v - *sh).exp();
+            }
+        }
+    }
+    Tables {
+        dims,
+        b,
+        shift_b,
+        e,
+        shift_e,
+        t,
+        shift_t,
+        sk: if kx > 1 { k } else { 0 },
+        orig,
+    }
+}
