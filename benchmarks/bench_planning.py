@@ -268,7 +268,8 @@ def speed_summary(records: list[dict]) -> dict:
                 per_wall_s=trials / sum(x["search_s"] for x in records))
 
 
-def side_by_side_table(args, keys: list[str]) -> list[str]:
+def side_by_side_table(args, keys: list[str], logged: dict | None = None) -> list[str]:
+    """The side-by-side table: episodes run now, or (``logged``) read from --log files."""
     lines = [f"Side by side with the reference C++ DESPOT, {args.time_budget} s a step (ours: "
              f"wall clock, {args.threads} search thread(s); reference: CPU time, one thread), "
              f"K = {args.K}, D = {args.D}, lambda = {args.lambda_}, at most {args.max_steps} "
@@ -278,7 +279,10 @@ def side_by_side_table(args, keys: list[str]) -> list[str]:
              " trials per wall s of search, ours | reference |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for k in keys:
-        r = side_by_side(k, args)
+        if logged is None:
+            r = side_by_side(k, args)
+        else:
+            r = {side: speed_summary(recs) for side, recs in logged[PROBLEMS[k][0]].items()}
         o, f = r["ours"], r["reference"]
         dp = BOUNDS[args.bounds][k]
         pol = f"{BOUND_NAMES.get(dp[0], dp[0])} / {dp[1]}"
@@ -301,6 +305,25 @@ def load_logs(paths: list[str]) -> dict[str, list[dict]]:
                     rec = json.loads(line)
                     by.setdefault(rec["problem"], {})[rec["episode"]] = rec
     return {k: [v[e] for e in sorted(v)] for k, v in by.items()}
+
+
+def load_side_by_side(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
+    """Side-by-side records from --reference --log files: problem -> side -> episodes
+    (a repeated episode counts once)."""
+    by: dict[str, dict[str, dict[int, dict]]] = {}
+    for path in paths:
+        with open(path) as f:
+            for line in f:
+                if line.strip():
+                    rec = json.loads(line)
+                    by.setdefault(rec["problem"], {}).setdefault(rec["side"], {})[
+                        rec["episode"]] = rec
+    out = {}
+    for problem, sides in by.items():
+        both = sorted(set(sides.get("ours", {})) & set(sides.get("reference", {})))
+        if both:  # only episodes both planners finished
+            out[problem] = {side: [sides[side][e] for e in both] for side in ("ours", "reference")}
+    return out
 
 
 def main(argv=None) -> int:
@@ -372,6 +395,19 @@ def main(argv=None) -> int:
         if bad:
             p.error(f"--reference compares {','.join(REFERENCE)} only, not {','.join(bad)}")
         lines += side_by_side_table(args, keys)
+        text = "\n".join(lines)
+        print(text)
+        if args.out:
+            atomic_write_text(args.out, text + "\n")
+        return 0
+    if args.from_logs and any('"side"' in open(path).readline() for path in args.from_logs):
+        logged_pairs = load_side_by_side(args.from_logs)
+        first = next(iter(next(iter(logged_pairs.values()))["ours"]))
+        args.time_budget, args.K, args.D, args.lambda_ = (first["time_budget"], first["K"],
+                                                          first["D"], first["lambda_"])
+        args.threads, args.bounds = first["threads"], first["bounds"]
+        keys = [k for k in REFERENCE if PROBLEMS[k][0] in logged_pairs]
+        lines += side_by_side_table(args, keys, logged_pairs)
         text = "\n".join(lines)
         print(text)
         if args.out:

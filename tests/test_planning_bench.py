@@ -61,3 +61,30 @@ def test_missing_reference_binary_is_reported(tmp_path):
         bench.main(["--reference", str(tmp_path), "--problems", "rs1515", "--episodes", "1",
                     "--latency-decisions", "0"])
     assert os.path.isdir(tmp_path)
+
+
+def test_side_by_side_logs_are_summarised_pairwise(tmp_path, capsys):
+    """--from-logs on --reference logs: only episodes both sides finished, once each."""
+    import json
+
+    bench = load_bench()
+    common = dict(problem="Tag", bounds="matched", K=500, D=90, lambda_=0.0, time_budget=1.0)
+    recs = []
+    for ep, (ours, ref) in enumerate([(-5.0, -7.0), (-3.0, -9.0), (-4.0, None)]):
+        recs.append(dict(common, side="ours", episode=ep, threads=1, discounted_return=ours,
+                         steps=10, trials=1000, cpu_s=2.0, search_s=4.0))
+        if ref is not None:
+            recs.append(dict(common, side="reference", episode=ep, threads=1,
+                             discounted_return=ref, steps=20, trials=500, cpu_s=5.0,
+                             search_s=5.0))
+    recs.append(recs[0])  # a repeated line counts once
+    log = tmp_path / "sbs.jsonl"
+    log.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    pairs = bench.load_side_by_side([str(log)])
+    assert [len(pairs["Tag"][s]) for s in ("ours", "reference")] == [2, 2]
+    assert bench.main(["--from-logs", str(log)]) == 0
+    row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| Tag")]
+    cells = [c.strip() for c in row[0].strip("|").split("|")]
+    # ours: 2,000 trials / 4 CPU s = 500; reference: 1,000 / 10 = 100; ratio 5.00
+    assert cells[2] == "2" and cells[3] == "-4.00 ± 1.00" and cells[4] == "-8.00 ± 1.00"
+    assert cells[7:10] == ["500", "100", "5.00"]
