@@ -40,8 +40,8 @@ def test_uniform_fixed_beta_with_true_k_equals_the_parametric_learner():
     data = lw.generate(5, seed=4).without_labels()
     K, alpha = 2, 3.0
     npar = AMMLearner(truncation=K, alpha=alpha, beta=np.full(K, 1 / K), max_iter=30,
-                      random_state=11).fit(data, lw.T_s())
-    par = AMMLearner(n_latent=K, alpha=alpha / K, max_iter=30, random_state=11).fit(data, lw.T_s())
+                      random_state=11).fit(data, lw.T_s)
+    par = AMMLearner(n_latent=K, alpha=alpha / K, max_iter=30, random_state=11).fit(data, lw.T_s)
     for name in ("b_x", "T_x", "pi"):
         np.testing.assert_allclose(getattr(npar.posterior_, name), getattr(par.posterior_, name),
                                    rtol=1e-10)
@@ -53,7 +53,7 @@ def test_learned_beta_elbo_never_decreases_and_rest_shrinks_tilde():
     lw = LineWorld()
     data = lw.generate(5, seed=5).without_labels()
     fit = AMMLearner(truncation=5, alpha=2.0, gamma=2.0, max_iter=40, random_state=0).fit(
-        data, lw.T_s())
+        data, lw.T_s)
     assert np.all(np.diff(fit.elbo_) >= -1e-9 * np.abs(fit.elbo_[:-1]))
     assert fit.model_.n_latent == 5
     assert 1 <= fit.n_used_ <= 5
@@ -63,7 +63,7 @@ def test_changepoints_work_with_the_iamm():
     lw = LineWorld()
     data = lw.generate(5, seed=6)
     data = data.changepoints_from_labels([0, 1], 0.9, random_state=0).without_labels()
-    fit = AMMLearner(truncation=4, max_iter=20, random_state=0).fit(data, lw.T_s())
+    fit = AMMLearner(truncation=4, max_iter=20, random_state=0).fit(data, lw.T_s)
     assert np.all(np.diff(fit.elbo_) >= -1e-9 * np.abs(fit.elbo_[:-1]))
 
 
@@ -71,9 +71,9 @@ def test_changepoints_work_with_the_iamm():
 def test_svi_full_batch_step_one_equals_batch_vi(kw):
     lw = LineWorld()
     data = lw.generate(5, seed=1).without_labels()
-    vi = AMMLearner(**kw, max_iter=7, tol=0.0, merge_moves=False, random_state=3).fit(data, lw.T_s())
+    vi = AMMLearner(**kw, max_iter=7, tol=0.0, merge_moves=False, random_state=3).fit(data, lw.T_s)
     svi = StochasticAMMLearner(**kw, batch_size=5, learning_rate=1.0, n_epochs=6,
-                               random_state=3).fit(data, lw.T_s())
+                               random_state=3).fit(data, lw.T_s)
     for name in ("b_x", "T_x", "pi"):
         np.testing.assert_allclose(getattr(svi.posterior_, name), getattr(vi.posterior_, name),
                                    rtol=1e-12)
@@ -85,12 +85,12 @@ def test_svi_streams_from_parquet_like_from_memory(tmp_path):
     data = lw.generate(40, seed=2).without_labels()
     path = data.to_parquet(tmp_path / "traces.parquet")
     kw = dict(truncation=3, batch_size=40, learning_rate=(1.0, 0.7), n_epochs=3, random_state=0)
-    mem = StochasticAMMLearner(**kw).fit(data, lw.T_s())
-    disk = StochasticAMMLearner(**kw).fit(path, lw.T_s())
+    mem = StochasticAMMLearner(**kw).fit(data, lw.T_s)
+    disk = StochasticAMMLearner(**kw).fit(path, lw.T_s)
     np.testing.assert_allclose(disk.posterior_.pi, mem.posterior_.pi, rtol=1e-12)
     assert disk.labels_ is None and mem.labels_.shape == (data.n_steps,)
     small = StochasticAMMLearner(n_latent=2, batch_size=7, n_epochs=2, random_state=0).fit(
-        path, lw.T_s())
+        path, lw.T_s)
     assert small.n_iter_ == 2 * 6 and small.step_sizes_.shape == (12,)
     np.testing.assert_allclose(small.model_.pi.sum(-1), 1.0)
 
@@ -112,7 +112,7 @@ def test_step_sizes_are_robbins_monro():
 def test_bad_iamm_config_names_the_argument(kw, name):
     lw = LineWorld()
     with pytest.raises(InvalidConfigError, match=rf"^{name}: "):
-        AMMLearner(**kw).fit(lw.generate(2, seed=0).without_labels(), lw.T_s())
+        AMMLearner(**kw).fit(lw.generate(2, seed=0).without_labels(), lw.T_s)
 
 
 @pytest.mark.parametrize("kw,name", [
@@ -125,7 +125,7 @@ def test_bad_svi_config_names_the_argument(kw, name):
     args = dict(n_latent=2)
     args.update(kw)
     with pytest.raises(InvalidConfigError, match=rf"^{name}: "):
-        StochasticAMMLearner(**args).fit(lw.generate(2, seed=0).without_labels(), lw.T_s())
+        StochasticAMMLearner(**args).fit(lw.generate(2, seed=0).without_labels(), lw.T_s)
 
 
 def test_changepoints_for_missing_traces_are_rejected():
@@ -139,4 +139,4 @@ def test_changepoints_for_missing_traces_are_rejected():
 
 def test_svi_missing_parquet_file(tmp_path):
     with pytest.raises(InvalidDataError, match="data"):
-        StochasticAMMLearner(n_latent=2).fit(tmp_path / "nope.parquet", LineWorld().T_s())
+        StochasticAMMLearner(n_latent=2).fit(tmp_path / "nope.parquet", LineWorld().T_s)

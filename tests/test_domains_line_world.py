@@ -34,7 +34,7 @@ def test_generator_is_deterministic_and_labelled(domain):
 
 def test_line_world_sizes_and_deterministic_dynamics():
     lw = LineWorld()
-    T = lw.T_s()
+    T = lw.T_s
     assert T.shape == (5, 3, 5)
     assert set(np.unique(T)) == {0.0, 1.0}
     assert T[0, LEFT, 0] == 1 and T[4, RIGHT, 4] == 1 and T[2, WAIT, 2] == 1 and T[2, LEFT, 1] == 1

@@ -29,7 +29,7 @@ def test_T_s_rows_sum_to_one_and_deterministic():
     assert T[corner, 3, TASK.cell(0, 1)] == 1.0  # right moves one column
 
 
-def test_true_amm_rows_sum_to_one_and_encode_recipe():
+def test_true_model_rows_sum_to_one_and_encode_recipe():
     m = sandwich_amm()
     np.testing.assert_allclose(m.T_x.sum(axis=3), 1.0)
     np.testing.assert_allclose(m.pi.sum(axis=2), 1.0)

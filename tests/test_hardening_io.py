@@ -312,7 +312,7 @@ def test_svi_corrupt_parquet_names_the_file(tmp_path, content, pattern):
     path = tmp_path / "stream.parquet"
     path.write_bytes(content(good))
     with pytest.raises(InvalidDataError, match=rf"stream\.parquet.*{pattern}"):
-        _svi().fit(path, _lw().T_s())
+        _svi().fit(path, _lw().T_s)
 
 
 def test_svi_damaged_row_group_names_the_file(tmp_path):
@@ -323,7 +323,7 @@ def test_svi_damaged_row_group_names_the_file(tmp_path):
         raw[i] ^= 0x5A
     Path(path).write_bytes(bytes(raw))
     with pytest.raises(InvalidDataError, match=r"g\.parquet"):
-        _svi().fit(path, lw.T_s())
+        _svi().fit(path, lw.T_s)
 
 
 def test_svi_bad_value_in_a_later_batch_names_its_row_in_the_file(tmp_path):
@@ -334,13 +334,13 @@ def test_svi_bad_value_in_a_later_batch_names_its_row_in_the_file(tmp_path):
     path = tmp_path / "late.parquet"
     pq.write_table(table.set_column(0, "s", pa.array(s)), path, row_group_size=4)
     with pytest.raises(InvalidDataError, match=r"late\.parquet: column 's': row 7, step 2 is 0\.5"):
-        _svi().fit(path, lw.T_s())
+        _svi().fit(path, lw.T_s)
 
 
 def test_svi_foreign_parquet_names_the_missing_column(tmp_path):
     pq.write_table(pa.table({"q": [1, 2]}), tmp_path / "foreign.parquet")
     with pytest.raises(InvalidDataError, match=r"foreign\.parquet: column 's' is missing"):
-        _svi().fit(tmp_path / "foreign.parquet", _lw().T_s())
+        _svi().fit(tmp_path / "foreign.parquet", _lw().T_s)
 
 
 # ---------------------------------------------------------------------- episode records

@@ -25,7 +25,7 @@ def run_demo() -> None:
     from . import __version__
     from .amm import AMMLearner
     from .domains.kitchen import SharedWorkspace
-    from .domains.sandwich_specs import sandwich_high_level_inputs
+    from .experiments.sandwich_specs import sandwich_high_level_inputs
     from .planning import DespotConfig, bounds, solve
     from .robot import compile
     from .sim import run_episode

@@ -128,7 +128,7 @@ class KitchenTask:
     def hand_crafted(self) -> AgentMarkovModel:
         """The hand-crafted AMM: the Markovian version of the ground truth (a geometric
         stay at each station with the interval's mean); ``T_x`` of shape ``(K, S, 1, K)``."""
-        return self.human.true_amm()
+        return self.human.true_model()
 
     def _intent_human(self, human: SandwichTask):
         from ..sim import IntentHuman

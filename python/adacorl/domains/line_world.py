@@ -15,6 +15,7 @@ The thesis does not publish its numbers for ``pi``/``T_x``; those here are ours 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -27,6 +28,15 @@ from ._simulate import simulate
 __all__ = ["LEFT", "RIGHT", "WAIT", "LineWorld"]
 
 LEFT, RIGHT, WAIT = 0, 1, 2
+
+
+class _CallableTable(np.ndarray):
+    """``T_s`` is a property of every :class:`~adacorl.domains.base.Domain`; calling it,
+    ``lw.T_s()``, was Line World's spelling before the protocol and still returns it, for
+    call sites not yet updated."""
+
+    def __call__(self) -> np.ndarray:
+        return self
 
 
 @dataclass(frozen=True)
@@ -59,12 +69,14 @@ class LineWorld:
         s = np.arange(self.size)
         return np.stack([np.maximum(s - 1, 0), np.minimum(s + 1, self.size - 1), s], axis=1)
 
+    @cached_property
     def T_s(self) -> np.ndarray:
-        """Deterministic known-state transition, shape ``(S, A, S)``."""
+        """Deterministic known-state transition, shape ``(S, A, S)`` (read-only)."""
         nxt = self.next_cell()
         T = np.zeros((self.size, 3, self.size))
         np.put_along_axis(T, nxt[:, :, None], 1.0, axis=2)
-        return T
+        T.setflags(write=False)
+        return T.view(_CallableTable)
 
     def policy(self) -> np.ndarray:
         """``pi[x, s, a]``, shape ``(2, S, 3)``."""
@@ -96,11 +108,12 @@ class LineWorld:
 
     def true_model(self) -> AgentMarkovModel:
         """The hand-crafted AMM: uniform initial goal and position."""
-        return AgentMarkovModel(np.full(2, 0.5), self.T_x(), self.T_s(), self.policy(),
+        return AgentMarkovModel(np.full(2, 0.5), self.T_x(), np.asarray(self.T_s), self.policy(),
                                 np.full(self.size, 1.0 / self.size))
 
     def generate(self, n_traces: int, length: int | None = None, seed=None) -> Trajectories:
-        """``n_traces`` traces (default length ``trace_length``) with their true goals ``x``."""
+        """``n_traces`` traces of ``length`` steps (default ``trace_length``) with their true
+        goals ``x``."""
         n_traces = positive_int("n_traces", n_traces)
         length = self.trace_length if length is None else positive_int("length", length)
         return simulate(self.true_model(), n_traces, length, np.random.default_rng(seed_of(seed)))

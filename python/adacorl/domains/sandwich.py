@@ -28,7 +28,7 @@ Two models of the same human:
   Markovian: every activity lasts a duration drawn uniformly from its interval
   ``durations[x] = (lo, hi)`` (steps spent at the intent's station), after which the next
   intent follows the recipe.
-* :meth:`SandwichTask.true_amm` -- the *hand-crafted AMM*, its Markovian version: the same
+* :meth:`SandwichTask.true_model` -- the *hand-crafted AMM*, its Markovian version: the same
   policy and recipe, with a geometric stay at the station whose mean equals the interval's
   mean, ``T_x(x | x, station(x)) = 1 - 2 / (lo + hi)``. Since the intent changes only with
   position, ``T_x`` has shape ``(K, S, 1, K)`` (PS4 tying, DESIGN.md conventions).
@@ -235,7 +235,7 @@ class SandwichTask:
     def mean_durations(self) -> np.ndarray:
         return np.array([(lo + hi) / 2.0 for lo, hi in self.durations])
 
-    def true_amm(self) -> AgentMarkovModel:
+    def true_model(self) -> AgentMarkovModel:
         """The hand-crafted AMM: Markovian version of the simulated human (module doc).
 
         ``b_x`` puts all mass on ``fetch``; ``b_s`` is uniform (the generator's start);
@@ -254,16 +254,21 @@ class SandwichTask:
         return AgentMarkovModel(b_x, T_x, self.T_s, np.array(self.pi),
                                 b_s=np.full(S, 1.0 / S))
 
-    def generate(self, n_traces: int, seed: Any = None) -> Trajectories:
+    def generate(self, n_traces: int, length: int | None = None,
+                 seed: Any = None) -> Trajectories:
         """Traces of the simulated (non-Markovian) human, with their true intents ``x``.
 
         Each trace starts at a uniformly drawn cell with intent ``fetch`` and ends with the
         last step of wrapping the ``n_sandwiches``-th sandwich (about 200 steps by default;
         cut at ``max_steps``). An activity ends after ``d ~ U{lo..hi}`` steps at its station
-        (steps there under any action count; stepping away pauses the clock). ``seed``: an
-        int or a numpy Generator; the same seed gives the same traces.
+        (steps there under any action count; stepping away pauses the clock). ``length`` is
+        checked but ignored: episodes end naturally (the :class:`~adacorl.domains.base.Domain`
+        protocol allows it; use ``max_steps`` to cap them). ``seed``: an int or a numpy
+        Generator; the same seed gives the same traces.
         """
         n_traces = positive_int("n_traces", n_traces)
+        if length is not None:
+            positive_int("length", length)
         rng = _rng(seed)
         cdf = np.cumsum(self.pi, axis=2)
         nxt = self.next_intent()
@@ -311,9 +316,9 @@ def _rng(seed: Any) -> np.random.Generator:
 
 def sandwich_amm(task: SandwichTask | None = None) -> AgentMarkovModel:
     """The hand-crafted AMM of the (default) sandwich task."""
-    return (task or SandwichTask()).true_amm()
+    return (task or SandwichTask()).true_model()
 
 
 def generate(n_traces: int, seed: Any = None, task: SandwichTask | None = None) -> Trajectories:
     """Traces of the (default) simulated sandwich-making human; see :meth:`SandwichTask.generate`."""
-    return (task or SandwichTask()).generate(n_traces, seed)
+    return (task or SandwichTask()).generate(n_traces, seed=seed)

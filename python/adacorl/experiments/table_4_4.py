@@ -201,7 +201,7 @@ def _semi_supervised(trial: Trial):
 
 def _hybrid_semi_supervised(trial: Trial):
     # Sec. 4.7 / Table 4.4: the semi-supervised data plus the developer's high-level inputs.
-    from ..domains.sandwich_specs import hybrid_semi_supervised
+    from .sandwich_specs import hybrid_semi_supervised
 
     return hybrid_semi_supervised(trial)
 
@@ -223,8 +223,8 @@ def make_trial(config: Config, index: int) -> Trial:
     task = config.task
     return Trial(
         index=index, config=config,
-        train=task.generate(config.n_train, np.random.default_rng(train_ss)),
-        test=task.generate(config.n_test, np.random.default_rng(test_ss)),
+        train=task.generate(config.n_train, seed=np.random.default_rng(train_ss)),
+        test=task.generate(config.n_test, seed=np.random.default_rng(test_ss)),
         learner_seed=int(learner_ss.generate_state(1, np.uint64)[0] >> np.uint64(1)),
         label_seed=int(label_ss.generate_state(1, np.uint64)[0]),
     )
@@ -237,7 +237,7 @@ def evaluate(trial: Trial, learner: Any) -> dict[str, float]:
     pred_train = np.asarray(learner.labels_)
     m = match_latent(truth, pred_train, K, learner.model_.n_latent)
     pred_test = np.asarray(learner.predict(trial.test.without_labels()))
-    wkl = weighted_kl(trial.task.true_amm(), learner.model_, trial.train, m)
+    wkl = weighted_kl(trial.task.true_model(), learner.model_, trial.train, m)
     return {
         "hamming_train": hamming_distance(truth, pred_train, matching=m),
         "hamming_test": hamming_distance(trial.test.x, pred_test, matching=m),
@@ -360,7 +360,7 @@ def recipe_table(trial, learner):
 
     task = trial.task
     m = match_latent(trial.train.x, learner.labels_, task.n_latent, learner.model_.n_latent)
-    true_T = task.true_amm().T_x_full()
+    true_T = task.true_model().T_x_full()
     learned_T = learner.model_.T_x_full()
     t = Table(title="What Hybrid Semi-Sup learned about the recipe (trial 1)")
     for col in ("intent", "steps at station", "", "next intent", ""):

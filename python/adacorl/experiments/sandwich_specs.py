@@ -1,4 +1,4 @@
-"""High-level inputs for hybrid learning in the sandwich task (thesis Sec. 4.9.3, Table 4.4).
+"""Table 4.4's hybrid column: high-level inputs for the sandwich task (thesis Sec. 4.9.3).
 
 "For hybrid learning, around twenty high-level inputs describing the task structure and
 minimum duration of each activity are used to specify the partial knowledge of the

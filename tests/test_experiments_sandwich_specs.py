@@ -6,7 +6,7 @@ import pytest
 
 from adacorl.amm.specs import PS1, PS3, compile_specs
 from adacorl.domains.sandwich import SandwichTask
-from adacorl.domains.sandwich_specs import sandwich_high_level_inputs
+from adacorl.experiments.sandwich_specs import sandwich_high_level_inputs
 from adacorl.errors import InvalidConfigError
 
 
@@ -21,7 +21,7 @@ def test_about_twenty_inputs_of_c3_and_c4():
 
 def test_inputs_hold_for_the_hand_crafted_amm():
     task = SandwichTask()
-    amm = task.true_amm()
+    amm = task.true_model()
     cs = compile_specs(sandwich_high_level_inputs(task), task.n_latent, task.n_states,
                        task.n_actions).constraints
     comp = cs.compile(task.n_latent, task.n_states, task.n_actions, amm.T_x.shape)
