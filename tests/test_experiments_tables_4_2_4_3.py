@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pytest
@@ -36,7 +37,7 @@ def test_hybrid_column_obeys_the_global_input():
     cfg = npx.Config(table="table-4.2", n_trials=1, max_iter=4, truncation=3)
     trial = npx.make_trial(cfg, table_4_2.DOMAIN, 0)
     learner, data = npx._hybrid_unsup(trial)
-    learner.fit(data, trial.domain.T_s())
+    learner.fit(data, npx.known_dynamics(trial.domain))
     T = learner.model_.T_x_full()
     for x in range(3):
         assert np.all(T[x][trial.no_switch][:, x] >= cfg.no_switch_bound - 1e-6)
@@ -52,13 +53,36 @@ def test_no_switch_constraints_cover_every_slot_and_row():
     assert {(c.s, c.a) for c in cs} == {(1, (1, 2)), (3, (0,))}
 
 
-def test_highway_global_input_is_one_road_position_without_switching():
+def test_highway_global_input_is_half_the_road_without_switching():
     cfg = npx.Config(table="table-4.3", n_trials=1)
-    trial = npx.make_trial(cfg, table_4_3.DOMAIN, 3)
-    p, _, _ = trial.domain.decode(np.arange(trial.domain.n_states))
-    rows = np.flatnonzero(trial.no_switch.any(axis=1))
-    assert rows.size > 0 and np.unique(p[rows]).size == 1
-    assert not np.any(trial.no_switch & ~trial.domain.no_switch_mask())
+    halves = set()
+    for index in range(6):
+        trial = npx.make_trial(cfg, table_4_3.DOMAIN, index)
+        p = trial.domain.decode(np.arange(trial.domain.n_states))[0]
+        rows = np.flatnonzero(trial.no_switch.any(axis=1))
+        half = tuple(np.unique(p[rows]).tolist())
+        assert half in table_4_3.ROAD_HALVES
+        assert not np.any(trial.no_switch & ~trial.domain.no_switch_mask())
+        # every row of that half the mode cannot leave is given, and nothing else
+        assert np.array_equal(trial.no_switch, trial.domain.no_switch_mask() & np.isin(p, half)[:, None])
+        halves.add(half)
+    assert len(halves) == 2
+
+
+def test_highway_trial_sizes_follow_the_thesis():
+    trial = npx.make_trial(npx.Config(table="table-4.3", n_trials=1), table_4_3.DOMAIN, 0)
+    assert trial.domain.n_states == 200 and npx.known_dynamics(trial.domain).shape == (200, 3, 200)
+    assert trial.train.n_traces == trial.test.n_traces == 5
+    assert np.all(trial.train.lengths == 40) and np.all(trial.test.lengths == 40)
+
+
+def test_vi_runs_until_the_elbo_converges_by_default():
+    cfg = npx.Config(table="table-4.3")
+    assert cfg.max_iter is None and cfg.tol == 1e-6
+    trial = npx.make_trial(cfg, table_4_3.DOMAIN, 0)
+    assert trial.learner().max_iter == npx.UNCAPPED and trial.learner().tol == 1e-6
+    capped = npx.make_trial(npx.Config(table="table-4.3", max_iter=7), table_4_3.DOMAIN, 0)
+    assert capped.learner().max_iter == 7
 
 
 def test_orderings_follow_the_thesis_claims():
@@ -77,6 +101,11 @@ def test_bad_table_config_names_the_argument():
         table_4_3.run(n_trials=1, truncation=0)
     with pytest.raises(InvalidConfigError, match="columns"):
         table_4_2.run(n_trials=1, columns=["Sup"])
+    for bad in (0, 2.5, True):
+        with pytest.raises(InvalidConfigError, match="max_iter"):
+            table_4_3.run(n_trials=1, max_iter=bad)
+    with pytest.raises(InvalidConfigError, match="tol"):
+        table_4_3.run(n_trials=1, columns=["Unsup"], max_iter=1, tol=-1.0)
 
 
 def test_cli_reproduce_table_4_2(tmp_path):
@@ -87,6 +116,17 @@ def test_cli_reproduce_table_4_2(tmp_path):
     bad = CliRunner().invoke(app, ["reproduce", "table-4.3", "--truncation", "0", "--quiet",
                                    "--out", str(tmp_path)])
     assert bad.exit_code == 2 and "truncation" in bad.output
+    bad = CliRunner().invoke(app, ["reproduce", "table-4.3", "--max-iter", "0", "--quiet",
+                                   "--out", str(tmp_path)])
+    assert bad.exit_code == 2 and "max_iter" in bad.output
+
+
+def test_cli_help_documents_convergence_and_the_cap():
+    for name in ("table-4.2", "table-4.3"):
+        res = CliRunner().invoke(app, ["reproduce", name, "--help"], terminal_width=200)
+        assert res.exit_code == 0
+        text = " ".join(re.sub("[\u2500-\u257f]", " ", res.output).split())  # no box lines
+        assert "--max-iter" in text and "until the relative ELBO change" in text
 
 
 def test_batched_and_slsqp_cvi_give_the_same_hybrid_fit():
@@ -96,7 +136,7 @@ def test_batched_and_slsqp_cvi_give_the_same_hybrid_fit():
         trial = npx.make_trial(cfg, table_4_2.DOMAIN, 1)
         learner, data = npx._hybrid_semi(trial)
         learner.merge_moves = False  # merges would amplify the solvers' 1e-7 differences
-        fits[solver] = learner.fit(data, trial.domain.T_s())
+        fits[solver] = learner.fit(data, npx.known_dynamics(trial.domain))
     np.testing.assert_allclose(fits["batched"].posterior_.T_x, fits["slsqp"].posterior_.T_x,
                                rtol=1e-5)
     np.testing.assert_allclose(fits["batched"].elbo_, fits["slsqp"].elbo_, rtol=1e-7)

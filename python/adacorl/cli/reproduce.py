@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
@@ -46,7 +47,7 @@ def reproduce_table_4_4(
 
 
 # --- reproduce table-4.2 / table-4.3 ---------------------------------------------------
-def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_iter: int,
+def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_iter: int | None,
                              tol: float, n_init: int, alpha: float, gamma: float, rho: float,
                              no_switch_bound: float, columns: str, seed: int, out: Path,
                              quiet: bool) -> None:
@@ -64,8 +65,10 @@ def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_it
 _NP_OPTS = dict(
     n_trials=typer.Option(25, help="Trials (the thesis: 25)."),
     truncation=typer.Option(5, help="Truncation K of the iAMM (latent slots)."),
-    max_iter=typer.Option(50, help="VI iterations at most (every iAMM column)."),
-    tol=typer.Option(1e-5, help="Relative ELBO change that stops VI."),
+    max_iter=typer.Option(None, help="Cap on the VI iterations of every iAMM column (default: "
+                          "none; VI runs until the relative ELBO change is below --tol, as "
+                          "the thesis does)."),
+    tol=typer.Option(1e-6, help="Relative ELBO change that stops VI (the learner's default)."),
     n_init=typer.Option(1, help="VI restarts (best ELBO kept)."),
     alpha=typer.Option(1.0, help="DP concentration of the T_x / b_x rows."),
     gamma=typer.Option(1.0, help="GEM concentration of beta."),
@@ -79,11 +82,12 @@ _NP_OPTS = dict(
 
 def _nonparametric_command(name: str, module: str, doc: str):
     """Register ``adacorl reproduce <name>`` running :mod:`adacorl.experiments.<module>`
-    (Tables 4.2 and 4.3 take the same options; only the default output folder differs)."""
+    (Tables 4.2 and 4.3 take the same options; only the default output folder differs).
+    VI runs until its ELBO converges (``--tol``) unless ``--max-iter`` caps it."""
 
     def command(
         n_trials: int = _NP_OPTS["n_trials"], truncation: int = _NP_OPTS["truncation"],
-        max_iter: int = _NP_OPTS["max_iter"], tol: float = _NP_OPTS["tol"],
+        max_iter: Optional[int] = _NP_OPTS["max_iter"], tol: float = _NP_OPTS["tol"],
         n_init: int = _NP_OPTS["n_init"], alpha: float = _NP_OPTS["alpha"],
         gamma: float = _NP_OPTS["gamma"], rho: float = _NP_OPTS["rho"],
         no_switch_bound: float = _NP_OPTS["no_switch_bound"], columns: str = _NP_OPTS["columns"],
@@ -101,10 +105,13 @@ def _nonparametric_command(name: str, module: str, doc: str):
 
 reproduce_table_4_2 = _nonparametric_command(
     "table-4.2", "table_4_2",
-    "Thesis Table 4.2: MaxEnt IRL and iAMM learning (Unsup / Semi-Sup / Hybrid) in Line World.")
+    "Thesis Table 4.2: MaxEnt IRL and iAMM learning (Unsup / Semi-Sup / Hybrid) in Line World; "
+    "VI until the ELBO converges (--tol) unless --max-iter caps it.")
 reproduce_table_4_3 = _nonparametric_command(
     "table-4.3", "table_4_3",
-    "Thesis Table 4.3: MaxEnt IRL and iAMM learning (Unsup / Semi-Sup / Hybrid) on the Highway.")
+    "Thesis Table 4.3: MaxEnt IRL and iAMM learning (Unsup / Semi-Sup / Hybrid) on the Highway "
+    "(200 states, traces of 40 steps); VI until the ELBO converges (--tol) unless --max-iter "
+    "caps it.")
 
 
 # --- reproduce table-5.1 / table-5.2 ---------------------------------------------------

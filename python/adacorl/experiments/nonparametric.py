@@ -49,15 +49,26 @@ from ._common import (
 from .table_4_4 import METRICS, Column
 
 __all__ = ["Config", "Trial", "COLUMNS", "TableResult", "run", "make_trial", "no_switch_constraints",
-           "orderings"]
+           "orderings", "known_dynamics", "UNCAPPED"]
 
 AMM_COLUMNS = ("Unsup", "Semi-Sup", "Hybrid Unsup", "Hybrid Semi-Sup")
+UNCAPPED = 10**9
+"""The learner's iteration bound for ``Config.max_iter=None``: VI stops on ``tol`` alone."""
+
+
+def known_dynamics(domain: Any) -> np.ndarray:
+    """The domain's ``T_s (S, A, S)``: the ``Domain`` protocol's property (Highway) or, until
+    every domain implements it, the older method (Line World)."""
+    T_s = domain.T_s
+    return T_s() if callable(T_s) else T_s
 
 
 @dataclass(frozen=True)
 class Config:
     """Everything that fixes a run (stored with the results). ``truncation``, ``alpha``,
     ``gamma``, ``rho``, ``max_iter``, ``tol``, ``n_init`` configure every iAMM column alike;
+    ``max_iter=None`` (default) runs VI until the relative ELBO change falls below ``tol``
+    (the thesis's termination condition, Sec. 4.9.1), an int caps the iterations;
     ``cvi_solver`` picks how the hybrid columns solve their constraints (see
     :meth:`Trial.constraints`)."""
 
@@ -71,7 +82,7 @@ class Config:
     alpha: float = 1.0
     gamma: float = 1.0
     rho: float = 1.0
-    max_iter: int = 100
+    max_iter: int | None = None
     tol: float = 1e-6
     n_init: int = 1
     no_switch_bound: float = 0.99
@@ -80,11 +91,14 @@ class Config:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("n_trials", "n_train", "n_test", "truncation", "max_iter", "n_init"):
+        for name in ("n_trials", "n_train", "n_test", "truncation", "n_init"):
             positive_int(name, getattr(self, name))
+        if self.max_iter is not None:
+            positive_int("max_iter", self.max_iter)
         positive_int("n_changepoint_traces", self.n_changepoint_traces, minimum=0)
         for name in ("alpha", "gamma", "rho"):
             positive_float(name, getattr(self, name))
+        positive_float("tol", self.tol, allow_zero=True)
         positive_float("maxent_l2", self.maxent_l2, allow_zero=True)
         if self.n_changepoint_traces > self.n_train:
             raise InvalidConfigError(
@@ -135,7 +149,7 @@ class Trial:
     def learner(self, **overrides: Any) -> AMMLearner:
         c = self.config
         kw = dict(truncation=c.truncation, alpha=c.alpha, gamma=c.gamma, rho=c.rho,
-                  max_iter=c.max_iter, tol=c.tol, n_init=c.n_init, random_state=self.learner_seed)
+                  max_iter=UNCAPPED if c.max_iter is None else c.max_iter, tol=c.tol, n_init=c.n_init, random_state=self.learner_seed)
         kw.update(overrides)
         return AMMLearner(**kw)
 
@@ -235,7 +249,7 @@ def evaluate(trial: Trial, learner: Any) -> dict[str, float | None]:
 def run_trial(trial: Trial, column: Column) -> dict[str, Any]:
     learner, data = column.build(trial)
     t0 = time.perf_counter()
-    learner.fit(data, trial.domain.T_s())
+    learner.fit(data, known_dynamics(trial.domain))
     seconds = time.perf_counter() - t0
     rec: dict[str, Any] = {"trial": trial.index, "column": column.name}
     rec.update(evaluate(trial, learner))

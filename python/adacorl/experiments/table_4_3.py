@@ -1,10 +1,13 @@
 """Thesis Table 4.3: nonparametric AMM learning in the Highway domain (Sec. 4.9.2).
 
-As Table 4.2 with the police car of :mod:`adacorl.domains.highway` (196 observable states,
-traces of 40 steps). The global input (the thesis does not spell it out) is, per trial, a
-randomly chosen region of the road -- one of the four police positions -- on whose rows the
-mode never switches (no race in sight, no car reached; :meth:`Highway.no_switch_mask`),
-given to the hybrid columns as C4 constraints on ``T_x``.
+As Table 4.2 (five training and five test traces a trial, 25 trials, change-points on two
+traces with ``p_c = 0.9``) with the police car of :mod:`adacorl.domains.highway`: 200
+observable states, traces of 40 steps. The global input, which the thesis does not spell out
+for this domain, follows Line World's ("a region where the agent does not switch"): per trial,
+one randomly chosen half of the road -- the left shoulder and lane 1, or lane 2 and the right
+shoulder -- on whose rows the mode never switches (no race in sight, no car caught;
+:meth:`adacorl.domains.highway.Highway.no_switch_mask`), given to the hybrid columns as C4
+constraints on ``T_x``. VI runs until the ELBO converges unless ``max_iter`` caps it.
 Machinery: :mod:`adacorl.experiments.nonparametric`.
 """
 
@@ -17,7 +20,7 @@ import numpy as np
 from ..domains.highway import Highway
 from . import nonparametric as npx
 
-__all__ = ["THESIS_TABLE_4_3", "DOMAIN", "run"]
+__all__ = ["THESIS_TABLE_4_3", "DOMAIN", "ROAD_HALVES", "run"]
 
 # Unhelkar (2020), "Effective Information Sharing for Human-Robot Collaboration", MIT PhD
 # thesis, Table 4.3 (Highway, mean of 25 trials); None = undefined ("-").
@@ -35,10 +38,14 @@ THESIS_TABLE_4_3: dict[str, dict[str, float | None]] = {
 }
 
 
+ROAD_HALVES = ((0, 1), (2, 3))
+"""Police positions of each half of the road (shoulder and lane) a global input may cover."""
+
+
 def _no_switch_rows(domain: Highway, rng: np.random.Generator) -> np.ndarray:
-    position = int(rng.integers(4))
-    p, _, _ = domain.decode(np.arange(domain.n_states))
-    return domain.no_switch_mask() & (p == position)[:, None]
+    half = ROAD_HALVES[int(rng.integers(len(ROAD_HALVES)))]
+    p = domain.decode(np.arange(domain.n_states))[0]
+    return domain.no_switch_mask() & np.isin(p, half)[:, None]
 
 
 DOMAIN = npx.Domain("Highway", Highway, THESIS_TABLE_4_3, _no_switch_rows,
@@ -47,6 +54,7 @@ DOMAIN = npx.Domain("Highway", Highway, THESIS_TABLE_4_3, _no_switch_rows,
 
 def run(n_trials: int = 25, seed: int = 0, *, columns=None, out=None, verbose: int = 0,
         **config: Any) -> npx.TableResult:
-    """Run Table 4.3; ``config`` as for :func:`adacorl.experiments.table_4_2.run`."""
+    """Run Table 4.3; ``config`` as for :func:`adacorl.experiments.table_4_2.run`
+    (``max_iter=None``, the default: VI until the relative ELBO change is below ``tol``)."""
     cfg = npx.Config(table="table-4.3", n_trials=n_trials, seed=seed, **config)
     return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose)
