@@ -37,7 +37,7 @@ def test_hybrid_column_obeys_the_global_input():
     cfg = npx.Config(table="table-4.2", n_trials=1, max_iter=4, truncation=3)
     trial = npx.make_trial(cfg, table_4_2.DOMAIN, 0)
     learner, data = npx._hybrid_unsup(trial)
-    learner.fit(data, npx.known_dynamics(trial.domain))
+    learner.fit(data, trial.domain.T_s)
     T = learner.model_.T_x_full()
     for x in range(3):
         assert np.all(T[x][trial.no_switch][:, x] >= cfg.no_switch_bound - 1e-6)
@@ -71,7 +71,7 @@ def test_highway_global_input_is_half_the_road_without_switching():
 
 def test_highway_trial_sizes_follow_the_thesis():
     trial = npx.make_trial(npx.Config(table="table-4.3", n_trials=1), table_4_3.DOMAIN, 0)
-    assert trial.domain.n_states == 200 and npx.known_dynamics(trial.domain).shape == (200, 3, 200)
+    assert trial.domain.n_states == 200 and trial.domain.T_s.shape == (200, 3, 200)
     assert trial.train.n_traces == trial.test.n_traces == 5
     assert np.all(trial.train.lengths == 40) and np.all(trial.test.lengths == 40)
 
@@ -136,7 +136,7 @@ def test_batched_and_slsqp_cvi_give_the_same_hybrid_fit():
         trial = npx.make_trial(cfg, table_4_2.DOMAIN, 1)
         learner, data = npx._hybrid_semi(trial)
         learner.merge_moves = False  # merges would amplify the solvers' 1e-7 differences
-        fits[solver] = learner.fit(data, npx.known_dynamics(trial.domain))
+        fits[solver] = learner.fit(data, trial.domain.T_s)
     np.testing.assert_allclose(fits["batched"].posterior_.T_x, fits["slsqp"].posterior_.T_x,
                                rtol=1e-5)
     np.testing.assert_allclose(fits["batched"].elbo_, fits["slsqp"].elbo_, rtol=1e-7)

@@ -49,18 +49,11 @@ from ._common import (
 from .table_4_4 import METRICS, Column
 
 __all__ = ["Config", "Trial", "COLUMNS", "TableResult", "run", "make_trial", "no_switch_constraints",
-           "orderings", "known_dynamics", "UNCAPPED"]
+           "orderings", "UNCAPPED"]
 
 AMM_COLUMNS = ("Unsup", "Semi-Sup", "Hybrid Unsup", "Hybrid Semi-Sup")
 UNCAPPED = 10**9
 """The learner's iteration bound for ``Config.max_iter=None``: VI stops on ``tol`` alone."""
-
-
-def known_dynamics(domain: Any) -> np.ndarray:
-    """The domain's ``T_s (S, A, S)``: the ``Domain`` protocol's property (Highway) or, until
-    every domain implements it, the older method (Line World)."""
-    T_s = domain.T_s
-    return T_s() if callable(T_s) else T_s
 
 
 @dataclass(frozen=True)
@@ -249,7 +242,7 @@ def evaluate(trial: Trial, learner: Any) -> dict[str, float | None]:
 def run_trial(trial: Trial, column: Column) -> dict[str, Any]:
     learner, data = column.build(trial)
     t0 = time.perf_counter()
-    learner.fit(data, known_dynamics(trial.domain))
+    learner.fit(data, trial.domain.T_s)  # the Domain protocol's property (domains/base.py)
     seconds = time.perf_counter() - t0
     rec: dict[str, Any] = {"trial": trial.index, "column": column.name}
     rec.update(evaluate(trial, learner))
