@@ -114,7 +114,7 @@ def test_crossed_bounds_are_flagged():
 
 
 def test_k_zero_is_rejected():
-    with pytest.raises(InvalidConfigError, match="K: must be >= 1"):
+    with pytest.raises(InvalidConfigError, match=r"K: must lie in 1\.\.="):
         solve(DespotConfig(K=0), tiger())
 
 
@@ -124,10 +124,11 @@ def test_negative_time_budget_is_rejected():
 
 
 @pytest.mark.parametrize("margin, match", [
-    (-0.01, "time_margin: must be finite and >= 0"),
-    (0.3, "time_margin: must be below time_budget"),
+    # the Rust core's rule (DespotConfig::validate), one message for every bad number
+    (-0.01, r"time_margin: must be >= 0 and below time_budget \(0\.3\), got -0\.01"),
+    (0.3, "time_margin: must be >= 0 and below time_budget"),
     ("fast", "time_margin: expected 'auto' or a number"),
-    (float("nan"), "time_margin: must be finite"),
+    (float("nan"), "time_margin: must be >= 0 and below time_budget"),
 ])
 def test_bad_time_margin_is_rejected(margin, match):
     with pytest.raises(InvalidConfigError, match=match):
@@ -211,15 +212,29 @@ def test_per_state_tables_match_the_mdp_bounds_they_come_from():
 
 @pytest.mark.parametrize("kw, match", [
     (dict(upper_bound=np.zeros(3)), "upper_bound: has 3 entries, the model has"),
-    (dict(upper_bound=np.zeros((2, 2))), "upper_bound: a per-state table must be 1-D"),
-    (dict(upper_bound=[0.0, float("inf")]), "upper_bound: per-state values must be finite"),
+    # the binding reads the tables, the core checks them (one rule, one message each)
+    (dict(upper_bound=np.zeros((2, 2))), "upper_bound: expected a 1-D sequence"),
     (dict(default_policy=[0, 1]), "default_policy: has 2 entries, the model has"),
-    (dict(default_policy=[-1, 0]), "default_policy: a per-state policy must hold action"),
-    (dict(default_policy=[0.5, 1.0]), "default_policy: a per-state policy must hold action"),
+    (dict(default_policy=[-1, 0]), r"default_policy\[0\]: must be >= 0"),
+    (dict(default_policy=[0.5, 1.0]), r"default_policy\[0\]: expected an integer"),
 ])
 def test_bad_per_state_tables_are_rejected(kw, match):
     with pytest.raises(InvalidConfigError, match=match):
         solve(config(**kw), tag())
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(upper_bound=[0.0, float("inf"), 0.0]), "upper_bound: value of state 1 is inf, not finite"),
+    (dict(upper_bound=float("inf")), "upper_bound: a constant bound must be finite"),
+    # one spec type per bound: an option of one bound is not the other's
+    (dict(upper_bound="mode_mdp"), "upper_bound: expected 'mdp', 'reward_range'"),
+    (dict(default_policy="mdp"), "default_policy: expected 'mode_mdp', 'scenario_mdp'"),
+    (dict(default_policy="reward_range"), "default_policy: expected 'mode_mdp'"),
+    (dict(upper_bound="scenario_mdp"), "upper_bound: expected 'mdp'"),
+])
+def test_each_bound_accepts_only_its_own_options(kw, match):
+    with pytest.raises(InvalidConfigError, match=match):
+        solve(config(**kw), tiger())
 
 
 def test_per_state_policy_with_an_unknown_action_is_rejected():

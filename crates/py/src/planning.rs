@@ -6,7 +6,7 @@
 use crate::args::{self, Kind};
 use crate::errors::core;
 use adacorl_core::planning::belief::{check_particle_count, Belief, ExactBelief, ParticleBelief};
-use adacorl_core::planning::bounds::BoundSpec;
+use adacorl_core::planning::bounds::{DefaultPolicySpec, UpperBoundSpec};
 use adacorl_core::planning::despot::{Despot, DespotConfig, SearchStats};
 use adacorl_core::planning::episode::{run_episode, BeliefKind, EpisodeOptions};
 use adacorl_core::planning::problems::{RockSample, Tag, Tiger};
@@ -791,22 +791,57 @@ fn same_model(name: &str, of: (&str, u64), model: &dyn Pomdp) -> PyResult<()> {
     Ok(())
 }
 
-fn parse_bound(
-    name: &str,
-    obj: &Bound<'_, PyAny>,
-    int_is_action: bool,
-    model: &dyn Pomdp,
-) -> PyResult<BoundSpec> {
-    if let Ok(tp) = obj.downcast::<PyTabulatedPolicy>() {
-        if !int_is_action {
-            return err(CoreError::config(
+/// `upper_bound`: `"mdp"`, `"reward_range"`, a number, per-state values or `MdpBounds`.
+fn parse_upper_bound(obj: &Bound<'_, PyAny>, model: &dyn Pomdp) -> PyResult<UpperBoundSpec> {
+    let name = "upper_bound";
+    if obj.downcast::<PyTabulatedPolicy>().is_ok() {
+        return err(CoreError::config(
+            name,
+            "an observation policy is a default policy (its values are a lower bound)",
+        ));
+    }
+    if let Ok(b) = obj.downcast::<PyMdpBounds>() {
+        let b = b.get();
+        same_model(name, (&b.model_name, b.fingerprint), model)?;
+        return Ok(UpperBoundSpec::SharedValues(b.upper.clone()));
+    }
+    if let Ok(s) = obj.extract::<String>() {
+        return match s.as_str() {
+            "mdp" => Ok(UpperBoundSpec::Mdp),
+            "reward_range" => Ok(UpperBoundSpec::RewardRange),
+            other => err(CoreError::config(
                 name,
-                "an observation policy is a default policy (its values are a lower bound)",
-            ));
-        }
+                format!(
+                    "expected 'mdp', 'reward_range', a number or per-state values, got '{other}'"
+                ),
+            )),
+        };
+    }
+    if is_scalar(obj) {
+        return Ok(UpperBoundSpec::Constant(args::real(
+            name,
+            obj,
+            Kind::Config,
+        )?));
+    }
+    if let Ok(v) = obj.extract::<PyReadonlyArray1<f64>>() {
+        return Ok(UpperBoundSpec::StateValues(v.as_array().to_vec()));
+    }
+    Ok(UpperBoundSpec::StateValues(args::real_list(
+        name,
+        obj,
+        Kind::Config,
+    )?))
+}
+
+/// `default_policy`: `"mode_mdp"`, `"scenario_mdp"`, an action, per-state actions,
+/// `MdpBounds` (its policy) or a `TabulatedPolicy`.
+fn parse_default_policy(obj: &Bound<'_, PyAny>, model: &dyn Pomdp) -> PyResult<DefaultPolicySpec> {
+    let name = "default_policy";
+    if let Ok(tp) = obj.downcast::<PyTabulatedPolicy>() {
         let tp = tp.get();
         same_model(name, (&tp.model_name, tp.fingerprint), model)?;
-        return Ok(BoundSpec::SharedTabulated {
+        return Ok(DefaultPolicySpec::SharedTabulated {
             policy: tp.policy.clone(),
             values: tp.values.clone(),
         });
@@ -814,57 +849,52 @@ fn parse_bound(
     if let Ok(b) = obj.downcast::<PyMdpBounds>() {
         let b = b.get();
         same_model(name, (&b.model_name, b.fingerprint), model)?;
-        return Ok(if int_is_action {
-            BoundSpec::SharedPolicy(b.policy.clone())
-        } else {
-            BoundSpec::SharedValues(b.upper.clone())
-        });
+        return Ok(DefaultPolicySpec::SharedPolicy(b.policy.clone()));
     }
     if let Ok(s) = obj.extract::<String>() {
         return match s.as_str() {
-            "mdp" | "mode_mdp" => Ok(BoundSpec::Mdp),
-            "reward_range" if !int_is_action => Ok(BoundSpec::RewardRange),
-            "scenario_mdp" if int_is_action => Ok(BoundSpec::ScenarioMdp),
-            other => err(CoreError::config(name, format!("unknown option {other:?}"))),
+            "mode_mdp" => Ok(DefaultPolicySpec::ModeMdp),
+            "scenario_mdp" => Ok(DefaultPolicySpec::ScenarioMdp),
+            other => err(CoreError::config(
+                name,
+                format!(
+                    "expected 'mode_mdp', 'scenario_mdp', an action index or a per-state \
+                     policy, got '{other}'"
+                ),
+            )),
         };
     }
-    let scalar = obj
-        .getattr("ndim")
-        .map_or(true, |d| d.extract::<usize>().ok() == Some(0))
-        && obj.try_iter().is_err();
-    if int_is_action {
-        if scalar {
-            return Ok(BoundSpec::FixedAction(args::size(name, obj, Kind::Config)?));
-        }
-        if let Ok(a) = obj.extract::<numpy::PyReadonlyArray1<u32>>() {
-            return Ok(BoundSpec::StatePolicy(a.as_array().to_vec()));
-        }
-        let pi = args::index_list(name, obj, Kind::Config)?
-            .into_iter()
-            .enumerate()
-            .map(|(i, a)| {
-                u32::try_from(a).map_err(|_| {
-                    args::error(
-                        Kind::Config,
-                        name,
-                        format!("action {a} of state {i} is too large"),
-                    )
-                })
+    if is_scalar(obj) {
+        return Ok(DefaultPolicySpec::FixedAction(args::size(
+            name,
+            obj,
+            Kind::Config,
+        )?));
+    }
+    if let Ok(a) = obj.extract::<numpy::PyReadonlyArray1<u32>>() {
+        return Ok(DefaultPolicySpec::StatePolicy(a.as_array().to_vec()));
+    }
+    let pi = args::index_list(name, obj, Kind::Config)?
+        .into_iter()
+        .enumerate()
+        .map(|(i, a)| {
+            u32::try_from(a).map_err(|_| {
+                args::error(
+                    Kind::Config,
+                    name,
+                    format!("action {a} of state {i} is too large"),
+                )
             })
-            .collect::<PyResult<Vec<u32>>>()?;
-        return Ok(BoundSpec::StatePolicy(pi));
-    }
-    if scalar {
-        return Ok(BoundSpec::Constant(args::real(name, obj, Kind::Config)?));
-    }
-    if let Ok(v) = obj.extract::<PyReadonlyArray1<f64>>() {
-        return Ok(BoundSpec::StateValues(v.as_array().to_vec()));
-    }
-    Ok(BoundSpec::StateValues(args::real_list(
-        name,
-        obj,
-        Kind::Config,
-    )?))
+        })
+        .collect::<PyResult<Vec<u32>>>()?;
+    Ok(DefaultPolicySpec::StatePolicy(pi))
+}
+
+/// A number (or a 0-d array), not a sequence.
+fn is_scalar(obj: &Bound<'_, PyAny>) -> bool {
+    obj.getattr("ndim")
+        .map_or(true, |d| d.extract::<usize>().ok() == Some(0))
+        && obj.try_iter().is_err()
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDict>> {
@@ -920,8 +950,8 @@ impl PyDespot {
             time_budget: args::opt_real("time_budget", time_budget, cfg)?,
             max_trials: args::opt_index("max_trials", max_trials, cfg)?,
             time_margin: args::opt_real("time_margin", time_margin, cfg)?,
-            upper_bound: parse_bound("upper_bound", upper_bound, false, m.as_ref())?,
-            default_policy: parse_bound("default_policy", default_policy, true, m.as_ref())?,
+            upper_bound: parse_upper_bound(upper_bound, m.as_ref())?,
+            default_policy: parse_default_policy(default_policy, m.as_ref())?,
             seed: args::seed("seed", seed)?,
             threads: args::opt_size("threads", threads, cfg)?.unwrap_or(1),
         };

@@ -16,7 +16,7 @@ from typing import Optional, Union
 import numpy as np
 
 from .. import _core
-from .._validate import positive_float, positive_int, seed_of
+from .._validate import seed_of
 from ..errors import InvalidConfigError
 
 __all__ = ["DespotConfig", "SearchInfo", "Planner", "solve"]
@@ -91,87 +91,25 @@ class DespotConfig:
     threads: int = 1
 
     def validated(self) -> dict:
-        """Check every option; returns the keyword arguments of the Rust planner."""
-        k = positive_int("K", self.K)
-        d = positive_int("D", self.D)
-        lam = positive_float("lambda_", self.lambda_, allow_zero=True)
-        eps = positive_float("epsilon_0", self.epsilon_0, allow_zero=True)
-        xi = positive_float("xi", self.xi)
-        if xi > 1:
-            raise InvalidConfigError(f"xi: must lie in (0, 1], got {self.xi!r}")
-        budget = None if self.time_budget is None else positive_float(
-            "time_budget", self.time_budget)
-        trials = None if self.max_trials is None else positive_int("max_trials", self.max_trials)
-        if budget is None and trials is None:
-            raise InvalidConfigError("time_budget: None needs max_trials to bound the search")
+        """The keyword arguments of the Rust planner.
+
+        Each rule is checked once: the Rust core checks every number it receives (ranges,
+        budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot.rs``)
+        and the binding every type and every bound (``crates/py/src/planning.rs``: one
+        parser for ``upper_bound``, one for ``default_policy``), each error naming the
+        option as ``name: ...``. Python converts only what Rust never sees:
+        ``time_margin="auto"`` (``None`` there) and ``random_state`` (a seed).
+        """
         margin = self.time_margin
         if isinstance(margin, str):
             if margin != "auto":
                 raise InvalidConfigError(
                     f"time_margin: expected 'auto' or a number of seconds, got {margin!r}")
             margin = None
-        else:
-            margin = positive_float("time_margin", margin, allow_zero=True)
-            if budget is not None and margin >= budget:
-                raise InvalidConfigError(
-                    f"time_margin: must be below time_budget ({budget}), got {margin!r}")
-        return dict(k=k, depth=d, lambda_=lam, epsilon_0=eps, xi=xi, time_budget=budget,
-                    max_trials=trials, upper_bound=_upper_bound(self.upper_bound),
-                    default_policy=_default_policy(self.default_policy),
-                    seed=seed_of(self.random_state), time_margin=margin,
-                    threads=positive_int("threads", self.threads, minimum=0))
-
-
-def _table(name: str, value, dtype) -> Optional[np.ndarray]:
-    """``value`` as a 1-D per-state table, or None when it is not array-like."""
-    if not isinstance(value, (list, tuple, np.ndarray)):
-        return None
-    t = np.asarray(value)
-    if t.ndim != 1 or t.size == 0:
-        raise InvalidConfigError(
-            f"{name}: a per-state table must be 1-D and non-empty, got shape {t.shape}")
-    if dtype is float:
-        real = np.issubdtype(t.dtype, np.integer) or np.issubdtype(t.dtype, np.floating)
-        if not real or not np.all(np.isfinite(t)):
-            raise InvalidConfigError(f"{name}: per-state values must be finite real numbers, "
-                                     f"got dtype {t.dtype}")
-        return t.astype(np.float64)
-    if not np.issubdtype(t.dtype, np.integer) or (t < 0).any() or (
-            t > np.iinfo(np.uint32).max).any():
-        raise InvalidConfigError(f"{name}: a per-state policy must hold action indices in "
-                                 f"[0, 2**32), got dtype {t.dtype}")
-    return t.astype(np.uint32)
-
-
-def _upper_bound(ub):
-    if isinstance(ub, _core.MdpBounds):
-        return ub
-    t = _table("upper_bound", ub, float)
-    if t is not None:
-        return t
-    if isinstance(ub, str) and ub in ("mdp", "reward_range"):
-        return ub
-    if isinstance(ub, (int, float, np.integer, np.floating)) and not isinstance(ub, bool):
-        if not np.isfinite(float(ub)):
-            raise InvalidConfigError(f"upper_bound: a constant bound must be finite, got {ub!r}")
-        return float(ub)
-    raise InvalidConfigError(
-        "upper_bound: expected 'mdp', 'reward_range', a number or per-state values,"
-        f" got {ub!r}")
-
-
-def _default_policy(dp):
-    if isinstance(dp, (_core.MdpBounds, _core.TabulatedPolicy)):
-        return dp
-    t = _table("default_policy", dp, int)
-    if t is not None:
-        return t
-    if (isinstance(dp, str) and dp in ("mode_mdp", "scenario_mdp")) or (
-            isinstance(dp, (int, np.integer)) and not isinstance(dp, bool) and dp >= 0):
-        return dp if isinstance(dp, str) else int(dp)
-    raise InvalidConfigError(
-        "default_policy: expected 'mode_mdp', 'scenario_mdp', an action index or a"
-        f" per-state policy, got {dp!r}")
+        return dict(k=self.K, depth=self.D, lambda_=self.lambda_, epsilon_0=self.epsilon_0,
+                    xi=self.xi, time_budget=self.time_budget, max_trials=self.max_trials,
+                    upper_bound=self.upper_bound, default_policy=self.default_policy,
+                    seed=seed_of(self.random_state), time_margin=margin, threads=self.threads)
 
 
 @dataclass(frozen=True)

@@ -47,30 +47,41 @@ pub enum DefaultPolicy {
     },
 }
 
-/// What the user asked for; [`resolve`] turns it into the bounds above.
+/// The upper bound the user asked for; [`resolve`] turns it into an [`UpperBound`]. A
+/// type of its own (not shared with the default policy), so that an option of one bound
+/// cannot pass as the other's.
 #[derive(Debug, Clone, PartialEq)]
-pub enum BoundSpec {
-    /// Upper bound: the MDP value (closed form if the model has one, else value iteration).
-    /// Default policy: mode-MDP.
+pub enum UpperBoundSpec {
+    /// The MDP value (closed form if the model has one, else value iteration).
     Mdp,
-    /// Default policy only: the per-scenario MDP policy (see the module docs).
-    ScenarioMdp,
-    Constant(f64),
-    /// `r_max / (1 - gamma)` for the upper bound.
+    /// `r_max / (1 - gamma)`.
     RewardRange,
-    FixedAction(usize),
-    /// Upper bound: user-given `U(s)` per state, shape `(num_states,)` (explicit models).
+    /// A constant (finite).
+    Constant(f64),
+    /// User-given `U(s)` per state, shape `(num_states,)` (explicit models).
     StateValues(Vec<f64>),
-    /// Default policy: a user-given action per state, shape `(num_states,)`, used as
-    /// mode-MDP is (the action at the scenarios' most likely state).
-    StatePolicy(Vec<u32>),
-    /// Upper bound: per-state values computed once (`planning.bounds`) and shared by every
-    /// planner of the model, shape `(num_states,)`.
+    /// Per-state values computed once (`planning.bounds`) and shared by every planner of
+    /// the model, shape `(num_states,)`.
     SharedValues(Arc<Vec<f64>>),
-    /// Default policy: a shared per-state policy, used as mode-MDP, shape `(num_states,)`.
+}
+
+/// The default (rollout) policy the user asked for, the lower bound's; [`resolve`] turns
+/// it into a [`DefaultPolicy`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum DefaultPolicySpec {
+    /// The MDP action at the scenarios' most likely state (mode-MDP, thesis Sec. 5.5.1).
+    ModeMdp,
+    /// The per-scenario MDP policy (see the module docs).
+    ScenarioMdp,
+    /// One action always.
+    FixedAction(usize),
+    /// A user-given action per state, shape `(num_states,)`, used as mode-MDP is (the
+    /// action at the scenarios' most likely state).
+    StatePolicy(Vec<u32>),
+    /// A shared per-state policy, used as mode-MDP, shape `(num_states,)`.
     SharedPolicy(Arc<Vec<u32>>),
-    /// Default policy and its value: a shared observation-only policy and a lower bound on
-    /// its value per state ([`DefaultPolicy::Tabulated`]).
+    /// A shared observation-only policy and a lower bound on its value per state
+    /// ([`DefaultPolicy::Tabulated`]).
     SharedTabulated {
         policy: Arc<Vec<u32>>,
         values: Arc<Vec<f64>>,
@@ -179,28 +190,38 @@ fn lookup(pi: &[u32], s: State) -> usize {
 /// Resolve the specifications once: runs value iteration at most once for both.
 pub fn resolve(
     model: &dyn Pomdp,
-    upper: &BoundSpec,
-    default: &BoundSpec,
+    upper: &UpperBoundSpec,
+    default: &DefaultPolicySpec,
     interrupt: &dyn Fn() -> bool,
 ) -> Result<(UpperBound, DefaultPolicy)> {
     let na = model.num_actions();
     let probe = model.initial_particles(1, &mut rand::rngs::mock::StepRng::new(0, 1))[0];
     let closed_value = model.mdp_upper_bound(probe).is_some();
     let closed_action = model.mdp_action(probe).is_some();
-    let mdp_default = matches!(default, BoundSpec::Mdp | BoundSpec::ScenarioMdp);
-    let needs_vi = (*upper == BoundSpec::Mdp && !closed_value) || (mdp_default && !closed_action);
+    let mdp_default = matches!(
+        default,
+        DefaultPolicySpec::ModeMdp | DefaultPolicySpec::ScenarioMdp
+    );
+    let needs_vi =
+        (*upper == UpperBoundSpec::Mdp && !closed_value) || (mdp_default && !closed_action);
     let sol = if needs_vi {
         Some(value_iteration(model, &MdpOptions::default(), interrupt)?)
     } else {
         None
     };
     let ub = match upper {
-        BoundSpec::Mdp if closed_value => UpperBound::ModelMdp,
-        BoundSpec::Mdp => {
+        UpperBoundSpec::Mdp if closed_value => UpperBound::ModelMdp,
+        UpperBoundSpec::Mdp => {
             UpperBound::StateValues(Arc::new(sol.as_ref().expect("solved").upper_bound()))
         }
-        BoundSpec::Constant(c) if c.is_finite() => UpperBound::Constant(*c),
-        BoundSpec::StateValues(v) => {
+        UpperBoundSpec::Constant(c) if c.is_finite() => UpperBound::Constant(*c),
+        UpperBoundSpec::Constant(c) => {
+            return Err(CoreError::config(
+                "upper_bound",
+                format!("a constant bound must be finite, got {c}"),
+            ))
+        }
+        UpperBoundSpec::StateValues(v) => {
             table_len(model, "upper_bound", v.len())?;
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(CoreError::config(
@@ -210,11 +231,11 @@ pub fn resolve(
             }
             UpperBound::StateValues(Arc::new(v.clone()))
         }
-        BoundSpec::SharedValues(v) => {
+        UpperBoundSpec::SharedValues(v) => {
             table_len(model, "upper_bound", v.len())?;
             UpperBound::StateValues(v.clone())
         }
-        BoundSpec::RewardRange => {
+        UpperBoundSpec::RewardRange => {
             let g = model.discount();
             if g >= 1.0 {
                 return Err(CoreError::config(
@@ -224,31 +245,27 @@ pub fn resolve(
             }
             UpperBound::Constant(model.reward_range().1.max(0.0) / (1.0 - g))
         }
-        other => {
-            return Err(CoreError::config(
-                "upper_bound",
-                format!("unsupported: {other:?}"),
-            ))
-        }
     };
     let dp = match default {
-        BoundSpec::Mdp if closed_action => DefaultPolicy::ModelModeMdp,
-        BoundSpec::Mdp => DefaultPolicy::ModeMdp(Arc::new(sol.expect("solved").policy)),
-        BoundSpec::ScenarioMdp if closed_action => DefaultPolicy::ScenarioModelMdp,
-        BoundSpec::ScenarioMdp => DefaultPolicy::ScenarioMdp(Arc::new(sol.expect("solved").policy)),
-        BoundSpec::FixedAction(a) if *a < na => DefaultPolicy::Fixed(*a),
-        BoundSpec::FixedAction(a) => {
+        DefaultPolicySpec::ModeMdp if closed_action => DefaultPolicy::ModelModeMdp,
+        DefaultPolicySpec::ModeMdp => DefaultPolicy::ModeMdp(Arc::new(sol.expect("solved").policy)),
+        DefaultPolicySpec::ScenarioMdp if closed_action => DefaultPolicy::ScenarioModelMdp,
+        DefaultPolicySpec::ScenarioMdp => {
+            DefaultPolicy::ScenarioMdp(Arc::new(sol.expect("solved").policy))
+        }
+        DefaultPolicySpec::FixedAction(a) if *a < na => DefaultPolicy::Fixed(*a),
+        DefaultPolicySpec::FixedAction(a) => {
             return Err(CoreError::config(
                 "default_policy",
                 format!("action {a} is outside 0..{na}"),
             ))
         }
-        BoundSpec::StatePolicy(pi) => {
+        DefaultPolicySpec::StatePolicy(pi) => {
             table_len(model, "default_policy", pi.len())?;
             check_actions(pi, na)?;
             DefaultPolicy::ModeMdp(Arc::new(pi.clone()))
         }
-        BoundSpec::SharedTabulated { policy, values } => {
+        DefaultPolicySpec::SharedTabulated { policy, values } => {
             table_len(model, "default_policy", policy.len())?;
             table_len(model, "default_policy", values.len())?;
             check_actions(policy, na)?;
@@ -257,16 +274,10 @@ pub fn resolve(
                 values: values.clone(),
             }
         }
-        BoundSpec::SharedPolicy(pi) => {
+        DefaultPolicySpec::SharedPolicy(pi) => {
             table_len(model, "default_policy", pi.len())?;
             check_actions(pi, na)?;
             DefaultPolicy::ModeMdp(pi.clone())
-        }
-        other => {
-            return Err(CoreError::config(
-                "default_policy",
-                format!("unsupported: {other:?}"),
-            ))
         }
     };
     Ok((ub, dp))
@@ -319,21 +330,21 @@ mod tests {
 
     #[test]
     fn per_state_tables_need_explicit_states() {
-        let fixed = BoundSpec::FixedAction(0);
+        let fixed = DefaultPolicySpec::FixedAction(0);
         let r = resolve(
             &Opaque(Tiger::default()),
-            &BoundSpec::StateValues(vec![0.0; 2]),
+            &UpperBoundSpec::StateValues(vec![0.0; 2]),
             &fixed,
             &|| false,
         );
         let (name, message) = config_error(r);
         assert_eq!(name, "upper_bound");
         assert!(message.contains("explicit states"), "{message}");
-        let c = BoundSpec::Constant(1.0);
+        let c = UpperBoundSpec::Constant(1.0);
         let r = resolve(
             &Opaque(Tiger::default()),
             &c,
-            &BoundSpec::StatePolicy(vec![0; 2]),
+            &DefaultPolicySpec::StatePolicy(vec![0; 2]),
             &|| false,
         );
         assert_eq!(config_error(r).0, "default_policy");
@@ -346,8 +357,8 @@ mod tests {
         let values: Vec<f64> = (0..ns).map(|s| s as f64).collect();
         let (ub, dp) = resolve(
             &tiger,
-            &BoundSpec::StateValues(values.clone()),
-            &BoundSpec::StatePolicy(vec![1; ns]),
+            &UpperBoundSpec::StateValues(values.clone()),
+            &DefaultPolicySpec::StatePolicy(vec![1; ns]),
             &|| false,
         )
         .unwrap();

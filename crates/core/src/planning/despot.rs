@@ -11,7 +11,7 @@
 //! action returned maximises the regularised value mu (lambda charged per policy node).
 
 use super::belief::{Belief, MAX_PARTICLES};
-use super::bounds::{resolve, BoundSpec, DefaultPolicy, UpperBound};
+use super::bounds::{resolve, DefaultPolicy, DefaultPolicySpec, UpperBound, UpperBoundSpec};
 use super::pomdp::{
     check_action, check_obs, GroupPolicy, GroupRollout, GroupValue, Obs, Pomdp, State,
 };
@@ -45,8 +45,8 @@ pub struct DespotConfig {
     /// of the overruns of the last [`MARGIN_WINDOW`] clock-ended decisions (see
     /// [`margin_rank`]), at most half the budget.
     pub time_margin: Option<f64>,
-    pub upper_bound: BoundSpec,
-    pub default_policy: BoundSpec,
+    pub upper_bound: UpperBoundSpec,
+    pub default_policy: DefaultPolicySpec,
     pub seed: u64,
     /// Search threads; 0: one per core. With more than one, that many trials run at once
     /// (their expansions in parallel, see `run_parallel`): the same seed, trial cap and
@@ -65,8 +65,8 @@ impl Default for DespotConfig {
             time_budget: Some(0.3),
             max_trials: None,
             time_margin: None,
-            upper_bound: BoundSpec::Mdp,
-            default_policy: BoundSpec::Mdp,
+            upper_bound: UpperBoundSpec::Mdp,
+            default_policy: DefaultPolicySpec::ModeMdp,
             seed: 0,
             threads: 1,
         }
@@ -92,6 +92,9 @@ pub const MAX_THREADS: usize = 256;
 pub const MAX_SECONDS: f64 = 1e6;
 
 impl DespotConfig {
+    /// The one check of the planner's options (each error `name: must ..., got value`):
+    /// the Python package passes the numbers through unchecked and the binding maps the
+    /// error to `InvalidConfigError` (`python/adacorl/planning/despot.py`).
     pub fn validate(&self) -> Result<()> {
         if self.k == 0 || self.k > MAX_PARTICLES {
             return Err(CoreError::config(
@@ -1543,23 +1546,29 @@ mod tests {
     #[test]
     fn model_rollouts_equal_the_simulated_ones() {
         use crate::planning::problems::{RockSample, Tag};
-        let models: Vec<(Arc<dyn Pomdp>, BoundSpec)> = vec![
-            (Arc::new(RockSample::new(7, 8).unwrap()), BoundSpec::Mdp),
+        let models: Vec<(Arc<dyn Pomdp>, DefaultPolicySpec)> = vec![
             (
                 Arc::new(RockSample::new(7, 8).unwrap()),
-                BoundSpec::FixedAction(1),
+                DefaultPolicySpec::ModeMdp,
+            ),
+            (
+                Arc::new(RockSample::new(7, 8).unwrap()),
+                DefaultPolicySpec::FixedAction(1),
             ),
             (
                 Arc::new(RockSample::new(5, 3).unwrap()),
-                BoundSpec::FixedAction(4),
+                DefaultPolicySpec::FixedAction(4),
             ),
             (
                 Arc::new(RockSample::new(5, 3).unwrap()),
-                BoundSpec::FixedAction(0),
+                DefaultPolicySpec::FixedAction(0),
             ),
-            (Arc::new(RockSample::new(11, 11).unwrap()), BoundSpec::Mdp),
-            (Arc::new(Tag::default()), BoundSpec::Mdp),
-            (Arc::new(Tag::default()), BoundSpec::FixedAction(4)),
+            (
+                Arc::new(RockSample::new(11, 11).unwrap()),
+                DefaultPolicySpec::ModeMdp,
+            ),
+            (Arc::new(Tag::default()), DefaultPolicySpec::ModeMdp),
+            (Arc::new(Tag::default()), DefaultPolicySpec::FixedAction(4)),
         ];
         for (model, dp) in models {
             let config = DespotConfig {
@@ -1596,7 +1605,7 @@ mod tests {
     /// The default-policy value of `group` from `depth`, weighted, with streams from `seed`.
     fn rollout_value(
         model: &dyn Pomdp,
-        dp: &BoundSpec,
+        dp: &DefaultPolicySpec,
         group: &[Particle],
         depth: usize,
         seed: u64,
@@ -1607,7 +1616,8 @@ mod tests {
             default_policy: dp.clone(),
             ..Default::default()
         };
-        let (upper, default) = resolve(model, &BoundSpec::Constant(0.0), dp, &|| false).unwrap();
+        let (upper, default) =
+            resolve(model, &UpperBoundSpec::Constant(0.0), dp, &|| false).unwrap();
         let mut rng = Pcg64::seed_from_u64(seed);
         let s = Ctx {
             model,
@@ -1658,13 +1668,17 @@ mod tests {
                 })
                 .collect();
             for (model, group, dp) in [
-                (&rs, &rs_group, BoundSpec::Mdp),
-                (&rs, &rs_group, BoundSpec::FixedAction(1)),
-                (&rs, &rs_group, BoundSpec::FixedAction(4)),
-                (&rs, &rs_group, BoundSpec::FixedAction(2)),
-                (&tag, &tag_group, BoundSpec::Mdp),
-                (&tag, &tag_group, BoundSpec::FixedAction(4)),
-                (&tag, &tag_group, BoundSpec::FixedAction(trial as usize % 4)),
+                (&rs, &rs_group, DefaultPolicySpec::ModeMdp),
+                (&rs, &rs_group, DefaultPolicySpec::FixedAction(1)),
+                (&rs, &rs_group, DefaultPolicySpec::FixedAction(4)),
+                (&rs, &rs_group, DefaultPolicySpec::FixedAction(2)),
+                (&tag, &tag_group, DefaultPolicySpec::ModeMdp),
+                (&tag, &tag_group, DefaultPolicySpec::FixedAction(4)),
+                (
+                    &tag,
+                    &tag_group,
+                    DefaultPolicySpec::FixedAction(trial as usize % 4),
+                ),
             ] {
                 let sim = Simulated(model.clone());
                 let fast = rollout_value(model.as_ref(), &dp, group, depth, trial);

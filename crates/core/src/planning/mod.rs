@@ -14,7 +14,7 @@ pub mod value_iteration;
 pub mod workers;
 
 pub use belief::{Belief, BeliefFallback, ExactBelief, ModelTag, ParticleBelief, MAX_PARTICLES};
-pub use bounds::{BoundSpec, DefaultPolicy, UpperBound};
+pub use bounds::{DefaultPolicy, DefaultPolicySpec, UpperBound, UpperBoundSpec};
 pub use despot::{Despot, DespotConfig, SearchStats, MAX_DEPTH, MAX_SECONDS, MAX_STREAM_NUMBERS};
 pub use episode::{run_episode, BeliefKind, EpisodeOptions, EpisodeResult};
 pub use pomdp::{
