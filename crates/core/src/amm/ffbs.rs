@@ -7,7 +7,7 @@ use rand::Rng;
 use rayon::prelude::*;
 
 use super::chunks::{partition, split_steps, Chunk};
-use super::forward_backward::{fill_emissions, forward_scaled};
+use super::forward_backward::{forward_one, Slot};
 use super::gather::Gathered;
 use super::params::{LogParams, Traces};
 use super::rng::{categorical, trace_rng};
@@ -17,9 +17,7 @@ const PURPOSE_FFBS: u64 = 2;
 
 #[derive(Default)]
 struct Scratch {
-    alpha: Vec<f64>,
-    emis: Vec<f64>,
-    inv: Vec<f64>,
+    slot: Slot,
     w: Vec<f64>,
 }
 
@@ -38,19 +36,18 @@ fn run_chunk(
         let hi = tr.offsets[i + 1] as usize;
         let n = hi - lo;
         let path = &mut out[lo - ch.steps.0..hi - ch.steps.0];
-        fill_emissions::<0>(gt, tr, lo, hi, &mut scr.emis);
-        let lz = forward_scaled::<0>(gt, tr, lo, &mut scr.emis, &mut scr.alpha, &mut scr.inv);
+        let lz = forward_one::<0>(gt, tr, &mut scr.slot, lo, hi);
         if lz == f64::NEG_INFINITY {
             path.fill(-1);
             continue;
         }
         let mut rng = trace_rng(seed, PURPOSE_FFBS, i);
-        let last = &scr.alpha[(n - 1) * k..n * k];
+        let last = &scr.slot.alpha[(n - 1) * k..n * k];
         let mut x = categorical(last, last.iter().sum(), rng.gen::<f64>());
         path[n - 1] = x as i64;
         for t in (0..n - 1).rev() {
             let g = lo + t;
-            let base = gt.t_base(g);
+            let base = gt.step(tr, g).t;
             let psi = tr.psi(g);
             let mut total = 0.0;
             for kk in 0..k {
@@ -64,7 +61,7 @@ fn run_chunk(
                         }
                     }
                 };
-                let v = scr.alpha[t * k + kk] * gt.tab.t[base + kk * gt.tab.sk + x] * f;
+                let v = scr.slot.alpha[t * k + kk] * gt.tab.t[base + kk * gt.tab.sk + x] * f;
                 scr.w[kk] = v;
                 total += v;
             }

@@ -19,7 +19,7 @@
 use rayon::prelude::*;
 
 use super::chunks::{partition, split_steps, split_traces, Chunk};
-use super::gather::Gathered;
+use super::gather::{At, Gathered};
 use super::params::{LogParams, Traces};
 use crate::error::{CoreError, Result};
 
@@ -59,25 +59,59 @@ const MAX_LANES: usize = 16;
 /// Lanes for a call: enough for parallel work, few enough that the count tables (and their
 /// final sum) stay cheap next to the per-step work. Depends on sizes only, never on threads.
 fn n_lanes(n_chunks: usize, n_steps: usize, k: usize, table_len: usize) -> usize {
-    let by_work = (n_steps * k) / table_len.max(1);
+    // A step costs about 3 K^2 flops; a lane's tables cost a few passes (zeroing, page
+    // faults, the final sum) at several times a flop per entry.
+    let by_work = (n_steps * k * k) / (16 * table_len.max(1));
     by_work.clamp(1, MAX_LANES).min(n_chunks)
 }
 
-/// Per-thread buffers reused across traces (their contents never affect results).
+/// Traces one thread runs in lockstep. Each trace's recursion is a chain of dependent
+/// arithmetic a few dozen cycles long per step; interleaving independent traces lets the core
+/// overlap one trace's waits with the others' work.
+const GROUP: usize = 4;
+
+/// One trace's buffers and forward state, reused across traces (their contents never affect
+/// results).
 #[derive(Default)]
-pub(crate) struct Scratch {
+pub(crate) struct Slot {
+    /// First flat step and length of the trace.
+    pub lo: usize,
+    pub n: usize,
+    /// `alpha_hat[t]` rows once the forward pass is done, `gamma[t]` after the backward pass.
     pub alpha: Vec<f64>,
+    /// Emissions of the trace; divided by `c[t]` once the forward pass is done.
     pub emis: Vec<f64>,
-    /// `1 / c[t]`, the inverse scales of the forward pass.
-    pub inv: Vec<f64>,
+    /// Where each step's blocks are.
+    pub at: Vec<At>,
+    /// Whether the blocks are worth prefetching (the tables outgrow the caches).
+    far: bool,
     beta: Vec<f64>,
     beta_next: Vec<f64>,
     w: Vec<f64>,
+    /// The table shifts of the trace (added to `ln Z`).
+    shift: f64,
+    /// Forward state: the last scale `c`, its inverse, the product of scales kept in range,
+    /// and the part of `ln Z` already taken out of it.
+    c: f64,
+    inv: f64,
+    prod: f64,
+    logz: f64,
+    /// False once the trace has turned out impossible.
+    pub ok: bool,
+}
+
+/// Per-thread buffers: one [`Slot`] per trace of a group.
+#[derive(Default)]
+struct Scratch {
+    slots: Vec<Slot>,
 }
 
 /// Steps ahead that the kernels prefetch the table blocks of: the blocks of a step are at
 /// random places in tables of up to a few MiB, and a step's work is shorter than a miss.
 pub(crate) const AHEAD: usize = 4;
+
+/// Tables of more entries than this (256 KiB) are prefetched from; smaller ones stay cached.
+const FAR_ENTRIES: usize = 1 << 15;
 
 /// Ask for `len` values of `v` from `at` on to be brought into the cache (a hint only).
 #[inline(always)]
@@ -110,30 +144,34 @@ pub(crate) fn k_of<const KC: usize>(gt: &Gathered) -> usize {
 }
 
 /// Emissions `pi(a_t | s_t, j)` (shifted, see [`Gathered`]) with labels clamped to zero
-/// elsewhere; returns the sum of the emission and transition shifts of the trace.
-pub(crate) fn fill_emissions<const KC: usize>(
+/// elsewhere, and the blocks of every step; returns the sum of the emission and transition
+/// shifts of the trace.
+fn fill_emissions<const KC: usize>(
     gt: &Gathered,
     tr: &Traces<'_>,
     lo: usize,
     hi: usize,
-    emis: &mut Vec<f64>,
+    sl: &mut Slot,
 ) -> f64 {
     let k = k_of::<KC>(gt);
     let n = hi - lo;
-    emis.clear();
-    emis.resize(n * k, 0.0);
+    sl.at.clear();
+    sl.at.extend((lo..hi).map(|g| gt.step(tr, g)));
+    sl.emis.clear();
+    sl.emis.resize(n * k, 0.0);
     let mut shift = 0.0;
     for t in 0..n {
         let g = lo + t;
-        if t + AHEAD < n {
-            prefetch(&gt.tab.e, gt.e_base(g + AHEAD), k);
+        if sl.far && t + AHEAD < n {
+            prefetch(&gt.tab.e, sl.at[t + AHEAD].e, k);
         }
-        shift += gt.tab.shift_e[gt.step_e[g] as usize];
+        let at = sl.at[t];
+        shift += gt.tab.shift_e[at.es];
         if t + 1 < n {
-            shift += gt.tab.shift_t[gt.step_ts[g] as usize];
+            shift += gt.tab.shift_t[at.ts];
         }
-        let src = &gt.tab.e[gt.e_base(g)..][..k];
-        let dst = &mut emis[t * k..(t + 1) * k];
+        let src = &gt.tab.e[at.e..][..k];
+        let dst = &mut sl.emis[t * k..(t + 1) * k];
         let x = tr.label(g);
         if x >= 0 {
             dst[x as usize] = src[x as usize];
@@ -166,120 +204,240 @@ fn vec_mat<const KC: usize>(gt: &Gathered, base: usize, k: usize, prev: &[f64], 
     }
 }
 
-/// Below this scale the forward pass normalises a step before using it (see
-/// [`forward_scaled`]), so that a tiny step never pushes the next one into subnormals.
+/// Below this scale the forward pass normalises a step before using it (see [`fwd_step`]),
+/// so that a tiny step never pushes the next one into subnormals.
 const EAGER_BELOW: f64 = 1e-50;
 
-/// Scaled forward pass (Eq. 4.10/4.13, 4.32). On return `alpha` holds the normalised rows
-/// `alpha_hat[t]`, `inv_c[t] = 1 / c[t]`, and `emis[t]` is divided by `c[t]` (the factor the
-/// backward pass needs). Returns `ln Z` less the table shifts, or `-inf` when the trace is
-/// impossible (the buffers are then partly written and mean nothing).
-///
-/// Step `t` propagates the unnormalised `u[t-1] = c[t-1] alpha_hat[t-1]` and multiplies by
-/// `e[t] / c[t-1]` afterwards: the division by `c[t-1]` then runs beside the product with
-/// `T_x` instead of before it, which halves the dependent chain of one step. A step whose
-/// scale is below [`EAGER_BELOW`] is normalised first instead, as in the textbook order.
-// Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
-#[allow(clippy::needless_range_loop)]
-pub(crate) fn forward_scaled<const KC: usize>(
-    gt: &Gathered,
-    tr: &Traces<'_>,
-    lo: usize,
-    emis: &mut [f64],
-    alpha: &mut Vec<f64>,
-    inv_c: &mut Vec<f64>,
-) -> f64 {
+/// Start the forward pass (Eq. 4.10/4.13, 4.32) of trace `lo..hi`: emissions and step 0.
+fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo: usize, hi: usize) {
     let k = k_of::<KC>(gt);
-    let n = emis.len() / k;
-    alpha.clear();
-    alpha.resize(n * k, 0.0);
-    inv_c.clear();
-    inv_c.resize(n, 0.0);
-    let mut logz = gt.tab.shift_b;
+    let n = hi - lo;
+    sl.lo = lo;
+    sl.n = n;
+    sl.far = gt.tab.t.len() + gt.tab.e.len() > FAR_ENTRIES;
+    sl.shift = fill_emissions::<KC>(gt, tr, lo, hi, sl);
+    sl.alpha.clear();
+    sl.alpha.resize(n * k, 0.0);
     let mut c = 0.0;
     for j in 0..k {
-        alpha[j] = gt.tab.b[j] * emis[j];
-        c += alpha[j];
+        sl.alpha[j] = gt.tab.b[j] * sl.emis[j];
+        c += sl.alpha[j];
     }
-    if c.is_nan() || c <= 0.0 {
-        return f64::NEG_INFINITY;
-    }
-    let mut inv = 1.0 / c;
-    inv_c[0] = inv;
-    // The product of the scales is kept while in range: one `ln` per few hundred steps.
-    let mut prod = c;
-    let blk = gt.tab.dims.kx * k;
-    for t in 1..n {
-        let g = lo + t - 1;
-        let base = gt.t_base(g);
-        if t + AHEAD < n {
-            prefetch(&gt.tab.t, gt.t_base(g + AHEAD), blk);
-        }
-        let (done, rest) = alpha.split_at_mut(t * k);
-        let prev = &mut done[(t - 1) * k..];
-        let cur = &mut rest[..k];
-        let eager = c < EAGER_BELOW;
-        if eager {
-            prev.iter_mut().for_each(|v| *v *= inv);
-        }
-        match tr.psi(g) {
-            None => vec_mat::<KC>(gt, base, k, prev, cur),
-            Some((same, diff)) => {
-                for (kk, &ak) in prev.iter().enumerate() {
-                    if ak == 0.0 {
-                        continue;
-                    }
-                    let row = &gt.tab.t[base + kk * gt.tab.sk..base + kk * gt.tab.sk + k];
-                    let ad = ak * diff;
-                    for j in (0..kk).chain(kk + 1..k) {
-                        cur[j] += ad * row[j];
-                    }
-                    cur[kk] += ak * same * row[kk];
-                }
-            }
-        }
-        let f = if eager { 1.0 } else { inv };
-        let (done_e, rest_e) = emis.split_at_mut(t * k);
-        let em = &rest_e[..k];
-        let (mut c0, mut c1) = (0.0, 0.0);
-        let mut j = 0;
-        while j + 1 < k {
-            cur[j] *= em[j] * f;
-            cur[j + 1] *= em[j + 1] * f;
-            c0 += cur[j];
-            c1 += cur[j + 1];
-            j += 2;
-        }
-        if j < k {
-            cur[j] *= em[j] * f;
-            c0 += cur[j];
-        }
-        // Finish step t-1 beside step t: normalise it and scale its emissions.
-        if !eager {
-            prev.iter_mut().for_each(|v| *v *= inv);
-        }
-        done_e[(t - 1) * k..].iter_mut().for_each(|v| *v *= inv);
-        c = c0 + c1;
-        if c.is_nan() || c <= 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        inv = 1.0 / c;
-        inv_c[t] = inv;
-        let next = prod * c;
-        if next > 1e-280 && next < 1e280 {
-            prod = next;
-        } else {
-            logz += prod.ln() + c.ln();
-            prod = 1.0;
-        }
-    }
-    alpha[(n - 1) * k..].iter_mut().for_each(|v| *v *= inv);
-    emis[(n - 1) * k..].iter_mut().for_each(|v| *v *= inv);
-    logz + prod.ln()
+    sl.ok = !(c.is_nan() || c <= 0.0);
+    sl.c = c;
+    sl.inv = 1.0 / c;
+    sl.prod = c;
+    sl.logz = gt.tab.shift_b;
 }
 
+/// Forward step `t >= 1` of a started trace. The row of step `t-1` is still unnormalised,
+/// `u[t-1] = c[t-1] alpha_hat[t-1]`: it is propagated through `T_x` as it is and the result
+/// multiplied by `e[t] / c[t-1]`, so the division by `c[t-1]` runs beside the product with
+/// `T_x` instead of before it, which halves the dependent chain of a step. A step whose scale
+/// is below [`EAGER_BELOW`] is normalised first instead, as in the textbook order. Then the
+/// row and emissions of step `t-1` are finished (divided by `c[t-1]`).
 // Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
 #[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: usize) {
+    let k = k_of::<KC>(gt);
+    let g = sl.lo + t - 1;
+    let base = sl.at[t - 1].t;
+    if sl.far && t + AHEAD < sl.n {
+        prefetch(&gt.tab.t, sl.at[t - 1 + AHEAD].t, gt.tab.dims.kx * k);
+    }
+    let inv = sl.inv;
+    let (done, rest) = sl.alpha.split_at_mut(t * k);
+    let prev = &mut done[(t - 1) * k..];
+    let cur = &mut rest[..k];
+    let eager = sl.c < EAGER_BELOW;
+    if eager {
+        prev.iter_mut().for_each(|v| *v *= inv);
+    }
+    match tr.psi(g) {
+        None => vec_mat::<KC>(gt, base, k, prev, cur),
+        Some((same, diff)) => {
+            for (kk, &ak) in prev.iter().enumerate() {
+                if ak == 0.0 {
+                    continue;
+                }
+                let row = &gt.tab.t[base + kk * gt.tab.sk..][..k];
+                let ad = ak * diff;
+                for j in (0..kk).chain(kk + 1..k) {
+                    cur[j] += ad * row[j];
+                }
+                cur[kk] += ak * same * row[kk];
+            }
+        }
+    }
+    let f = if eager { 1.0 } else { inv };
+    let (done_e, rest_e) = sl.emis.split_at_mut(t * k);
+    let em = &rest_e[..k];
+    let (mut c0, mut c1) = (0.0, 0.0);
+    let mut j = 0;
+    while j + 1 < k {
+        cur[j] *= em[j] * f;
+        cur[j + 1] *= em[j + 1] * f;
+        c0 += cur[j];
+        c1 += cur[j + 1];
+        j += 2;
+    }
+    if j < k {
+        cur[j] *= em[j] * f;
+        c0 += cur[j];
+    }
+    if !eager {
+        prev.iter_mut().for_each(|v| *v *= inv);
+    }
+    done_e[(t - 1) * k..].iter_mut().for_each(|v| *v *= inv);
+    let c = c0 + c1;
+    if c.is_nan() || c <= 0.0 {
+        sl.ok = false;
+        return;
+    }
+    sl.c = c;
+    sl.inv = 1.0 / c;
+    // The product of the scales is kept while in range: one `ln` per few hundred steps.
+    let next = sl.prod * c;
+    if next > 1e-280 && next < 1e280 {
+        sl.prod = next;
+    } else {
+        sl.logz += sl.prod.ln() + c.ln();
+        sl.prod = 1.0;
+    }
+}
+
+/// Finish the forward pass of a trace: normalise its last row; returns `ln Z` (with the
+/// table shifts), or `-inf` when the trace is impossible (its buffers then mean nothing).
+fn fwd_finish<const KC: usize>(gt: &Gathered, sl: &mut Slot) -> f64 {
+    if !sl.ok {
+        return f64::NEG_INFINITY;
+    }
+    let k = k_of::<KC>(gt);
+    let last = (sl.n - 1) * k;
+    let inv = sl.inv;
+    sl.alpha[last..].iter_mut().for_each(|v| *v *= inv);
+    sl.emis[last..].iter_mut().for_each(|v| *v *= inv);
+    sl.logz + sl.prod.ln() + sl.shift
+}
+
+/// The whole forward pass of one trace (see [`fwd_step`]).
+pub(crate) fn forward_one<const KC: usize>(
+    gt: &Gathered,
+    tr: &Traces<'_>,
+    sl: &mut Slot,
+    lo: usize,
+    hi: usize,
+) -> f64 {
+    fwd_start::<KC>(gt, tr, sl, lo, hi);
+    for t in 1..sl.n {
+        if !sl.ok {
+            break;
+        }
+        fwd_step::<KC>(gt, tr, sl, t);
+    }
+    fwd_finish::<KC>(gt, sl)
+}
+
+/// Start the backward pass of a trace whose forward pass is finished.
+fn bwd_start<const KC: usize>(gt: &Gathered, sl: &mut Slot, lane: &mut Lane) {
+    let k = k_of::<KC>(gt);
+    sl.beta.clear();
+    sl.beta.resize(k, 0.0);
+    sl.beta_next.clear();
+    sl.beta_next.resize(k, 1.0);
+    sl.w.clear();
+    sl.w.resize(k, 0.0);
+    // gamma at the last step is alpha_hat (its beta_hat is 1).
+    let n = sl.n;
+    let r = sl.at[n - 1].e;
+    for (u, &gm) in lane.u_pi[r..r + k].iter_mut().zip(&sl.alpha[(n - 1) * k..]) {
+        *u += gm;
+    }
+}
+
+/// Backward step `t < n - 1` (Eq. 4.12/4.33) fused with the transition counts (Eq. 4.17) and
+/// the in-place conversion of `alpha_hat[t]` into `gamma[t]`.
+// Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn bwd_step<const KC: usize>(
+    gt: &Gathered,
+    tr: &Traces<'_>,
+    sl: &mut Slot,
+    t: usize,
+    lane: &mut Lane,
+) {
+    let k = k_of::<KC>(gt);
+    let g = sl.lo + t;
+    let here = sl.at[t];
+    let base = here.t;
+    if sl.far && t >= AHEAD {
+        let ahead = sl.at[t - AHEAD];
+        let blk = gt.tab.dims.kx * k;
+        prefetch(&gt.tab.t, ahead.t, blk);
+        prefetch(&lane.u_t, ahead.t, blk);
+        prefetch(&lane.u_pi, ahead.e, k);
+    }
+    let em = &sl.emis[(t + 1) * k..][..k];
+    for j in 0..k {
+        sl.w[j] = em[j] * sl.beta_next[j];
+    }
+    let at = &mut sl.alpha[t * k..(t + 1) * k];
+    let w = &sl.w[..k];
+    // xi[t, kk, j] = alpha_hat[t, kk] T(j | kk) psi(kk, j) e[t+1, j] beta_hat[t+1, j] / c[t+1]
+    match tr.psi(g) {
+        None => {
+            for kk in 0..k {
+                let r0 = base + kk * gt.tab.sk;
+                let row = &gt.tab.t[r0..r0 + k];
+                let acc = &mut lane.u_t[r0..r0 + k];
+                let ak = at[kk];
+                let (mut d0, mut d1) = (0.0, 0.0);
+                let mut j = 0;
+                while j + 1 < k {
+                    let v0 = row[j] * w[j];
+                    let v1 = row[j + 1] * w[j + 1];
+                    d0 += v0;
+                    d1 += v1;
+                    acc[j] += ak * v0;
+                    acc[j + 1] += ak * v1;
+                    j += 2;
+                }
+                if j < k {
+                    let v = row[j] * w[j];
+                    d0 += v;
+                    acc[j] += ak * v;
+                }
+                sl.beta[kk] = d0 + d1;
+            }
+        }
+        Some((same, diff)) => {
+            for kk in 0..k {
+                let r0 = base + kk * gt.tab.sk;
+                let row = &gt.tab.t[r0..r0 + k];
+                let acc = &mut lane.u_t[r0..r0 + k];
+                let ak = at[kk];
+                let mut dot = 0.0;
+                for j in 0..k {
+                    let f = if j == kk { same } else { diff };
+                    let v = row[j] * w[j] * f;
+                    dot += v;
+                    acc[j] += ak * v;
+                }
+                sl.beta[kk] = dot;
+            }
+        }
+    }
+    let r = here.e;
+    let acc = &mut lane.u_pi[r..r + k];
+    for ((av, &b), u) in at.iter_mut().zip(&sl.beta).zip(acc) {
+        *av *= b;
+        *u += *av;
+    }
+    std::mem::swap(&mut sl.beta, &mut sl.beta_next);
+}
+
 fn run_chunk<const KC: usize>(
     gt: &Gathered,
     tr: &Traces<'_>,
@@ -290,107 +448,58 @@ fn run_chunk<const KC: usize>(
     mut gamma: Option<&mut [f64]>,
 ) {
     let k = k_of::<KC>(gt);
-    for (li, i) in (ch.traces.0..ch.traces.1).enumerate() {
-        let lo = tr.offsets[i] as usize;
-        let hi = tr.offsets[i + 1] as usize;
-        let n = hi - lo;
-        let shift = fill_emissions::<KC>(gt, tr, lo, hi, &mut scr.emis);
-        let lz = forward_scaled::<KC>(gt, tr, lo, &mut scr.emis, &mut scr.alpha, &mut scr.inv);
-        if lz == f64::NEG_INFINITY {
-            log_z[li] = f64::NEG_INFINITY;
-            continue;
+    scr.slots.resize_with(GROUP, Slot::default);
+    let mut first = ch.traces.0;
+    while first < ch.traces.1 {
+        let m = GROUP.min(ch.traces.1 - first);
+        let slots = &mut scr.slots[..m];
+        for (w, sl) in slots.iter_mut().enumerate() {
+            let i = first + w;
+            fwd_start::<KC>(
+                gt,
+                tr,
+                sl,
+                tr.offsets[i] as usize,
+                tr.offsets[i + 1] as usize,
+            );
         }
-        log_z[li] = lz + shift;
-        // Backward pass (Eq. 4.12/4.33) fused with the transition counts (Eq. 4.17) and the
-        // in-place conversion of alpha_hat into gamma.
-        scr.beta.clear();
-        scr.beta.resize(k, 0.0);
-        scr.beta_next.clear();
-        scr.beta_next.resize(k, 1.0);
-        scr.w.resize(k, 0.0);
-        // gamma at the last step is alpha_hat (its beta_hat is 1).
-        let r = gt.e_base(hi - 1);
-        for (u, &gm) in lane.u_pi[r..r + k]
-            .iter_mut()
-            .zip(&scr.alpha[(n - 1) * k..n * k])
-        {
-            *u += gm;
-        }
-        let blk = gt.tab.dims.kx * k;
-        for t in (0..n - 1).rev() {
-            let g = lo + t;
-            let base = gt.t_base(g);
-            if t >= AHEAD {
-                let ahead = gt.t_base(g - AHEAD);
-                prefetch(&gt.tab.t, ahead, blk);
-                prefetch(&lane.u_t, ahead, blk);
-                prefetch(&lane.u_pi, gt.e_base(g - AHEAD), k);
+        let max_n = slots.iter().map(|sl| sl.n).max().unwrap_or(0);
+        for t in 1..max_n {
+            for sl in slots.iter_mut() {
+                if sl.ok && t < sl.n {
+                    fwd_step::<KC>(gt, tr, sl, t);
+                }
             }
+        }
+        for (w, sl) in slots.iter_mut().enumerate() {
+            log_z[first - ch.traces.0 + w] = fwd_finish::<KC>(gt, sl);
+            if sl.ok {
+                bwd_start::<KC>(gt, sl, lane);
+            }
+        }
+        // Backward steps aligned on the traces' ends.
+        for r in 1..max_n {
+            for sl in slots.iter_mut() {
+                if sl.ok && r < sl.n {
+                    let t = sl.n - 1 - r;
+                    bwd_step::<KC>(gt, tr, sl, t, lane);
+                }
+            }
+        }
+        for sl in slots.iter() {
+            if !sl.ok {
+                continue;
+            }
+            // alpha now holds gamma.
             for j in 0..k {
-                scr.w[j] = scr.emis[(t + 1) * k + j] * scr.beta_next[j];
+                lane.u_b[j] += sl.alpha[j];
             }
-            let at = &mut scr.alpha[t * k..(t + 1) * k];
-            let w = &scr.w[..k];
-            // xi[t, kk, j] = alpha_hat[t, kk] T(j | kk) psi(kk, j) e[t+1, j] beta_hat[t+1, j] / c[t+1]
-            match tr.psi(g) {
-                None => {
-                    for kk in 0..k {
-                        let r0 = base + kk * gt.tab.sk;
-                        let row = &gt.tab.t[r0..r0 + k];
-                        let acc = &mut lane.u_t[r0..r0 + k];
-                        let ak = at[kk];
-                        let (mut d0, mut d1) = (0.0, 0.0);
-                        let mut j = 0;
-                        while j + 1 < k {
-                            let v0 = row[j] * w[j];
-                            let v1 = row[j + 1] * w[j + 1];
-                            d0 += v0;
-                            d1 += v1;
-                            acc[j] += ak * v0;
-                            acc[j + 1] += ak * v1;
-                            j += 2;
-                        }
-                        if j < k {
-                            let v = row[j] * w[j];
-                            d0 += v;
-                            acc[j] += ak * v;
-                        }
-                        scr.beta[kk] = d0 + d1;
-                    }
-                }
-                Some((same, diff)) => {
-                    for kk in 0..k {
-                        let r0 = base + kk * gt.tab.sk;
-                        let row = &gt.tab.t[r0..r0 + k];
-                        let acc = &mut lane.u_t[r0..r0 + k];
-                        let ak = at[kk];
-                        let mut dot = 0.0;
-                        for j in 0..k {
-                            let f = if j == kk { same } else { diff };
-                            let v = row[j] * w[j] * f;
-                            dot += v;
-                            acc[j] += ak * v;
-                        }
-                        scr.beta[kk] = dot;
-                    }
-                }
+            if let Some(gm) = gamma.as_deref_mut() {
+                let rel = sl.lo - ch.steps.0;
+                gm[rel * k..(rel + sl.n) * k].copy_from_slice(&sl.alpha[..sl.n * k]);
             }
-            let r = gt.e_base(g);
-            let acc = &mut lane.u_pi[r..r + k];
-            for ((av, &b), u) in at.iter_mut().zip(&scr.beta).zip(acc) {
-                *av *= b;
-                *u += *av;
-            }
-            std::mem::swap(&mut scr.beta, &mut scr.beta_next);
         }
-        // alpha now holds gamma.
-        for j in 0..k {
-            lane.u_b[j] += scr.alpha[j];
-        }
-        if let Some(gm) = gamma.as_deref_mut() {
-            let rel = lo - ch.steps.0;
-            gm[rel * k..(rel + n) * k].copy_from_slice(&scr.alpha[..n * k]);
-        }
+        first += m;
     }
 }
 

@@ -35,30 +35,38 @@ pub(crate) struct Gathered {
     /// block `c` of `t` is transition block `t_src[c]`); `orig` and `sk` as in [`Tables`].
     pub tab: Tables,
     /// `s * A + a` of each block of `tab.e`.
-    pub e_src: Vec<u32>,
+    e_src: Vec<u32>,
     /// [`Dims::t_block`] of each block of `tab.t`.
-    pub t_src: Vec<u32>,
-    /// Block of `tab.e` (and index in `tab.shift_e`) of every flat step, `(T,)`.
-    pub step_e: Vec<u32>,
-    /// Offset in `tab.t` of row `T_x[0, s_t, a_t, :]` of every flat step (add `k * sk` for
-    /// row `k`), `(T,)`; the transition `t -> t+1`, unused on a trace's last step.
-    pub step_t: Vec<u32>,
-    /// Index in `tab.shift_t` of every flat step's transition block, `(T,)`.
-    pub step_ts: Vec<u32>,
+    t_src: Vec<u32>,
+    /// Block of `tab.e` of each `s * A + a`; `None` when `tab` holds the whole tables.
+    e_map: Option<Vec<u32>>,
+    /// Block of `tab.t` of each block of `tab.e`.
+    e_to_t: Vec<u32>,
+}
+
+/// Where one step's blocks are: offsets of its emission row in `tab.e` and of its row
+/// `T_x[0, s, a, :]` in `tab.t` (add `k * sk` for row `k`), and the index of its transition
+/// block in `tab.shift_t`; `es` indexes `tab.shift_e`.
+#[derive(Clone, Copy)]
+pub(crate) struct At {
+    pub e: usize,
+    pub es: usize,
+    pub t: usize,
+    pub ts: usize,
 }
 
 impl Gathered {
     /// Gather the blocks that validated `traces` visit from validated `params`.
     pub fn new(p: &LogParams<'_>, dims: Dims, tr: &Traces<'_>) -> Result<Self> {
         let Dims { k, s, a, kx, .. } = dims;
-        let n = tr.n_steps();
         let n_blk = dims.n_t_blocks();
         let full_len = (s * a + n_blk * kx) * k;
-        if n >= UNSEEN as usize || full_len >= UNSEEN as usize {
-            return Err(CoreError::data(
-                "s",
+        if s * a >= UNSEEN as usize {
+            return Err(CoreError::model(
+                "log_pi",
                 format!(
-                    "{n} steps with tables of {full_len} entries: one call takes fewer than {UNSEEN} of each"
+                    "has {} (s, a) pairs; one call takes fewer than {UNSEEN}",
+                    s * a
                 ),
             ));
         }
@@ -68,13 +76,10 @@ impl Gathered {
         let mut e_src = Vec::new();
         let mut t_src = Vec::new();
         let mut e_to_t = Vec::new();
-        let mut step_e = vec![0u32; n];
-        for (g, (&si, &ai)) in tr.s.iter().zip(tr.a).enumerate() {
+        for (&si, &ai) in tr.s.iter().zip(tr.a) {
             let eb = si as usize * a + ai as usize;
-            let mut c = e_map[eb];
-            if c == UNSEEN {
-                c = e_src.len() as u32;
-                e_map[eb] = c;
+            if e_map[eb] == UNSEEN {
+                e_map[eb] = e_src.len() as u32;
                 e_src.push(eb as u32);
                 let tb = dims.t_block(si as usize, ai as usize);
                 if t_map[tb] == UNSEEN {
@@ -83,53 +88,55 @@ impl Gathered {
                 }
                 e_to_t.push(t_map[tb]);
             }
-            step_e[g] = c;
         }
         let visited = (e_src.len() + t_src.len() * kx) * k;
-        let dense = visited as f64 >= DENSE_SHARE * full_len as f64;
-        let tab = if dense {
-            Tables::new(p, dims)
-        } else {
-            compact_tables(p, dims, &e_src, &t_src)
-        };
-        let mut step_t = vec![0u32; n];
-        let mut step_ts = vec![0u32; n];
-        if dense {
-            for (g, (&si, &ai)) in tr.s.iter().zip(tr.a).enumerate() {
-                let (si, ai) = (si as usize, ai as usize);
-                step_e[g] = (si * a + ai) as u32;
-                step_t[g] = tab.t_base(si, ai) as u32;
-                step_ts[g] = dims.t_block(si, ai) as u32;
-            }
-            e_src = (0..(s * a) as u32).collect();
-            t_src = (0..n_blk as u32).collect();
-        } else {
-            for (g, c) in step_e.iter().enumerate() {
-                let ct = e_to_t[*c as usize];
-                step_ts[g] = ct;
-                step_t[g] = ct * (kx * k) as u32;
-            }
+        if visited as f64 >= DENSE_SHARE * full_len as f64 {
+            return Ok(Gathered {
+                tab: Tables::new(p, dims),
+                e_src: (0..(s * a) as u32).collect(),
+                t_src: (0..n_blk as u32).collect(),
+                e_map: None,
+                e_to_t: Vec::new(),
+            });
         }
         Ok(Gathered {
-            tab,
+            tab: compact_tables(p, dims, &e_src, &t_src),
             e_src,
             t_src,
-            step_e,
-            step_t,
-            step_ts,
+            e_map: Some(e_map),
+            e_to_t,
         })
     }
 
-    /// Offset in `tab.t` of row `T_x[0, s_g, a_g, :]` for flat step `g`.
+    /// The blocks of flat step `g` of validated traces.
     #[inline(always)]
-    pub fn t_base(&self, g: usize) -> usize {
-        self.step_t[g] as usize
+    pub fn step(&self, tr: &Traces<'_>, g: usize) -> At {
+        self.at(tr.s[g], tr.a[g])
     }
 
-    /// Offset in `tab.e` of the emission row of flat step `g`.
+    /// The blocks of a step in state `s` taking action `a` (validated indices).
     #[inline(always)]
-    pub fn e_base(&self, g: usize) -> usize {
-        self.step_e[g] as usize * self.tab.dims.k
+    pub fn at(&self, s: i64, a: i64) -> At {
+        let d = &self.tab.dims;
+        let (s, a) = (s as usize, a as usize);
+        match &self.e_map {
+            None => At {
+                e: (s * d.a + a) * d.k,
+                es: s * d.a + a,
+                t: self.tab.t_base(s, a),
+                ts: d.t_block(s, a),
+            },
+            Some(map) => {
+                let c = map[s * d.a + a] as usize;
+                let ct = self.e_to_t[c] as usize;
+                At {
+                    e: c * d.k,
+                    es: c,
+                    t: ct * d.kx * d.k,
+                    ts: ct,
+                }
+            }
+        }
     }
 
     /// Scatter counts in the layout of `tab.t` into the caller's `T_x` layout.
