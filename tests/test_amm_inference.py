@@ -271,13 +271,14 @@ def test_nan_parameter_names_argument():
     data, lb, lt, lp = _ok()
     bad_pi = lp.copy()
     bad_pi[1, 0, 1] = np.nan
-    with pytest.raises(InvalidModelError, match=r"log_pi: entry \(1, 0, 1\) is nan"):
+    # one rule, one message (Rust's, LogParams::check) through the package and the binding
+    with pytest.raises(InvalidModelError, match=r"log_pi: entry \(1, 0, 1\) is NaN"):
         forward_backward(data, lb, lt, bad_pi)
     bad_t = lt.copy()
     bad_t[0, 1, 0, 2] = np.inf
     with pytest.raises(InvalidModelError, match=r"log_T_x: entry \(0, 1, 0, 2\) is inf"):
         forward_backward(data, lb, bad_t, lp)
-    with pytest.raises(InvalidModelError, match="log_T_x: entry 8 is NaN"):  # Rust boundary
+    with pytest.raises(InvalidModelError, match=r"log_T_x: entry \(0, 1, 0, 2\) is NaN"):
         _core.amm_viterbi(data.s, data.a, data.offsets, None, None, None, lb,
                           np.where(bad_t == np.inf, np.nan, bad_t), lp)
 

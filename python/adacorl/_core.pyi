@@ -9,6 +9,11 @@ __version__: str
 # Traces: s, a, x, c (T,) int64 (x, c may be None; -1 = unknown), offsets (I + 1,) int64.
 # Log-parameters: log_b_x (K,), log_T_x (K|1, S|1, A|1, K), log_pi (K, S, A), float64.
 
+def amm_check_params(
+    log_b_x: NDArray[np.float64], log_T_x: NDArray[np.float64], log_pi: NDArray[np.float64],
+) -> None:
+    """Check the log-parameters alone (shapes agree, entries finite or -inf)."""
+
 def amm_forward_backward(
     s: NDArray[np.int64], a: NDArray[np.int64], offsets: NDArray[np.int64],
     x: NDArray[np.int64] | None, c: NDArray[np.int64] | None, p_c: float | None,

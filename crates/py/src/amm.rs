@@ -120,6 +120,26 @@ fn amm_forward_backward<'py>(
     ))
 }
 
+/// Check the log-parameters alone (shapes, values), the one check of these tables: for
+/// Python code that reads them without calling a kernel (the numpy forward filter).
+#[pyfunction]
+#[pyo3(signature = (log_b_x, log_T_x, log_pi))]
+fn amm_check_params(
+    log_b_x: PyReadonlyArray1<'_, f64>,
+    log_T_x: PyReadonlyArray4<'_, f64>,
+    log_pi: PyReadonlyArray3<'_, f64>,
+) -> PyResult<()> {
+    let params = LogParams {
+        log_b_x: slice("log_b_x", &log_b_x)?,
+        log_t_x: slice("log_T_x", &log_T_x)?,
+        t_x_shape: shape(log_T_x.shape()),
+        log_pi: slice("log_pi", &log_pi)?,
+        pi_shape: shape(log_pi.shape()),
+    };
+    params.check().map_err(PyCoreError)?;
+    Ok(())
+}
+
 type ViterbiOut<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
 
 /// Viterbi MAP paths: `(path (T,), log_prob (I,))`; `-1` marks a trace with no path.
@@ -225,6 +245,7 @@ fn amm_sample<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(amm_check_params, m)?)?;
     m.add_function(wrap_pyfunction!(amm_forward_backward, m)?)?;
     m.add_function(wrap_pyfunction!(amm_viterbi, m)?)?;
     m.add_function(wrap_pyfunction!(amm_ffbs, m)?)?;

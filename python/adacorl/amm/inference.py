@@ -79,40 +79,34 @@ class Smoothed:
 
 
 def _log_table(name: str, value, ndim: int) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of ``ndim`` axes (what the binding reads);
+    its shape and values are checked by Rust (:func:`_check_log_params`)."""
     try:
         arr = np.ascontiguousarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidModelError(f"{name}: cannot be read as a float array ({exc})") from None
     if arr.ndim != ndim:
         raise InvalidModelError(f"{name}: expected {ndim} dimensions, got shape {arr.shape}")
-    bad = np.isnan(arr) | (arr == np.inf)
-    if np.any(bad):
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InvalidModelError(
-            f"{name}: entry {idx} is {arr[idx]} (log-parameters must be finite or -inf)"
-        )
     return arr
+
+
+def _check_log_params(log_b_x: np.ndarray, log_T_x: np.ndarray, log_pi: np.ndarray) -> None:
+    """The one check of the log tables (shapes agree, entries finite or -inf), in Rust
+    (``LogParams::check``, ``crates/core/src/amm/params.rs``): the kernels run it on every
+    call, the numpy forward filter through this."""
+    _core.amm_check_params(log_b_x, log_T_x, log_pi)
 
 
 def _kernel_args(data: Trajectories, log_b_x, log_T_x, log_pi, use_labels: bool,
                  use_changepoints: bool) -> tuple:
-    """Validate at the boundary and return the positional arguments of the ``_core`` kernels."""
+    """Convert at the boundary and return the positional arguments of the ``_core`` kernels."""
     if not isinstance(data, Trajectories):
         raise InvalidDataError(f"data: expected Trajectories, got {type(data).__name__}")
     log_pi = _log_table("log_pi", log_pi, 3)
-    K, S, A = log_pi.shape
-    if min(K, S, A) == 0:
-        raise InvalidModelError(f"log_pi: shape {log_pi.shape} has an empty axis")
     log_b_x = _log_table("log_b_x", log_b_x, 1)
-    if log_b_x.shape != (K,):
-        raise InvalidModelError(f"log_b_x: expected shape ({K},) from log_pi, got {log_b_x.shape}")
     log_T_x = _log_table("log_T_x", log_T_x, 4)
-    for axis, (got, full, what) in enumerate(zip(log_T_x.shape, (K, S, A, K), "KSAK")):
-        if got != full and (got != 1 or axis == 3):
-            raise InvalidModelError(
-                f"log_T_x: axis {axis} has size {got}; expected {'' if axis == 3 else '1 or '}"
-                f"{what} = {full} (shape must be (K|1, S|1, A|1, K), got {log_T_x.shape})"
-            )
+    _check_log_params(log_b_x, log_T_x, log_pi)
+    K, S, A = log_pi.shape
     data.check_against(S, A, K if use_labels else None)
     flat = np.ascontiguousarray  # the kernels read raw buffers; views of views may be strided
     x = flat(data.x) if use_labels and data.x is not None else None

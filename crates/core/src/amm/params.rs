@@ -92,12 +92,29 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
         return Err(CoreError::model(
             name,
             format!(
-                "entry {i} is {} (log-parameters must be finite or -inf)",
+                "entry {} is {} (log-parameters must be finite or -inf)",
+                multi_index(i, shape),
                 v[i]
             ),
         ));
     }
     Ok(())
+}
+
+/// The row-major multi-index of flat entry `i` of an array of `shape`, as Python writes a
+/// tuple: `(1, 0, 2)`, `(4,)` for one axis (the Python caller's index, not the flat one).
+fn multi_index(mut i: usize, shape: &[usize]) -> String {
+    let mut idx = vec![0; shape.len()];
+    for (k, &n) in shape.iter().enumerate().rev() {
+        idx[k] = i % n.max(1);
+        i /= n.max(1);
+    }
+    let parts: Vec<String> = idx.iter().map(|v| v.to_string()).collect();
+    if parts.len() == 1 {
+        format!("({},)", parts[0])
+    } else {
+        format!("({})", parts.join(", "))
+    }
 }
 
 impl LogParams<'_> {
@@ -396,5 +413,32 @@ impl<'a> LogTables<'a> {
             ss,
             sa,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_entries_are_named_by_their_multi_index() {
+        assert_eq!(multi_index(0, &[3]), "(0,)");
+        assert_eq!(multi_index(8, &[3, 2, 2, 3]), "(0, 1, 0, 2)");
+        let mut t = vec![0.0; 36];
+        t[8] = f64::NAN;
+        let b = vec![0.0; 3];
+        let pi = vec![0.0; 12];
+        let p = LogParams {
+            log_b_x: &b,
+            log_t_x: &t,
+            t_x_shape: [3, 2, 2, 3],
+            log_pi: &pi,
+            pi_shape: [3, 2, 2],
+        };
+        let msg = p.check().unwrap_err().to_string();
+        assert!(
+            msg.contains("log_T_x") && msg.contains("entry (0, 1, 0, 2) is NaN"),
+            "{msg}"
+        );
     }
 }
