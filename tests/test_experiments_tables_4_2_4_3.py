@@ -76,6 +76,17 @@ def test_highway_trial_sizes_follow_the_thesis():
     assert np.all(trial.train.lengths == 40) and np.all(trial.test.lengths == 40)
 
 
+def test_table_4_3_small_run_is_reproducible_and_uses_the_inputs():
+    kw = dict(max_iter=3, columns=["Unsup", "Hybrid Semi-Sup"], truncation=3)
+    res = table_4_3.run(n_trials=1, seed=2, **kw)
+    again = table_4_3.run(n_trials=1, seed=2, **kw)
+    assert _strip(res.records) == _strip(again.records)
+    unsup, hybrid = res.records
+    assert unsup["n_changepoints"] == 0 and hybrid["n_changepoints"] == 2 * 39  # 2 traces of 40
+    assert all(0 <= r["hamming_train"] <= 1 and r["wkl_pi"] >= 0 for r in res.records)
+    assert res.summary["Hybrid Semi-Sup"]["wkl_T_x"]["thesis"] == 0.64
+
+
 def test_vi_runs_until_the_elbo_converges_by_default():
     cfg = npx.Config(table="table-4.3")
     assert cfg.max_iter is None and cfg.tol == 1e-6
