@@ -47,7 +47,7 @@ fn run_chunk(
         path[n - 1] = x as i64;
         for t in (0..n - 1).rev() {
             let g = lo + t;
-            let base = gt.step(tr, g).t;
+            let base = scr.slot.at[t].t as usize;
             let psi = tr.psi(g);
             let mut total = 0.0;
             for kk in 0..k {

@@ -85,9 +85,12 @@ pub(crate) struct Slot {
     pub at: Vec<At>,
     /// Whether the blocks are worth prefetching (the tables outgrow the caches).
     far: bool,
-    beta: Vec<f64>,
     beta_next: Vec<f64>,
+    /// K-vectors of one step when K is not a compile-time constant (see [`kvec`]).
+    u: Vec<f64>,
+    v: Vec<f64>,
     w: Vec<f64>,
+    beta: Vec<f64>,
     /// The table shifts of the trace (added to `ln Z`).
     shift: f64,
     /// Forward state: the last scale `c`, its inverse, the product of scales kept in range,
@@ -132,6 +135,14 @@ pub(crate) fn prefetch(v: &[f64], at: usize, len: usize) {
     let _ = (v, at, len);
 }
 
+/// Make `buf` at least `len` long; its contents are left as they are (the kernels write every
+/// value they read), so reusing a buffer costs no zeroing.
+fn grow(buf: &mut Vec<f64>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, 0.0);
+    }
+}
+
 /// The number of latent states, as a compile-time constant when `KC > 0`: the kernels are
 /// instantiated for small K so that their K-loops unroll and lose their bounds checks.
 #[inline(always)]
@@ -156,24 +167,24 @@ fn fill_emissions<const KC: usize>(
     let k = k_of::<KC>(gt);
     let n = hi - lo;
     sl.at.clear();
-    sl.at.extend((lo..hi).map(|g| gt.step(tr, g)));
-    sl.emis.clear();
-    sl.emis.resize(n * k, 0.0);
+    gt.steps_into(&tr.s[lo..hi], &tr.a[lo..hi], &mut sl.at);
+    grow(&mut sl.emis, n * k);
     let mut shift = 0.0;
     for t in 0..n {
         let g = lo + t;
         if sl.far && t + AHEAD < n {
-            prefetch(&gt.tab.e, sl.at[t + AHEAD].e, k);
+            prefetch(&gt.tab.e, sl.at[t + AHEAD].e as usize, k);
         }
         let at = sl.at[t];
-        shift += gt.tab.shift_e[at.es];
+        shift += gt.tab.shift_e[at.es as usize];
         if t + 1 < n {
-            shift += gt.tab.shift_t[at.ts];
+            shift += gt.tab.shift_t[at.ts as usize];
         }
-        let src = &gt.tab.e[at.e..][..k];
+        let src = &gt.tab.e[at.e as usize..][..k];
         let dst = &mut sl.emis[t * k..(t + 1) * k];
         let x = tr.label(g);
         if x >= 0 {
+            dst.fill(0.0);
             dst[x as usize] = src[x as usize];
         } else {
             dst.copy_from_slice(src);
@@ -182,7 +193,21 @@ fn fill_emissions<const KC: usize>(
     shift
 }
 
-/// `cur = prev T` for the block at `base` (rows `sk` apart), in two interleaved sums so that
+/// A K-vector local to one step: a fixed-size array (kept in registers) when `KC > 0`, else
+/// the slot's buffer `$heap`, zeroed.
+macro_rules! kvec {
+    ($arr:ident, $heap:expr, $k:expr) => {
+        if KC > 0 {
+            &mut $arr[..]
+        } else {
+            let h = &mut $heap[..$k];
+            h.fill(0.0);
+            h
+        }
+    };
+}
+
+/// `cur += prev T` for the block at `base` (rows `sk` apart), in two interleaved sums so that
 /// the dependent additions of one step are half as many.
 #[inline(always)]
 fn vec_mat<const KC: usize>(gt: &Gathered, base: usize, k: usize, prev: &[f64], cur: &mut [f64]) {
@@ -215,9 +240,11 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
     sl.lo = lo;
     sl.n = n;
     sl.far = gt.tab.t.len() + gt.tab.e.len() > FAR_ENTRIES;
+    for buf in [&mut sl.u, &mut sl.v, &mut sl.w, &mut sl.beta] {
+        buf.resize(k, 0.0);
+    }
     sl.shift = fill_emissions::<KC>(gt, tr, lo, hi, sl);
-    sl.alpha.clear();
-    sl.alpha.resize(n * k, 0.0);
+    grow(&mut sl.alpha, n * k);
     let mut c = 0.0;
     for j in 0..k {
         sl.alpha[j] = gt.tab.b[j] * sl.emis[j];
@@ -242,14 +269,19 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
 fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: usize) {
     let k = k_of::<KC>(gt);
     let g = sl.lo + t - 1;
-    let base = sl.at[t - 1].t;
+    let base = sl.at[t - 1].t as usize;
     if sl.far && t + AHEAD < sl.n {
-        prefetch(&gt.tab.t, sl.at[t - 1 + AHEAD].t, gt.tab.dims.kx * k);
+        prefetch(
+            &gt.tab.t,
+            sl.at[t - 1 + AHEAD].t as usize,
+            gt.tab.dims.kx * k,
+        );
     }
     let inv = sl.inv;
+    let mut u_arr = [0.0f64; KC];
+    let cur: &mut [f64] = kvec!(u_arr, sl.u, k);
     let (done, rest) = sl.alpha.split_at_mut(t * k);
     let prev = &mut done[(t - 1) * k..];
-    let cur = &mut rest[..k];
     let eager = sl.c < EAGER_BELOW;
     if eager {
         prev.iter_mut().for_each(|v| *v *= inv);
@@ -286,6 +318,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
         cur[j] *= em[j] * f;
         c0 += cur[j];
     }
+    rest[..k].copy_from_slice(cur);
     if !eager {
         prev.iter_mut().for_each(|v| *v *= inv);
     }
@@ -316,8 +349,8 @@ fn fwd_finish<const KC: usize>(gt: &Gathered, sl: &mut Slot) -> f64 {
     let k = k_of::<KC>(gt);
     let last = (sl.n - 1) * k;
     let inv = sl.inv;
-    sl.alpha[last..].iter_mut().for_each(|v| *v *= inv);
-    sl.emis[last..].iter_mut().for_each(|v| *v *= inv);
+    sl.alpha[last..last + k].iter_mut().for_each(|v| *v *= inv);
+    sl.emis[last..last + k].iter_mut().for_each(|v| *v *= inv);
     sl.logz + sl.prod.ln() + sl.shift
 }
 
@@ -342,16 +375,16 @@ pub(crate) fn forward_one<const KC: usize>(
 /// Start the backward pass of a trace whose forward pass is finished.
 fn bwd_start<const KC: usize>(gt: &Gathered, sl: &mut Slot, lane: &mut Lane) {
     let k = k_of::<KC>(gt);
-    sl.beta.clear();
-    sl.beta.resize(k, 0.0);
     sl.beta_next.clear();
     sl.beta_next.resize(k, 1.0);
-    sl.w.clear();
-    sl.w.resize(k, 0.0);
+
     // gamma at the last step is alpha_hat (its beta_hat is 1).
     let n = sl.n;
-    let r = sl.at[n - 1].e;
-    for (u, &gm) in lane.u_pi[r..r + k].iter_mut().zip(&sl.alpha[(n - 1) * k..]) {
+    let r = sl.at[n - 1].e as usize;
+    for (u, &gm) in lane.u_pi[r..r + k]
+        .iter_mut()
+        .zip(&sl.alpha[(n - 1) * k..n * k])
+    {
         *u += gm;
     }
 }
@@ -371,71 +404,66 @@ fn bwd_step<const KC: usize>(
     let k = k_of::<KC>(gt);
     let g = sl.lo + t;
     let here = sl.at[t];
-    let base = here.t;
+    let base = here.t as usize;
     if sl.far && t >= AHEAD {
         let ahead = sl.at[t - AHEAD];
         let blk = gt.tab.dims.kx * k;
-        prefetch(&gt.tab.t, ahead.t, blk);
-        prefetch(&lane.u_t, ahead.t, blk);
-        prefetch(&lane.u_pi, ahead.e, k);
+        prefetch(&gt.tab.t, ahead.t as usize, blk);
+        prefetch(&lane.u_t, ahead.t as usize, blk);
+        prefetch(&lane.u_pi, ahead.e as usize, k);
     }
+    let mut w_arr = [0.0f64; KC];
+    let w: &mut [f64] = kvec!(w_arr, sl.w, k);
     let em = &sl.emis[(t + 1) * k..][..k];
     for j in 0..k {
-        sl.w[j] = em[j] * sl.beta_next[j];
+        w[j] = em[j] * sl.beta_next[j];
     }
+    let mut b_arr = [0.0f64; KC];
+    let beta: &mut [f64] = kvec!(b_arr, sl.beta, k);
     let at = &mut sl.alpha[t * k..(t + 1) * k];
-    let w = &sl.w[..k];
     // xi[t, kk, j] = alpha_hat[t, kk] T(j | kk) psi(kk, j) e[t+1, j] beta_hat[t+1, j] / c[t+1]
-    match tr.psi(g) {
-        None => {
-            for kk in 0..k {
-                let r0 = base + kk * gt.tab.sk;
-                let row = &gt.tab.t[r0..r0 + k];
-                let acc = &mut lane.u_t[r0..r0 + k];
-                let ak = at[kk];
-                let (mut d0, mut d1) = (0.0, 0.0);
-                let mut j = 0;
-                while j + 1 < k {
-                    let v0 = row[j] * w[j];
-                    let v1 = row[j + 1] * w[j + 1];
-                    d0 += v0;
-                    d1 += v1;
-                    acc[j] += ak * v0;
-                    acc[j + 1] += ak * v1;
-                    j += 2;
+    let psi = tr.psi(g);
+    for kk in 0..k {
+        let r0 = base + kk * gt.tab.sk;
+        let row = &gt.tab.t[r0..r0 + k];
+        let mut v_arr = [0.0f64; KC];
+        let v: &mut [f64] = kvec!(v_arr, sl.v, k);
+        match psi {
+            None => {
+                for j in 0..k {
+                    v[j] = row[j] * w[j];
                 }
-                if j < k {
-                    let v = row[j] * w[j];
-                    d0 += v;
-                    acc[j] += ak * v;
-                }
-                sl.beta[kk] = d0 + d1;
             }
-        }
-        Some((same, diff)) => {
-            for kk in 0..k {
-                let r0 = base + kk * gt.tab.sk;
-                let row = &gt.tab.t[r0..r0 + k];
-                let acc = &mut lane.u_t[r0..r0 + k];
-                let ak = at[kk];
-                let mut dot = 0.0;
+            Some((same, diff)) => {
                 for j in 0..k {
                     let f = if j == kk { same } else { diff };
-                    let v = row[j] * w[j] * f;
-                    dot += v;
-                    acc[j] += ak * v;
+                    v[j] = row[j] * w[j] * f;
                 }
-                sl.beta[kk] = dot;
             }
         }
+        let (mut d0, mut d1) = (0.0, 0.0);
+        let mut j = 0;
+        while j + 1 < k {
+            d0 += v[j];
+            d1 += v[j + 1];
+            j += 2;
+        }
+        if j < k {
+            d0 += v[j];
+        }
+        beta[kk] = d0 + d1;
+        let ak = at[kk];
+        for (a, &vj) in lane.u_t[r0..r0 + k].iter_mut().zip(v.iter()) {
+            *a += ak * vj;
+        }
     }
-    let r = here.e;
+    let r = here.e as usize;
     let acc = &mut lane.u_pi[r..r + k];
-    for ((av, &b), u) in at.iter_mut().zip(&sl.beta).zip(acc) {
+    for ((av, &b), u) in at.iter_mut().zip(beta.iter()).zip(acc) {
         *av *= b;
         *u += *av;
     }
-    std::mem::swap(&mut sl.beta, &mut sl.beta_next);
+    sl.beta_next[..k].copy_from_slice(beta);
 }
 
 fn run_chunk<const KC: usize>(

@@ -6,7 +6,8 @@
 //! many blocks (same layouts and values as the whole-table conversion, block by block);
 //! every step carries the offsets of its blocks, and counts summed in the compact layout are
 //! scattered once into the callers' full layouts. When the traces visit nearly every block,
-//! the whole-table conversion ([`Tables::new`], in storage order) is used instead.
+//! or the tables are small next to the work of the steps, the whole-table conversion
+//! ([`Tables::new`], in storage order) is used instead.
 
 use super::params::{Dims, LogParams, Tables, Traces};
 use crate::error::{CoreError, Result};
@@ -16,6 +17,9 @@ const UNSEEN: u32 = u32::MAX;
 
 /// Above this share of the table entries visited, the whole tables are converted.
 const DENSE_SHARE: f64 = 0.9;
+// The whole tables are also converted, without looking at which blocks are visited, when
+// they have at most K entries per step: converting them then costs little next to the K^2
+// of every step. Either way the values, and so the results, are the same.
 
 fn finite_or_zero(m: f64) -> f64 {
     if m.is_finite() {
@@ -38,21 +42,19 @@ pub(crate) struct Gathered {
     e_src: Vec<u32>,
     /// [`Dims::t_block`] of each block of `tab.t`.
     t_src: Vec<u32>,
-    /// Block of `tab.e` of each `s * A + a`; `None` when `tab` holds the whole tables.
-    e_map: Option<Vec<u32>>,
-    /// Block of `tab.t` of each block of `tab.e`.
-    e_to_t: Vec<u32>,
+    /// Where the blocks of each `s * A + a` are (meaningful for the visited ones).
+    at_of: Vec<At>,
 }
 
 /// Where one step's blocks are: offsets of its emission row in `tab.e` and of its row
 /// `T_x[0, s, a, :]` in `tab.t` (add `k * sk` for row `k`), and the index of its transition
 /// block in `tab.shift_t`; `es` indexes `tab.shift_e`.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 pub(crate) struct At {
-    pub e: usize,
-    pub es: usize,
-    pub t: usize,
-    pub ts: usize,
+    pub e: u32,
+    pub es: u32,
+    pub t: u32,
+    pub ts: u32,
 }
 
 impl Gathered {
@@ -69,6 +71,10 @@ impl Gathered {
                     s * a
                 ),
             ));
+        }
+        let mut at_of = vec![At::default(); s * a];
+        if full_len <= tr.n_steps() * k {
+            return Ok(Self::whole(p, dims, at_of));
         }
         // Emission blocks in first-visit order; each brings its transition block.
         let mut e_map = vec![UNSEEN; s * a];
@@ -91,52 +97,53 @@ impl Gathered {
         }
         let visited = (e_src.len() + t_src.len() * kx) * k;
         if visited as f64 >= DENSE_SHARE * full_len as f64 {
-            return Ok(Gathered {
-                tab: Tables::new(p, dims),
-                e_src: (0..(s * a) as u32).collect(),
-                t_src: (0..n_blk as u32).collect(),
-                e_map: None,
-                e_to_t: Vec::new(),
-            });
+            return Ok(Self::whole(p, dims, at_of));
+        }
+        for (c, (&eb, &ct)) in e_src.iter().zip(&e_to_t).enumerate() {
+            at_of[eb as usize] = At {
+                e: (c * k) as u32,
+                es: c as u32,
+                t: ct * (kx * k) as u32,
+                ts: ct,
+            };
         }
         Ok(Gathered {
             tab: compact_tables(p, dims, &e_src, &t_src),
             e_src,
             t_src,
-            e_map: Some(e_map),
-            e_to_t,
+            at_of,
         })
     }
 
-    /// The blocks of flat step `g` of validated traces.
-    #[inline(always)]
-    pub fn step(&self, tr: &Traces<'_>, g: usize) -> At {
-        self.at(tr.s[g], tr.a[g])
+    /// The whole tables, in storage order.
+    fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
+        let Dims { k, s, a, .. } = dims;
+        let tab = Tables::new(p, dims);
+        for (eb, at) in at_of.iter_mut().enumerate() {
+            let (si, ai) = (eb / a, eb % a);
+            *at = At {
+                e: (eb * k) as u32,
+                es: eb as u32,
+                t: tab.t_base(si, ai) as u32,
+                ts: dims.t_block(si, ai) as u32,
+            };
+        }
+        Gathered {
+            tab,
+            e_src: (0..(s * a) as u32).collect(),
+            t_src: (0..dims.n_t_blocks() as u32).collect(),
+            at_of,
+        }
     }
 
-    /// The blocks of a step in state `s` taking action `a` (validated indices).
-    #[inline(always)]
-    pub fn at(&self, s: i64, a: i64) -> At {
-        let d = &self.tab.dims;
-        let (s, a) = (s as usize, a as usize);
-        match &self.e_map {
-            None => At {
-                e: (s * d.a + a) * d.k,
-                es: s * d.a + a,
-                t: self.tab.t_base(s, a),
-                ts: d.t_block(s, a),
-            },
-            Some(map) => {
-                let c = map[s * d.a + a] as usize;
-                let ct = self.e_to_t[c] as usize;
-                At {
-                    e: c * d.k,
-                    es: c,
-                    t: ct * d.kx * d.k,
-                    ts: ct,
-                }
-            }
-        }
+    /// The blocks of every step of a slice of validated traces, appended to `out`.
+    pub fn steps_into(&self, s: &[i64], a: &[i64], out: &mut Vec<At>) {
+        let na = self.tab.dims.a;
+        out.extend(
+            s.iter()
+                .zip(a)
+                .map(|(&si, &ai)| self.at_of[si as usize * na + ai as usize]),
+        );
     }
 
     /// Scatter counts in the layout of `tab.t` into the caller's `T_x` layout.
