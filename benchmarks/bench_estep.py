@@ -13,6 +13,12 @@ actions. Three implementations see the same traces:
 
 The log normalisers are cross-checked between the three before any figure is reported.
 
+The adacorl rows are also timed on one rayon thread (a child process with
+``RAYON_NUM_THREADS=1``): its CPU time is the cost of an E-step on one core, the figure the
+goal of issue 14 is stated in, and the one to set against single-threaded hmmlearn. One
+small call (one 200-step trace at K = 20, S = 50, A = 100, T_x on (x, s, a)) shows the fixed
+cost of a call, beside numpy's ``exp`` of that T_x table.
+
 Run: ``.venv/bin/python benchmarks/bench_estep.py [--repeats 5] [--write]``; ``--write``
 replaces this benchmark's section of ``benchmarks/RESULTS.md``.
 """
@@ -20,7 +26,10 @@ replaces this benchmark's section of ``benchmarks/RESULTS.md``.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -51,19 +60,50 @@ def _best(fn, repeats):
     return statistics.median(wall), min(wall), statistics.median(cpu)
 
 
+def _problem(n_traces=I, length=N, k=K, seed=0):
+    rng = np.random.default_rng(seed)
+    T_x = _rows(rng, (k, S, A, k), 0.5) * 0.5 + 0.5 * np.eye(k)[:, None, None, :]
+    model = AgentMarkovModel(_rows(rng, (k,)), T_x, _rows(rng, (S, A, S), 0.2),
+                             _rows(rng, (k, S, A), 0.3))
+    data = model.sample(n_traces, length, seed=1).without_labels()  # unsupervised E-step
+    with np.errstate(divide="ignore"):
+        logs = np.log(model.b_x), np.log(model.T_x), np.log(model.pi)
+    return model, data, logs
+
+
+def _adacorl_rows(data, lb, lt, lp, lt_stat, repeats):
+    """The adacorl timings: ``{name: (median wall, min wall, median CPU)}``."""
+    out = {
+        "full": _best(lambda: forward_backward(data, lb, lt, lp, return_gamma=False), repeats),
+        "full_gamma": _best(lambda: forward_backward(data, lb, lt, lp), repeats),
+        "stat": _best(lambda: forward_backward(data, lb, lt_stat, lp, return_gamma=False),
+                      repeats),
+    }
+    _, small, (sb, st, sp) = _problem(1, N, 20)
+    out["small"] = _best(lambda: forward_backward(small, sb, st, sp, return_gamma=False),
+                         4 * repeats)
+    out["small_exp"] = _best(lambda: np.exp(st), 4 * repeats)
+    return out
+
+
+def _one_thread(repeats):
+    """The adacorl timings of a child process on one rayon thread."""
+    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    res = subprocess.run([sys.executable, __file__, "--adacorl-only", "--repeats",
+                          str(repeats)], env=env, capture_output=True, text=True, check=True)
+    return {k: tuple(v) for k, v in json.loads(res.stdout.splitlines()[-1]).items()}
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--write", action="store_true", help="update benchmarks/RESULTS.md")
+    ap.add_argument("--adacorl-only", action="store_true",
+                    help="time adacorl alone and print its timings as JSON (for the 1-thread run)")
     args, _ = ap.parse_known_args(argv)
 
-    rng = np.random.default_rng(0)
-    T_x = _rows(rng, (K, S, A, K), 0.5) * 0.5 + 0.5 * np.eye(K)[:, None, None, :]
-    model = AgentMarkovModel(_rows(rng, (K,)), T_x, _rows(rng, (S, A, S), 0.2),
-                             _rows(rng, (K, S, A), 0.3))
-    data = model.sample(I, N, seed=1).without_labels()  # unsupervised E-step
-    with np.errstate(divide="ignore"):
-        lb, lt, lp = np.log(model.b_x), np.log(model.T_x), np.log(model.pi)
+    model, data, (lb, lt, lp) = _problem()
+    T_x = model.T_x
     T_stat = T_x.mean(axis=(1, 2))  # stationary counterpart, for the HMM peers' model class
     lt_stat = np.log(T_stat)[:, None, None, :]
     rows, ref = [], {}
@@ -71,14 +111,21 @@ def main(argv: list[str]) -> int:
     # ------------------------------------------------------------------ adacorl
     ours = forward_backward(data, lb, lt, lp, return_gamma=False)
     ours_stat = forward_backward(data, lb, lt_stat, lp, return_gamma=False)
-    t_ours = _best(lambda: forward_backward(data, lb, lt, lp, return_gamma=False), args.repeats)
-    t_ours_g = _best(lambda: forward_backward(data, lb, lt, lp), args.repeats)
-    t_ours_stat = _best(lambda: forward_backward(data, lb, lt_stat, lp, return_gamma=False),
-                        args.repeats)
-    rows += [("adacorl forward_backward, T_x (K,S,A,K), counts", t_ours),
-             ("adacorl forward_backward, T_x (K,S,A,K), counts + gamma", t_ours_g),
-             ("adacorl forward_backward, T_x (K,1,1,K), counts", t_ours_stat)]
-    ref["ours"] = t_ours_stat
+    if args.adacorl_only:
+        print(json.dumps(_adacorl_rows(data, lb, lt, lp, lt_stat, args.repeats)))
+        return 0
+    all_t = _adacorl_rows(data, lb, lt, lp, lt_stat, args.repeats)
+    one_t = _one_thread(args.repeats)
+    names = {"full": "T_x (K,S,A,K), counts", "full_gamma": "T_x (K,S,A,K), counts + gamma",
+             "stat": "T_x (K,1,1,K), counts"}
+    for key, what in names.items():
+        rows.append((f"adacorl forward_backward, {what}", all_t[key]))
+        rows.append((f"adacorl forward_backward, {what}, 1 thread", one_t[key]))
+    rows += [("adacorl forward_backward, 1 trace x 200, K=20, T_x (K,S,A,K), 1 thread",
+              one_t["small"]),
+             ("numpy exp of that T_x table (20 x 50 x 100 x 20)", one_t["small_exp"])]
+    ref["ours"], ref["ours_full"] = all_t["stat"], all_t["full"]
+    ref["ours_1t"], ref["ours_full_1t"] = one_t["stat"], one_t["full"]
 
     # ------------------------------------------------------------------ hmmlearn
     try:
@@ -142,6 +189,7 @@ def main(argv: list[str]) -> int:
     lines = ["| implementation | median wall s | min wall s | median CPU s |",
              "| --- | ---: | ---: | ---: |"]
     lines += [f"| {name} | {med:.4f} | {mn:.4f} | {cpu:.4f} |" for name, (med, mn, cpu) in rows]
+
     def ratio(peer, mine):
         return (f"{peer[0] / mine[0]:.1f}x on median wall, {peer[1] / mine[1]:.1f}x on min wall, "
                 f"{peer[2] / mine[2]:.1f}x on CPU time")
@@ -152,9 +200,13 @@ def main(argv: list[str]) -> int:
                       + ratio(ref["hmmlearn_fit"], ref["ours"]))
         ratios.append("hmmlearn E-step / ours, same stationary model: "
                       + ratio(ref["hmmlearn_estep"], ref["ours"]))
+        ratios.append("hmmlearn E-step / ours on 1 thread, same stationary model: "
+                      + ratio(ref["hmmlearn_estep"], ref["ours_1t"]))
+        ratios.append("hmmlearn E-step (stationary) / ours on 1 thread with T_x (K,S,A,K): "
+                      + ratio(ref["hmmlearn_estep"], ref["ours_full_1t"]))
     if "dynamax" in ref:
         ratios.append("dynamax hmm_smoother / ours, both with T_x per (s, a): "
-                      + ratio(ref["dynamax"], t_ours))
+                      + ratio(ref["dynamax"], ref["ours_full"]))
     mach = machine()
     text = "\n".join(lines + [""] + [f"- {r}" for r in ratios])
     print(f"E-step, {I} traces x {N} steps, K={K}, S={S}, A={A}; {mach}")
@@ -166,7 +218,8 @@ def main(argv: list[str]) -> int:
             f"(ratios on median wall, min wall and CPU time).",
             f"Machine: {mach}. Command: `.venv/bin/python benchmarks/bench_estep.py --write`.",
             "", text, "",
-            "Notes: hmmlearn runs single-threaded, adacorl on every rayon thread; on a shared "
+            "Notes: hmmlearn runs single-threaded, adacorl on every rayon thread (rows without "
+            "'1 thread') or on one (a child process with RAYON_NUM_THREADS=1); on a shared "
             "machine the wall times move with the load (see the load average above), the CPU "
             "times (all threads summed) less so. The hmmlearn rows solve a stationary HMM "
             "(the (K, 1, 1, K) row of ours); its E-step is the per-sequence `_do_estep`. dynamax "

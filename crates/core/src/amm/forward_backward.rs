@@ -7,14 +7,30 @@
 //! `gamma[t] = alpha_hat[t] * beta_hat[t] = F[t] B[t] / Z`. A trace with no possible latent
 //! path gets `ln Z = -inf`, an all-zero `gamma` and no counts (never NaN).
 //!
-//! Where the time goes (profiled with `perf` on the E-step benchmark, 1,000 x 200 steps,
-//! K = 5, S = 50, A = 100, and on one 200-step trace at K = 20): the per-step recursions,
-//! and, for small calls, fixed costs of whole-table size: exponentiating and copying all of
-//! `T_x` and `pi` into kernel layouts, a dense count table per lane, and summing and
-//! re-laying-out those tables (page faults and `memset` of several table-sized buffers).
-//! So the kernels work on [`Gathered`] tables: only the `(s, a)` blocks the traces visit
-//! are exponentiated, counts accumulate per visited block and are scattered once into the
-//! full-size outputs, and a call with one lane of work runs on the caller's thread.
+//! Where the time went (`perf` and per-process CPU time, on one rayon thread, on a 2-core
+//! machine under a load average of about 10; E-step benchmark 1,000 x 200 steps, K = 5,
+//! S = 50, A = 100, and one 200-step trace at K = 20):
+//!
+//! * small calls paid for whole tables: exponentiating and re-laying-out all of `T_x` and
+//!   `pi`, a dense count table per lane, the lanes' sum and the re-layout of the counts, and
+//!   the page faults and `memset` of those table-sized buffers (one K = 20 trace: 37 ms of
+//!   which the recursions were well under 1 ms);
+//! * large calls: the recursions, whose steps were chains of dependent arithmetic (the
+//!   division by `c[t]` before the product with `T_x`, accumulators round-tripping through
+//!   memory), cache misses on the randomly visited blocks of the tables (prefetching the
+//!   blocks of the steps 4 ahead is worth about a third of the time with `T_x` on
+//!   `(x, s, a)`), per-step index arrays of the call's size (page faults), and six lanes of
+//!   dense count tables.
+//!
+//! So the kernels work on `Gathered` tables: only the `(s, a)` blocks the traces visit are
+//! exponentiated and counted in (unless the whole tables are small next to the steps' work),
+//! counts are scattered once into the full-size outputs, a call with one lane of work runs on
+//! the caller's thread, each thread runs `GROUP` traces in lockstep (their chains overlap),
+//! the forward pass divides beside the product with `T_x` (`fwd_step`), the K-vectors of a
+//! step live in registers when K is a compile-time constant, and the prefetches run where the
+//! tables outgrow the caches. What is left of a call beyond the recursions: validating every
+//! table entry and trace index (`params.rs`), `exp` of the visited blocks, and zeroing the
+//! full-size output tables.
 
 use rayon::prelude::*;
 
