@@ -33,13 +33,13 @@ kw = dict(n_latent=2) if kind == "amm" else dict(truncation=5)
 t = time.perf_counter()
 if mode == "svi-stream":
     from adacorl.amm.learners.stochastic import StochasticAMMLearner
-    fit = StochasticAMMLearner(**kw, batch_size=100, n_epochs=1, random_state=0).fit(path, hw.T_s())
+    fit = StochasticAMMLearner(**kw, batch_size=100, n_epochs=1, random_state=0).fit(path, hw.T_s)
     steps = int(fit.n_iter_)
 else:
     from adacorl.amm.data import Trajectories
     from adacorl.amm.learners import AMMLearner
     data = Trajectories.read_parquet(path)
-    fit = AMMLearner(**kw, max_iter=3, tol=0.0, merge_moves=False, random_state=0).fit(data, hw.T_s())
+    fit = AMMLearner(**kw, max_iter=3, tol=0.0, merge_moves=False, random_state=0).fit(data, hw.T_s)
     steps = int(fit.n_iter_)
 print(json.dumps({"seconds": time.perf_counter() - t, "steps": steps,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))

@@ -30,15 +30,6 @@ __all__ = ["LEFT", "RIGHT", "WAIT", "LineWorld"]
 LEFT, RIGHT, WAIT = 0, 1, 2
 
 
-class _CallableTable(np.ndarray):
-    """``T_s`` is a property of every :class:`~adacorl.domains.base.Domain`; calling it,
-    ``lw.T_s()``, was Line World's spelling before the protocol and still returns it, for
-    call sites not yet updated."""
-
-    def __call__(self) -> np.ndarray:
-        return self
-
-
 @dataclass(frozen=True)
 class LineWorld:
     """The Line World domain; defaults are the thesis's sizes (grid of 5, traces of 20)."""
@@ -76,7 +67,7 @@ class LineWorld:
         T = np.zeros((self.size, 3, self.size))
         np.put_along_axis(T, nxt[:, :, None], 1.0, axis=2)
         T.setflags(write=False)
-        return T.view(_CallableTable)
+        return T
 
     def policy(self) -> np.ndarray:
         """``pi[x, s, a]``, shape ``(2, S, 3)``."""
