@@ -63,12 +63,13 @@ impl Gathered {
         let Dims { k, s, a, kx, .. } = dims;
         let n_blk = dims.n_t_blocks();
         let full_len = (s * a + n_blk * kx) * k;
-        if s * a >= UNSEEN as usize {
+        // Block offsets are 32-bit: tables of 2^32 entries (32 GiB) are refused.
+        if full_len >= UNSEEN as usize {
             return Err(CoreError::model(
-                "log_pi",
+                "log_T_x",
                 format!(
-                    "has {} (s, a) pairs; one call takes fewer than {UNSEEN}",
-                    s * a
+                    "log_T_x and log_pi have {full_len} entries together; one call takes \
+                     fewer than {UNSEEN}"
                 ),
             ));
         }
