@@ -250,3 +250,20 @@ def test_table_4_4_unsup_defaults_to_kmeans_and_finds_a_better_optimum():
         new = trial.learner().fit(data, trial.task.T_s)
         old = trial.learner(init="random").fit(data, trial.task.T_s)
         assert new.converged_ and new.elbo_[-1] > old.elbo_[-1]
+
+
+def test_kmeans_sparse_and_dense_passes_agree():
+    """Lloyd's passes on a CSR copy (mostly-zero window histograms) equal the dense ones."""
+    from scipy import sparse
+
+    from adacorl.amm.init import _lloyd
+
+    rng = np.random.default_rng(3)
+    centres = np.eye(40)[rng.choice(40, 4, replace=False)] * 3.0
+    X = centres[rng.integers(4, size=600)] + (rng.random((600, 40)) < 0.03) * 0.5
+    xx = np.einsum("td,td->t", X, X)
+    dense = _lloyd(X, xx, 4, np.random.default_rng(0), 100)
+    csr = _lloyd(sparse.csr_matrix(X), xx, 4, np.random.default_rng(0), 100)
+    np.testing.assert_array_equal(dense[0], csr[0])
+    assert dense[1] == pytest.approx(csr[1], rel=1e-12)
+    assert len(np.unique(dense[0])) == 4

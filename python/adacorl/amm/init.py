@@ -23,6 +23,7 @@ here sees the true labels of unlabelled steps.
 from __future__ import annotations
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import linear_sum_assignment
 
 from .._validate import positive_int
@@ -103,47 +104,64 @@ def kmeans(features: np.ndarray, n_clusters: int, rng: np.random.Generator, *,
     K = positive_int("n_clusters", n_clusters)
     positive_int("n_restarts", n_restarts)
     positive_int("max_iter", max_iter)
+    # Window histograms are mostly zeros (a window sees a few states of S): on a sparse copy
+    # every distance and centre update costs O(nnz K) instead of O(T D K), and |x|^2 is
+    # computed once, not per pass (issue 14: k-means dominated hybrid fits at |S| = 224).
+    xx = np.einsum("td,td->t", X, X)
+    if np.count_nonzero(X) < 0.25 * X.size:
+        X = sparse.csr_matrix(X)
     best, best_cost = None, np.inf
     for _ in range(n_restarts):
-        labels, cost = _lloyd(X, K, rng, max_iter)
+        labels, cost = _lloyd(X, xx, K, rng, max_iter)
         if cost < best_cost:
             best, best_cost = labels, cost
     return best
 
 
-def _sq_dist(X: np.ndarray, C: np.ndarray) -> np.ndarray:
-    d = (X * X).sum(1)[:, None] - 2.0 * X @ C.T + (C * C).sum(1)[None, :]
+def _sq_dist(X, xx: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Squared distances ``(T, K)`` of the rows of ``X`` (dense or CSR, ``|x|^2 = xx``) to
+    the centres ``C (K, D)``."""
+    d = xx[:, None] - 2.0 * np.asarray(X @ C.T) + np.einsum("kd,kd->k", C, C)[None, :]
     return np.maximum(d, 0.0)
 
 
-def _lloyd(X: np.ndarray, K: int, rng: np.random.Generator, max_iter: int
+def _row(X, j: int) -> np.ndarray:
+    return X[j].toarray().ravel() if sparse.issparse(X) else X[j]
+
+
+def _lloyd(X, xx: np.ndarray, K: int, rng: np.random.Generator, max_iter: int
            ) -> tuple[np.ndarray, float]:
     T = X.shape[0]
     centres = np.empty((K, X.shape[1]))
-    centres[0] = X[rng.integers(T)]
-    d = _sq_dist(X, centres[:1])[:, 0]
+    centres[0] = _row(X, int(rng.integers(T)))
+    d = _sq_dist(X, xx, centres[:1])[:, 0]
     for k in range(1, K):  # k-means++: the next seed with probability ~ squared distance
         total = d.sum()
         j = rng.integers(T) if total <= 0 else rng.choice(T, p=d / total)
-        centres[k] = X[j]
-        d = np.minimum(d, _sq_dist(X, centres[k:k + 1])[:, 0])
+        centres[k] = _row(X, int(j))
+        d = np.minimum(d, _sq_dist(X, xx, centres[k:k + 1])[:, 0])
     labels = np.full(T, -1)
+    steps = np.arange(T)
     for _ in range(max_iter):
-        dist = _sq_dist(X, centres)
+        dist = _sq_dist(X, xx, centres)
         new = dist.argmin(1)
         if np.array_equal(new, labels):
             break
         labels = new
+        # Every centre at once: the (K, T) membership matrix times X.
+        member = sparse.csr_matrix((np.ones(T), (labels, steps)), shape=(K, T))
+        sums = member @ X
+        sums = sums.toarray() if sparse.issparse(sums) else np.asarray(sums)
+        sizes = np.bincount(labels, minlength=K)
         for k in range(K):
-            members = labels == k
-            if members.any():
-                centres[k] = X[members].mean(0)
+            if sizes[k]:
+                centres[k] = sums[k] / sizes[k]
             else:  # empty cluster: take the worst-served point
-                far = int(dist[np.arange(T), labels].argmax())
-                centres[k] = X[far]
+                far = int(dist[steps, labels].argmax())
+                centres[k] = _row(X, far)
                 labels[far] = k
-    dist = _sq_dist(X, centres)
-    return labels, float(dist[np.arange(T), labels].sum())
+    dist = _sq_dist(X, xx, centres)
+    return labels, float(dist[steps, labels].sum())
 
 
 def align_to_labels(clusters: np.ndarray, x: np.ndarray | None, n_latent: int) -> np.ndarray:
