@@ -116,3 +116,17 @@ def test_weighted_kl_matching(matching):
     r = outcome(weighted_kl, TRUE, TRUE, DATA, matching)
     if r is not ERROR:
         assert all(v >= -1e-12 for v in r.values())
+
+
+def test_extreme_concentrations_and_tx_names_name_the_argument():
+    import pytest
+
+    from adacorl.errors import InvalidConfigError
+
+    for name, value in (("alpha", 5e-324), ("alpha", 1e305), ("rho", 1e-13)):
+        with pytest.raises(InvalidConfigError, match=rf"{name}: every entry must lie in"):
+            AMMLearner(K, max_iter=2, **{name: value}).fit(DATA, TRUE.T_s)
+    with pytest.raises(InvalidConfigError, match="tx_depends_on"):
+        AMMLearner(K, max_iter=2, tx_depends_on=np.zeros((1, 0))).fit(DATA, TRUE.T_s)
+    with pytest.raises(AdacorlError, match="b_x"):
+        AgentMarkovModel(np.array([8.9e307, 8.9e307]), TRUE.T_x, TRUE.T_s, TRUE.pi)

@@ -50,7 +50,8 @@ def probability_table(name: str, value: Any, shape: tuple[int | None, ...] | Non
     if np.any(arr < 0):
         idx = tuple(int(i) for i in np.argwhere(arr < 0)[0])
         raise error(f"{name}: entry {idx} is negative ({arr[idx]})")
-    sums = arr.sum(axis=axis)
+    with np.errstate(over="ignore"):  # entries near the float maximum: an inf sum, refused below
+        sums = arr.sum(axis=axis)
     bad = np.abs(sums - 1.0) > atol
     if np.any(bad):
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
@@ -153,8 +154,10 @@ def open_probability(name: str, value: Any) -> float:
 
 
 def positive_array(name: str, value: Any, shape: tuple[int, ...],
-                   error: type[Exception] = InvalidConfigError) -> np.ndarray:
-    """Broadcast ``value`` (scalar or array) to ``shape``; all entries finite and > 0."""
+                   error: type[Exception] = InvalidConfigError, *,
+                   within: tuple[float, float] | None = None) -> np.ndarray:
+    """Broadcast ``value`` (scalar or array) to ``shape``; all entries finite and > 0 (and in
+    ``within = (low, high)`` when given)."""
     if np.iscomplexobj(value) or isinstance(value, (str, bytes)) or np.asarray(
             value).dtype.kind in "bOSU":
         raise error(f"{name}: expected positive real numbers, got {_show(np.asarray(value))}")
@@ -166,6 +169,9 @@ def positive_array(name: str, value: Any, shape: tuple[int, ...],
         ) from None
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise error(f"{name}: every entry must be finite and > 0, got {_show(np.asarray(value))}")
+    if within is not None and (np.any(arr < within[0]) or np.any(arr > within[1])):
+        raise error(f"{name}: every entry must lie in [{within[0]:g}, {within[1]:g}], got "
+                    f"{_show(np.asarray(value))}")
     return arr
 
 

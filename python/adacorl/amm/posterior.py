@@ -30,6 +30,9 @@ __all__ = ["DirichletPosterior", "make_prior", "tx_shape", "PARAM_NAMES"]
 
 PARAM_NAMES = ("b_x", "T_x", "pi")
 _FACTORS = ("x", "s", "a")
+# Dirichlet concentrations a prior may take: far outside any useful prior, and inside what
+# digamma / gammaln of sums over rows stay finite for (5e-324 or 1e305 gave inf and NaN).
+CONCENTRATION_RANGE = (1e-12, 1e12)
 
 
 def _expected_log(lam: np.ndarray) -> np.ndarray:
@@ -137,7 +140,7 @@ def tx_shape(n_latent: int, n_states: int, n_actions: int,
         raise InvalidConfigError(
             f"tx_depends_on: expected a subset of ('x', 's', 'a'), got {tx_depends_on!r}"
         ) from None
-    bad = [d for d in dep if d not in _FACTORS]
+    bad = [d for d in dep if not isinstance(d, str) or d not in _FACTORS]
     if bad or len(set(dep)) != len(dep):
         raise InvalidConfigError(
             f"tx_depends_on: expected distinct names among ('x', 's', 'a'), got {tx_depends_on!r}"
@@ -172,7 +175,7 @@ def make_prior(n_latent: int, n_states: int, n_actions: int, alpha: Any = 1.0, r
     shape = tx_shape(K, S, A, tx_depends_on)
     a_b, a_t = _split_alpha(alpha)
     return DirichletPosterior(
-        b_x=positive_array("alpha", a_b, (K,)),
-        T_x=positive_array("alpha", a_t, shape),
-        pi=positive_array("rho", rho, (K, S, A)),
+        b_x=positive_array("alpha", a_b, (K,), within=CONCENTRATION_RANGE),
+        T_x=positive_array("alpha", a_t, shape, within=CONCENTRATION_RANGE),
+        pi=positive_array("rho", rho, (K, S, A), within=CONCENTRATION_RANGE),
     )
