@@ -39,6 +39,7 @@ thesis's team reward without it (``-steps - 10 * steps within the radius``).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Sequence
@@ -64,7 +65,7 @@ def _kitchen_human() -> SandwichTask:
                         stations=((2, 1), (0, 0), (0, 1), (0, 2), (0, 3)))
 
 
-class KitchenTask:
+class KitchenTask(ABC):
     """What the kitchen tasks share (the modular factors of thesis Sec. 5.2.2): the human is
     a grid walker with intent-driven, bounded-rational motion (``human``, a
     :class:`~adacorl.domains.sandwich.SandwichTask`), the robot an arm on a joint-angle grid
@@ -116,8 +117,9 @@ class KitchenTask:
                                   actions=("up", "down", "left", "right", "interact"),
                                   landmarks=landmarks, events=list(events), initial="uniform")
 
+    @abstractmethod
     def spec(self) -> dict:
-        raise NotImplementedError
+        """The task specification (the builder's dict) of this kitchen."""
 
     @cached_property
     def task(self) -> Task:

@@ -19,6 +19,7 @@ Eq. 4.21) and :class:`~.gibbs.GibbsSampler` (Alg. 4.2). Decoding and scoring a f
 from __future__ import annotations
 
 import inspect
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,7 +63,7 @@ class FitSetup:
         return int(self.T_s.shape[1])
 
 
-class BaseLearner:
+class BaseLearner(ABC):
     """Base of the AMM learners (module doc). A subclass lists its options as keyword
     arguments of ``__init__`` (stored under the same names) and overrides
     :meth:`_check_config`, :meth:`_infer` and :meth:`_set_fitted` (and :meth:`_setup` when
@@ -97,9 +98,9 @@ class BaseLearner:
         v = self.verbose
         positive_int("verbose", int(v) if isinstance(v, bool) else v, minimum=0)
 
+    @abstractmethod
     def _check_config(self) -> int:
         """Validate the options; return ``K``."""
-        raise NotImplementedError
 
     # ------------------------------------------------------------------ the fit template
     def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
@@ -124,11 +125,13 @@ class BaseLearner:
         return FitSetup(data, data, T_s, K, rng_of(self.random_state),
                         tx_depends_on=tuple(self.tx_depends_on))
 
+    @abstractmethod
     def _infer(self, setup: FitSetup) -> Any:
-        raise NotImplementedError
+        """Run the variant's inference on the prepared fit."""
 
+    @abstractmethod
     def _set_fitted(self, setup: FitSetup, result: Any) -> None:
-        raise NotImplementedError
+        """Store the variant's fitted attributes."""
 
     # ------------------------------------------------------------------ using the fit
     def _check_fitted(self) -> None:
