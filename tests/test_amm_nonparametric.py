@@ -59,6 +59,27 @@ def test_learned_beta_elbo_never_decreases_and_rest_shrinks_tilde():
     assert 1 <= fit.n_used_ <= 5
 
 
+@pytest.mark.parametrize("kw", [dict(truncation=5, alpha=2.0, gamma=2.0), dict(n_latent=3)])
+def test_sticky_fit_elbo_never_decreases_and_states_persist_longer(kw):
+    lw = LineWorld()
+    data = lw.generate(5, seed=5).without_labels()
+    runs = {}
+    for kappa in (0.0, 20.0):
+        fit = AMMLearner(kappa=kappa, max_iter=60, merge_moves=False, random_state=0,
+                         **kw).fit(data, lw.T_s)
+        assert np.all(np.diff(fit.elbo_) >= -1e-9 * np.abs(fit.elbo_[:-1]))
+        runs[kappa] = fit
+    stay = lambda f: float(np.mean(np.diagonal(f.model_.T_x, axis1=0, axis2=3)))  # noqa: E731
+    assert stay(runs[20.0]) > stay(runs[0.0])
+
+
+def test_kappa_needs_x_in_tx_depends_on():
+    lw = LineWorld()
+    with pytest.raises(InvalidConfigError, match="^kappa: a sticky prior"):
+        AMMLearner(truncation=3, kappa=1.0, tx_depends_on=("s",)).fit(
+            lw.generate(2, seed=0).without_labels(), lw.T_s)
+
+
 def test_changepoints_work_with_the_iamm():
     lw = LineWorld()
     data = lw.generate(5, seed=6)
@@ -107,7 +128,8 @@ def test_step_sizes_are_robbins_monro():
     (dict(truncation=3, gamma=0.0), "gamma"), (dict(truncation=3, gamma=-1.0), "gamma"),
     (dict(truncation=3, alpha=0.0), "alpha"), (dict(truncation=3, alpha=-1.0), "alpha"),
     (dict(truncation=3, n_latent=2), "truncation"),
-    (dict(truncation=2, beta=[0.2, 0.2, 0.2]), "beta"),
+    (dict(truncation=2, beta=[0.2, 0.2, 0.2]), "beta"), (dict(truncation=3, kappa=-1.0), "kappa"),
+    (dict(n_latent=2, kappa="a"), "kappa"),
 ])
 def test_bad_iamm_config_names_the_argument(kw, name):
     lw = LineWorld()

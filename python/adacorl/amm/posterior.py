@@ -21,7 +21,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from scipy.special import digamma, gammaln
 
-from .._validate import positive_array
+from .._validate import positive_array, positive_float
 from ..errors import InvalidConfigError, InvalidModelError
 from ._sizes import PiSizes
 from .model import AgentMarkovModel
@@ -161,21 +161,39 @@ def _split_alpha(alpha: Any) -> tuple[Any, Any]:
     return alpha, alpha
 
 
+def check_kappa(kappa: Any, tx_depends_on: Iterable[str] = _FACTORS) -> float:
+    """``kappa`` as a float >= 0; a sticky prior needs ``T_x`` rows indexed by ``x``."""
+    k = positive_float("kappa", kappa, allow_zero=True)
+    if k > 0 and tx_shape(2, 1, 1, tx_depends_on)[0] == 1:
+        raise InvalidConfigError(
+            f"kappa: a sticky prior (kappa={kappa!r} > 0) adds mass to staying in the current "
+            f"latent state, so T_x must depend on 'x'; tx_depends_on={tuple(tx_depends_on)!r}"
+        )
+    if k > CONCENTRATION_RANGE[1]:
+        raise InvalidConfigError(f"kappa: must be <= {CONCENTRATION_RANGE[1]:g}, got {kappa!r}")
+    return k
+
+
 def make_prior(n_latent: int, n_states: int, n_actions: int, alpha: Any = 1.0, rho: Any = 1.0,
-               tx_depends_on: Iterable[str] = _FACTORS) -> DirichletPosterior:
+               tx_depends_on: Iterable[str] = _FACTORS, kappa: Any = 0.0) -> DirichletPosterior:
     """The Dirichlet prior of the Bayesian AMM (Eq. 4.25-4.27) as a :class:`DirichletPosterior`.
 
     ``alpha`` (initial state and transitions) and ``rho`` (policy) are scalars or arrays that
     broadcast to the parameter shapes: ``alpha`` to ``(K,)`` and to ``T_x``'s shape, ``rho`` to
     ``(K, S, A)``. For different initial-state and transition priors (e.g. a sticky
     ``(K, 1, 1, K)`` transition prior) pass ``alpha={"b_x": ..., "T_x": ...}``. Every entry
-    must be finite and > 0.
+    must be finite and > 0. ``kappa >= 0`` adds the sticky mass ``kappa`` to each ``T_x``
+    row's own latent state (Fox et al. 2011): ``T_x`` prior ``alpha + kappa e_x``.
     """
     K, S, A = n_latent, n_states, n_actions
     shape = tx_shape(K, S, A, tx_depends_on)
+    kappa = check_kappa(kappa, tx_depends_on)
     a_b, a_t = _split_alpha(alpha)
+    T_x = positive_array("alpha", a_t, shape, within=CONCENTRATION_RANGE)
+    if kappa > 0:
+        T_x = T_x + kappa * np.eye(K)[:, None, None, :]
     return DirichletPosterior(
         b_x=positive_array("alpha", a_b, (K,), within=CONCENTRATION_RANGE),
-        T_x=positive_array("alpha", a_t, shape, within=CONCENTRATION_RANGE),
+        T_x=T_x,
         pi=positive_array("rho", rho, (K, S, A), within=CONCENTRATION_RANGE),
     )

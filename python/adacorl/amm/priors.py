@@ -19,12 +19,27 @@ The point model ``model_`` conditions on ``x <= K``: rows ``lambda_k / sum_{k<=K
 ``beta`` terms subject to ``beta >= 0`` and ``sum beta = 1`` (:func:`update_beta`: damped
 projected Newton, refined by scipy SLSQP when it misses the KKT conditions):
 
-    J(beta) = ln GEM(beta; gamma) + sum_rows E_q[ln Dir(theta_row | alpha beta)]
+    J(beta) = ln p(v(beta); gamma) + sum_rows E_q[ln Dir(theta_row | alpha beta + kappa e_row)]
 
-with the stick-breaking density (``v_k = beta_k / r_{k-1}``, ``v_k ~ Beta(1, gamma)``,
-``r_k = 1 - sum_{i<=k} beta_i``, Jacobian ``prod_k r_{k-1}``)
+The point estimate is taken in the stick-breaking coordinates ``v`` (``v_k = beta_k /
+r_{k-1}``, ``r_k = 1 - sum_{i<=k} beta_i``, ``v_k ~ Beta(1, gamma)``), as Liang et al. (EMNLP
+2007) and bnpy do:
 
-    ln GEM(beta; gamma) = K ln gamma + (gamma - 1) ln beta_rest - sum_{k=1}^{K-1} ln r_k.
+    ln p(v; gamma) = K ln gamma + (gamma - 1) ln beta_rest.
+
+Why not the density of ``beta`` itself: GEM's density on the simplex carries the Jacobian
+``1 / prod_k r_{k-1}``, i.e. the extra term ``-sum_{k=1}^{K-1} ln r_k``, which is unbounded as
+the tail of the stick empties, so its "maximum" does not exist: every emptied state earns
+about 23 nats at a 1e-10 floor, and the iAMM drifted to one state whatever the data (a
+MAP estimate depends on the coordinates; in ``v`` the prior is bounded for ``gamma >= 1``,
+flat for ``gamma = 1``). ``ln p(v(beta*))`` is what enters the iAMM's ELBO.
+
+``kappa`` (default 0) is the sticky prior of Fox et al. (2011; the thesis's ref. [38]): the
+``T_x`` row of latent state ``x`` gets ``alpha beta + kappa e_x`` (extra mass on staying in
+``x``), the "different hyper-parameters for different rows of the transition matrix" of
+Sec. 4.4.1. It lets a model whose ``T_x`` rows are indexed by ``(x, s, a)`` -- most of them
+seen once or never in a small data set -- prefer persistent latent states a priori, where
+``beta`` alone (shared by every row) cannot say "stay". ``b_x`` is never sticky.
 
 The closed-form ``lambda`` step (Eq. 4.20) maximises the ELBO exactly in its block and the
 ``beta`` step never lowers it (a candidate that does not improve ``J`` is rejected), so the
@@ -51,10 +66,10 @@ from scipy.special import digamma, gammaln, polygamma
 
 from .._validate import positive_float, positive_int
 from ..errors import InvalidConfigError
-from .posterior import DirichletPosterior, make_prior
+from .posterior import DirichletPosterior, check_kappa, make_prior
 from .vi import RowSolver, elbo, global_update, kl_dirichlet
 
-__all__ = ["gem_mean", "gem_log_density", "beta_objective", "update_beta", "ParametricPrior",
+__all__ = ["gem_mean", "stick_log_prior", "beta_objective", "update_beta", "ParametricPrior",
            "HDPPrior", "PriorFamily", "used_states", "check_latent", "make_family",
            "OCCUPANCY_THRESHOLD"]
 
@@ -86,50 +101,58 @@ def gem_mean(gamma: float, truncation: int) -> np.ndarray:
     return beta
 
 
-def _remaining(beta: np.ndarray) -> np.ndarray:
-    """``r_k = sum_{i > k} beta_i`` for ``k = 1..K-1`` (1-based; the rest included)."""
-    tail = np.cumsum(beta[::-1])[::-1]  # tail[j] = sum_{i >= j} beta_i (0-based)
-    return tail[1:-1]
-
-
-def gem_log_density(beta: np.ndarray, gamma: float) -> tuple[float, np.ndarray]:
-    """``ln GEM(beta; gamma)`` of a truncated ``beta`` (shape ``(K+1,)``, last = rest) and its
-    gradient with respect to every entry (the simplex constraint is left to the caller)."""
+def stick_log_prior(beta: np.ndarray, gamma: float) -> tuple[float, np.ndarray]:
+    """``ln p(v(beta); gamma)`` of the stick fractions ``v ~ Beta(1, gamma)`` of a truncated
+    ``beta`` (shape ``(K+1,)``, last = rest; module doc) and its gradient with respect to
+    every entry of ``beta`` (the simplex constraint is left to the caller)."""
     K = beta.size - 1
-    r = _remaining(beta)
-    value = K * np.log(gamma) + (gamma - 1.0) * np.log(beta[K]) - np.sum(np.log(r))
-    # d/d beta_j of -sum_k ln r_k: r_k holds beta_j iff j > k (0-based: k < j, k <= K-2)
-    inv = 1.0 / r
-    cum = np.concatenate([[0.0], np.cumsum(inv)])  # cum[j] = sum_{k < j} 1/r_k (0-based)
-    grad = -cum[np.minimum(np.arange(K + 1), K - 1)]
-    grad[K] += (gamma - 1.0) / beta[K]
+    value = K * np.log(gamma) + (gamma - 1.0) * np.log(beta[K])
+    grad = np.zeros(K + 1)
+    grad[K] = (gamma - 1.0) / beta[K]
     return float(value), grad
 
 
 # ---------------------------------------------------------------------- beta*
+def _row_weights(n_rows: int, n_own: np.ndarray | None, kappa: float, size: int):
+    """Per component ``k``: rows whose prior on ``k`` is ``alpha beta_k`` and rows whose is
+    ``alpha beta_k + kappa`` (the ``T_x`` rows of state ``k`` under a sticky prior)."""
+    own = np.zeros(size)
+    if kappa > 0 and n_own is not None:
+        own[: n_own.size] = n_own
+    return n_rows - own, own
+
+
 def beta_objective(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
-                   sum_elog: np.ndarray) -> tuple[float, np.ndarray]:
+                   sum_elog: np.ndarray, kappa: float = 0.0,
+                   n_own: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """``J(beta)`` (module doc) and its gradient, up to terms free of ``beta``.
 
     ``sum_elog`` (K+1,) is ``sum_rows E_q[ln theta_row]`` over the ``n_rows`` DP rows (every
-    ``T_x`` row and ``b_x``), rest component last.
+    ``T_x`` row and ``b_x``), rest component last; ``n_own`` (K,) counts the ``T_x`` rows of
+    each latent state (only used when ``kappa > 0``).
     """
-    gem, g_gem = gem_log_density(beta, gamma)
+    prior, g_prior = stick_log_prior(beta, gamma)
+    plain, own = _row_weights(n_rows, n_own, kappa, beta.size)
     ab = alpha * beta
-    value = gem - n_rows * np.sum(gammaln(ab)) + float(np.dot(ab, sum_elog))
-    grad = g_gem - n_rows * alpha * digamma(ab) + alpha * sum_elog
+    value = (prior - float(np.dot(plain, gammaln(ab))) - float(np.dot(own, gammaln(ab + kappa)))
+             + float(np.dot(ab, sum_elog)))
+    grad = g_prior - alpha * (plain * digamma(ab) + own * digamma(ab + kappa)) + alpha * sum_elog
     return float(value), grad
 
 
 def _newton_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
-                 sum_elog: np.ndarray, max_steps: int = 50) -> np.ndarray:
+                 sum_elog: np.ndarray, kappa: float, n_own: np.ndarray | None,
+                 max_steps: int = 50) -> np.ndarray:
     """Ascent on the simplex with the diagonal Newton direction of the row terms
-    (``d2J/dbeta_k^2 ~ -n_rows alpha^2 psi'(alpha beta_k)``), projected onto ``sum = 0`` and
-    damped by backtracking so that ``J`` never decreases and ``beta`` stays > 0."""
+    (``d2J/dbeta_k^2 ~ -alpha^2 (plain_k psi'(alpha beta_k) + own_k psi'(alpha beta_k +
+    kappa))``), projected onto ``sum = 0`` and damped by backtracking so that ``J`` never
+    decreases and ``beta`` stays > 0."""
     b = beta.copy()
-    f, g = beta_objective(b, alpha, gamma, n_rows, sum_elog)
+    plain, own = _row_weights(n_rows, n_own, kappa, b.size)
+    f, g = beta_objective(b, alpha, gamma, n_rows, sum_elog, kappa, n_own)
     for _ in range(max_steps):
-        h = -(n_rows * alpha**2 * polygamma(1, alpha * b) + 1.0 / b**2)
+        h = -(alpha**2 * (plain * polygamma(1, alpha * b) + own * polygamma(1, alpha * b + kappa))
+              + 1.0 / b**2)
         inv = 1.0 / h
         mu = np.sum(g * inv) / np.sum(inv)
         d = -(g - mu) * inv
@@ -138,7 +161,7 @@ def _newton_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
         for _ in range(40):
             cand = np.maximum(b + step * d, _BETA_FLOOR)
             cand /= cand.sum()
-            f_new, g_new = beta_objective(cand, alpha, gamma, n_rows, sum_elog)
+            f_new, g_new = beta_objective(cand, alpha, gamma, n_rows, sum_elog, kappa, n_own)
             if f_new >= f:
                 break
             step *= 0.5
@@ -152,7 +175,8 @@ def _newton_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
 
 
 def update_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
-                sum_elog: np.ndarray) -> np.ndarray:
+                sum_elog: np.ndarray, kappa: float = 0.0,
+                n_own: np.ndarray | None = None) -> np.ndarray:
     """``beta* = argmax J`` over the simplex (entries >= 1e-10), started from ``beta``.
 
     A damped projected-Newton ascent (fast, never lowers ``J``) runs first; if its result does
@@ -163,12 +187,13 @@ def update_beta(beta: np.ndarray, alpha: float, gamma: float, n_rows: int,
     scale = 1.0 / max(n_rows, 1)
 
     def fun(b):
-        v, g = beta_objective(np.maximum(b, _BETA_FLOOR), alpha, gamma, n_rows, sum_elog)
+        v, g = beta_objective(np.maximum(b, _BETA_FLOOR), alpha, gamma, n_rows, sum_elog,
+                              kappa, n_own)
         return -v * scale, -g * scale
 
     start = np.clip(beta, _BETA_FLOOR, None)
     start = start / start.sum()
-    newton = _newton_beta(start, alpha, gamma, n_rows, sum_elog)
+    newton = _newton_beta(start, alpha, gamma, n_rows, sum_elog, kappa, n_own)
     grad = fun(newton)[1]
     free = newton > 10 * _BETA_FLOOR
     tol = 1e-5 * max(1.0, float(np.abs(grad[free]).max()))
@@ -220,6 +245,7 @@ class HDPPrior:
     ``beta``: None (start at the GEM mean and learn ``beta*``) or a fixed array: shape
     ``(K+1,)`` with the rest last, or ``(K,)`` meaning ``beta_rest = 0`` (then no rest
     component at all: with ``beta`` uniform this is the Bayesian AMM with ``alpha / K``).
+    ``kappa`` (>= 0): the sticky self-transition mass of every ``T_x`` row (module doc).
     Stateful: :meth:`update` moves ``beta`` and the posterior's rest parameter.
     """
 
@@ -227,12 +253,13 @@ class HDPPrior:
 
     def __init__(self, truncation: int, n_states: int, n_actions: int, *, alpha: Any = 1.0,
                  gamma: float = 1.0, rho: Any = 1.0, tx_depends_on: Iterable[str] = ("x", "s", "a"),
-                 beta: Any = None) -> None:
+                 beta: Any = None, kappa: Any = 0.0) -> None:
         self.K = positive_int("truncation", truncation)
         self.gamma = positive_float("gamma", gamma)
         self.alpha = _dp_concentration(alpha)
         self.rho = rho
         self.tx_depends_on = tx_depends_on
+        self.kappa = check_kappa(kappa, tx_depends_on)
         self.S, self.A = n_states, n_actions
         self.learn_beta = beta is None
         if beta is None:
@@ -261,7 +288,7 @@ class HDPPrior:
     def _make_prior(self) -> DirichletPosterior:
         ab = self.alpha * self.beta[: self.K]
         return make_prior(self.K, self.S, self.A, alpha=ab, rho=self.rho,
-                          tx_depends_on=self.tx_depends_on)
+                          tx_depends_on=self.tx_depends_on, kappa=self.kappa)
 
     @property
     def rest(self) -> float:
@@ -290,12 +317,13 @@ class HDPPrior:
         return float(kl_dirichlet(lam_f, pri_f).sum())
 
     def elbo(self, log_z: float, lam: DirichletPosterior) -> float:
-        """``sum ln Z - sum KL(rows) + ln GEM(beta*)`` (the last only when ``beta`` is learned)."""
+        """``sum ln Z - sum KL(rows) + ln p(v(beta*))`` (the last only when ``beta`` is
+        learned; module doc)."""
         value = float(np.sum(log_z))
         value -= self._kl_rows(lam.b_x, self.prior.b_x) + self._kl_rows(lam.T_x, self.prior.T_x)
         value -= float(kl_dirichlet(lam.pi, self.prior.pi).sum())
         if self.learn_beta:
-            value += gem_log_density(self.beta, self.gamma)[0]
+            value += stick_log_prior(self.beta, self.gamma)[0]
         return value
 
     def _sum_elog(self, lam: DirichletPosterior) -> tuple[int, np.ndarray]:
@@ -315,7 +343,10 @@ class HDPPrior:
         ``lambda <- (1 - step) lambda + step (alpha beta + counts)`` (Eq. 4.20-4.21)."""
         if self.learn_beta and lam is not None:
             n_rows, sum_elog = self._sum_elog(lam)
-            self.beta = update_beta(self.beta, self.alpha, self.gamma, n_rows, sum_elog)
+            # T_x rows per latent state (axis 0 of T_x), sticky on their own state
+            n_own = np.full(self.K, lam.T_x[0].size // self.K, dtype=np.float64)
+            self.beta = update_beta(self.beta, self.alpha, self.gamma, n_rows, sum_elog,
+                                    self.kappa, n_own)
             self.prior = self._make_prior()
         target = global_update(self.prior, counts, solver)
         rest = self.alpha * self.beta[self.K]
@@ -373,10 +404,10 @@ def check_latent(n_latent: Any, truncation: Any, gamma: Any, alpha: Any) -> int:
 
 def make_family(K: int, S: int, A: int, tx_depends_on: Iterable[str], *, alpha: Any,
                 rho: Any, truncation: int | None = None, gamma: float = 1.0,
-                beta: Any = None) -> PriorFamily:
+                beta: Any = None, kappa: Any = 0.0) -> PriorFamily:
     """The prior family: :class:`HDPPrior` when ``truncation`` is set (the iAMM, ``K`` its
     truncation), else the Bayesian AMM's Dirichlet prior (:class:`ParametricPrior`)."""
     if truncation is not None:
         return HDPPrior(K, S, A, alpha=alpha, gamma=gamma, rho=rho, tx_depends_on=tx_depends_on,
-                        beta=beta)
-    return ParametricPrior(make_prior(K, S, A, alpha, rho, tx_depends_on))
+                        beta=beta, kappa=kappa)
+    return ParametricPrior(make_prior(K, S, A, alpha, rho, tx_depends_on, kappa=kappa))

@@ -49,8 +49,8 @@ def reproduce_table_4_4(
 # --- reproduce table-4.2 / table-4.3 ---------------------------------------------------
 def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_iter: int | None,
                              tol: float, n_init: int, alpha: float, gamma: float, rho: float,
-                             no_switch_bound: float, columns: str, seed: int, out: Path,
-                             quiet: bool) -> None:
+                             kappa: float, merge_moves: bool, no_switch_bound: float,
+                             columns: str, seed: int, out: Path, quiet: bool) -> None:
     import importlib
 
     mod = importlib.import_module(f"adacorl.experiments.{module}")
@@ -58,7 +58,8 @@ def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_it
         n_trials, seed, out=out, verbose=0 if quiet else 1,
         columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
         truncation=truncation, max_iter=max_iter, tol=tol, n_init=n_init, alpha=alpha,
-        gamma=gamma, rho=rho, no_switch_bound=no_switch_bound,
+        gamma=gamma, rho=rho, kappa=kappa, merge_moves=merge_moves,
+        no_switch_bound=no_switch_bound,
     ), out)
 
 
@@ -73,6 +74,11 @@ _NP_OPTS = dict(
     alpha=typer.Option(1.0, help="DP concentration of the T_x / b_x rows."),
     gamma=typer.Option(1.0, help="GEM concentration of beta."),
     rho=typer.Option(1.0, help="Dirichlet prior of policy rows."),
+    kappa=typer.Option(0.0, help="Sticky self-transition mass of every T_x row (0: the "
+                       "thesis's HDP prior)."),
+    merge_moves=typer.Option(False, "--merge-moves/--no-merge-moves",
+                             help="Also run the learner's merge moves after VI (the thesis's "
+                             "Algorithm 4.1 has none)."),
     no_switch_bound=typer.Option(0.99, help="Global input: T_x(x|x,s,a) >= this on its rows."),
     columns=typer.Option("", help="Comma-separated column names (default: all five)."),
     seed=typer.Option(0, help="Master seed; the same seed gives the same table."),
@@ -90,13 +96,15 @@ def _nonparametric_command(name: str, module: str, doc: str):
         max_iter: Optional[int] = _NP_OPTS["max_iter"], tol: float = _NP_OPTS["tol"],
         n_init: int = _NP_OPTS["n_init"], alpha: float = _NP_OPTS["alpha"],
         gamma: float = _NP_OPTS["gamma"], rho: float = _NP_OPTS["rho"],
+        kappa: float = _NP_OPTS["kappa"], merge_moves: bool = _NP_OPTS["merge_moves"],
         no_switch_bound: float = _NP_OPTS["no_switch_bound"], columns: str = _NP_OPTS["columns"],
         seed: int = _NP_OPTS["seed"],
         out: Path = typer.Option(Path(f"results/{name}"), help="Output folder (JSON + CSV)."),
         quiet: bool = _NP_OPTS["quiet"],
     ) -> None:
         _reproduce_nonparametric(module, n_trials, truncation, max_iter, tol, n_init, alpha,
-                                 gamma, rho, no_switch_bound, columns, seed, out, quiet)
+                                 gamma, rho, kappa, merge_moves, no_switch_bound, columns, seed,
+                                 out, quiet)
 
     command.__name__ = command.__qualname__ = f"reproduce_{module}"
     command.__doc__ = doc

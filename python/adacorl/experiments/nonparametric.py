@@ -33,7 +33,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .._io import check_output_dir
-from .._validate import positive_float, positive_int
+from .._validate import flag, positive_float, positive_int
 from ..amm.constraints import ConstraintSet
 from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
 from ..amm.data import Trajectories
@@ -60,6 +60,10 @@ UNCAPPED = 10**9
 class Config:
     """Everything that fixes a run (stored with the results). ``truncation``, ``alpha``,
     ``gamma``, ``rho``, ``max_iter``, ``tol``, ``n_init`` configure every iAMM column alike;
+    ``kappa`` is the sticky prior's mass (0: the thesis's HDP prior); ``merge_moves=False``
+    (default) runs the thesis's Algorithm 4.1 as published, without the learner's merge
+    moves (with them, Highway fits end with one latent state: on 5 traces of 40 steps the
+    ELBO prefers one state; benchmarks/RESULTS.md, Table 4.3);
     ``max_iter=None`` (default) runs VI until the relative ELBO change falls below ``tol``
     (the thesis's termination condition, Sec. 4.9.1), an int caps the iterations;
     ``cvi_solver`` picks how the hybrid columns solve their constraints (see
@@ -75,6 +79,8 @@ class Config:
     alpha: float = 1.0
     gamma: float = 1.0
     rho: float = 1.0
+    kappa: float = 0.0
+    merge_moves: bool = False
     max_iter: int | None = None
     tol: float = 1e-6
     n_init: int = 1
@@ -92,6 +98,8 @@ class Config:
         for name in ("alpha", "gamma", "rho"):
             positive_float(name, getattr(self, name))
         positive_float("tol", self.tol, allow_zero=True)
+        positive_float("kappa", self.kappa, allow_zero=True)
+        flag("merge_moves", self.merge_moves)
         positive_float("maxent_l2", self.maxent_l2, allow_zero=True)
         if self.n_changepoint_traces > self.n_train:
             raise InvalidConfigError(
@@ -141,7 +149,8 @@ class Trial:
 
     def learner(self, **overrides: Any) -> AMMLearner:
         c = self.config
-        kw = dict(truncation=c.truncation, alpha=c.alpha, gamma=c.gamma, rho=c.rho,
+        kw = dict(truncation=c.truncation, alpha=c.alpha, gamma=c.gamma, rho=c.rho, kappa=c.kappa,
+                  merge_moves=c.merge_moves,
                   max_iter=UNCAPPED if c.max_iter is None else c.max_iter, tol=c.tol, n_init=c.n_init, random_state=self.learner_seed)
         kw.update(overrides)
         return AMMLearner(**kw)

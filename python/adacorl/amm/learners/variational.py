@@ -43,7 +43,7 @@ from ..counts import log_T_s_total
 from ..data import Trajectories
 from ..estep import LocalStep
 from ..init import INITS, kmeans_posterior
-from ..posterior import DirichletPosterior, tx_shape
+from ..posterior import DirichletPosterior, check_kappa, tx_shape
 from ..priors import PriorFamily, check_latent, make_family
 from ..specs import check_constraints, resolve_constraints
 from ..vi import global_update
@@ -90,6 +90,11 @@ class AMMLearner(BaseLearner):
         concentration ``gamma`` (> 0) and DP concentration ``alpha`` (one number > 0);
         ``beta=None`` learns the point estimate ``beta*``, an array holds it fixed. Fitted
         extras: ``beta_``, ``occupancy_``, ``used_states_``, ``n_used_``.
+    kappa : sticky self-transition mass (>= 0, default 0; Fox et al. 2011): the prior of
+        every ``T_x`` row ``(x, s, a)`` becomes ``alpha + kappa e_x`` (iAMM: ``alpha beta +
+        kappa e_x``), so latent states persist a priori. Useful when ``T_x`` depends on
+        ``(x, s, a)`` and most rows are seen once or never (:mod:`adacorl.amm.priors`);
+        needs ``"x"`` in ``tx_depends_on``.
     merge_moves : iAMM only: after VI converges, try merging duplicated latent states and
         keep a merge when it raises the ELBO (:func:`adacorl.amm.learners.merge.merge_states`).
     unlabelled_tail : what a fit does with traces that are labelled on every step but a
@@ -141,7 +146,7 @@ class AMMLearner(BaseLearner):
                  max_iter: int = 300, tol: float = 1e-6, n_init: int = 1, init: str = "kmeans",
                  gibbs_iter: int = 50, init_iter: int | None = None,
                  tx_depends_on=("x", "s", "a"), constraints=None,
-                 truncation: int | None = None, gamma: float = 1.0, beta=None,
+                 truncation: int | None = None, gamma: float = 1.0, beta=None, kappa: float = 0.0,
                  merge_moves: bool = True, unlabelled_tail: str | None = None,
                  random_state=None, verbose: int = 0, callback=None) -> None:
         self.n_latent = n_latent
@@ -158,6 +163,7 @@ class AMMLearner(BaseLearner):
         self.truncation = truncation
         self.gamma = gamma
         self.beta = beta
+        self.kappa = kappa
         self.merge_moves = merge_moves
         self.unlabelled_tail = unlabelled_tail
         self.random_state = random_state
@@ -186,6 +192,7 @@ class AMMLearner(BaseLearner):
             raise InvalidConfigError(f"unlabelled_tail: expected one of {_TAILS}, got "
                                      f"{self.unlabelled_tail!r}")
         tx_shape(K, 1, 1, self.tx_depends_on)  # validates the names
+        check_kappa(self.kappa, self.tx_depends_on)
         check_constraints(self.constraints)
         return K
 
@@ -208,7 +215,7 @@ class AMMLearner(BaseLearner):
         """A fresh prior family (iAMM: ``beta*`` restarts from the GEM mean)."""
         return make_family(setup.K, setup.n_states, setup.n_actions, setup.tx_depends_on,
                            alpha=self.alpha, rho=self.rho, truncation=self.truncation,
-                           gamma=self.gamma, beta=self.beta)
+                           gamma=self.gamma, beta=self.beta, kappa=self.kappa)
 
     # ------------------------------------------------------------------ step 2: VI
     def _infer(self, setup: FitSetup) -> tuple[VIRun, LocalStep]:
