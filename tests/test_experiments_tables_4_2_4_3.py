@@ -151,3 +151,19 @@ def test_batched_and_slsqp_cvi_give_the_same_hybrid_fit():
     np.testing.assert_allclose(fits["batched"].posterior_.T_x, fits["slsqp"].posterior_.T_x,
                                rtol=1e-5)
     np.testing.assert_allclose(fits["batched"].elbo_, fits["slsqp"].elbo_, rtol=1e-7)
+
+
+def test_table_run_resumes_from_its_records_and_refuses_another_config(tmp_path, monkeypatch):
+    kw = dict(max_iter=3, columns=["MaxEnt", "Unsup"], truncation=3)
+    first = table_4_2.run(n_trials=2, seed=2, out=tmp_path, **kw)
+    files = sorted((tmp_path / "records").glob("trial-*.json"))
+    assert len(files) == 4
+    files[-1].unlink()  # as if interrupted before the last (trial, column) finished
+    calls = []
+    real = npx.run_trial
+    monkeypatch.setattr(npx, "run_trial", lambda t, c: calls.append((t.index, c.name)) or real(t, c))
+    again = table_4_2.run(n_trials=2, seed=2, out=tmp_path, **kw)
+    assert calls == [(1, "Unsup")]  # only the missing record was recomputed
+    assert _strip(again.records) == _strip(json.loads(json.dumps(first.to_dict()))["trials"])
+    with pytest.raises(InvalidConfigError, match="another configuration"):
+        table_4_2.run(n_trials=2, seed=3, out=tmp_path, **kw)

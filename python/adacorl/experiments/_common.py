@@ -59,20 +59,42 @@ def select_columns(columns: Sequence[Any] | None, defaults: Sequence[Any], colum
 
 def run_trials(label: str, n_trials: int, cols: Sequence[Any], make_trial: Callable[[int], Any],
                run_trial: Callable[[Any, Any], dict[str, Any]],
-               verbose: int) -> tuple[list[dict[str, Any]], float]:
+               verbose: int, records_dir: Path | None = None) -> tuple[list[dict[str, Any]], float]:
     """Every column on every trial (trial-major), with an optional progress bar; returns the
-    records and the wall-clock seconds."""
+    records and the wall-clock seconds.
+
+    With ``records_dir`` each finished record is written there at once (atomically, one JSON
+    file per trial and column) and a rerun reuses what it finds, so an interrupted run of
+    hours resumes where it stopped (the caller checks that the folder holds the same
+    configuration, :func:`open_run_folder`). Without a terminal, ``verbose`` prints one line
+    per finished record instead of the bar."""
+    import sys
+
     from rich.progress import Progress
 
     records: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    with Progress(disable=not verbose, transient=False) as bar:
+    lines = bool(verbose) and not sys.stdout.isatty()
+    with Progress(disable=not verbose or lines, transient=False) as bar:
         task_id = bar.add_task(label, total=n_trials * len(cols))
         for i in range(n_trials):
-            trial = make_trial(i)
+            trial = None
             for col in cols:
-                bar.update(task_id, description=f"{label}: trial {i + 1}/{n_trials} {col.name}")
-                records.append(run_trial(trial, col))
+                path = None if records_dir is None else (
+                    Path(records_dir) / f"trial-{i:03d}-{col.name.replace(' ', '_')}.json")
+                rec = None if path is None else cached_json(path, ("trial", "column"))
+                if rec is None:
+                    bar.update(task_id, description=f"{label}: trial {i + 1}/{n_trials} {col.name}")
+                    if trial is None:
+                        trial = make_trial(i)
+                    t1 = time.perf_counter()
+                    rec = run_trial(trial, col)
+                    if path is not None:
+                        atomic_write_json(path, clean(rec))
+                    if lines:
+                        print(f"{label}: trial {i + 1}/{n_trials} {col.name} done in "
+                              f"{time.perf_counter() - t1:.1f} s", flush=True)
+                records.append(rec)
                 bar.advance(task_id)
     return records, time.perf_counter() - t0
 

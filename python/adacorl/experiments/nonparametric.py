@@ -32,7 +32,6 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._io import check_output_dir
 from .._validate import flag, positive_float, positive_int
 from ..amm.constraints import ConstraintSet
 from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
@@ -43,8 +42,8 @@ from ..baselines.maxent_irl import MaxEntIRL
 from ..errors import InvalidConfigError
 from ..metrics import hamming_distance, match_latent, weighted_kl
 from ._common import (
-    clean, print_table, run_trials, select_columns, summarise, summary_csv, trials_csv,
-    write_results,
+    clean, open_run_folder, print_table, run_trials, select_columns, summarise, summary_csv,
+    trials_csv, write_results,
 )
 from .table_4_4 import METRICS, Column
 
@@ -362,12 +361,18 @@ def _select(columns: Sequence[Column | str] | None) -> list[Column]:
 
 def run(domain: Domain, config: Config, *, columns: Sequence[Column | str] | None = None,
         out: str | Path | None = None, verbose: int = 0) -> TableResult:
-    """Run every trial and column; the same config gives the same numbers."""
+    """Run every trial and column; the same config gives the same numbers. With ``out``
+    every finished (trial, column) is kept under ``out/records/`` and a rerun with the same
+    configuration resumes from there (another configuration is refused)."""
     cols = _select(columns)
-    if out is not None:  # before any work, not after it
-        check_output_dir(out, "out")
+    records_dir = None
+    if out is not None:  # before any work, not after it; a rerun resumes (_common.run_trials)
+        identity = {"config": asdict(config), "domain": domain.name,
+                    "columns": [c.name for c in cols]}
+        records_dir = open_run_folder(out, identity, identity, ignore=()) / "records"
     records, seconds = run_trials(config.table, config.n_trials, cols,
-                                  lambda i: make_trial(config, domain, i), run_trial, verbose)
+                                  lambda i: make_trial(config, domain, i), run_trial, verbose,
+                                  records_dir)
     result = TableResult.from_records(config, domain, [c.name for c in cols], records, seconds)
     if out is not None:
         result.write(out)
