@@ -5,7 +5,7 @@ import pytest
 
 from adacorl.amm import AMMLearner
 from adacorl.amm.cvi.fast import segment_start, solve_rows
-from adacorl.amm.cvi.problem import lp_center, violation
+from adacorl.amm.cvi.problem import lp_center, row_gradient, violation
 from adacorl.amm.constraints import ConstraintSet, lower, ratio, upper, value
 from adacorl.amm.cvi import CVIRowSolver, kkt_residual, row_objective, solve_row
 from adacorl.errors import InfeasibleConstraintsError
@@ -188,3 +188,55 @@ def test_dependent_active_constraints_are_solved():
     theta = lam / lam.sum(axis=1, keepdims=True)
     assert np.all(np.isfinite(lam)) and violation(theta, g.A_eq, g.A_in).max() <= 1e-9
     assert conv.sum() >= 5
+
+
+def _upper_group(n=5):
+    cs = ConstraintSet([upper("T_x", n - 1, 1e-3, x=0), upper("T_x", 1, 0.05, x=0)])
+    return cs.compile(n, 1, 1).groups["T_x"][0]
+
+
+@pytest.mark.parametrize("bad, name", [
+    (dict(e=np.ones((3, 4))), "A_in"),               # 4 entries, constraints on 5
+    (dict(lam0=np.ones((2, 5))), "lam0"),
+    (dict(lam0=np.full((3, 5), -1.0)), "lam0"),
+    (dict(e=np.full((3, 5), np.nan)), "e"),
+    (dict(max_iter=0), "max_iter"),
+    (dict(max_iter=2.5), "max_iter"),
+    (dict(rtol=-1.0), "rtol"),
+    (dict(A_in=np.full((2, 5), np.inf)), "A_in"),
+])
+def test_solve_rows_names_the_bad_argument(bad, name):
+    from adacorl.errors import AdacorlError
+
+    g = _upper_group()
+    args = dict(e=np.full((3, 5), 2.0), A_eq=g.A_eq, A_in=g.A_in, lam0=np.ones((3, 5)),
+                max_iter=10, rtol=1e-11)
+    args.update(bad)
+    with pytest.raises(AdacorlError, match=f"^{name}:"):
+        solve_rows(**args)
+
+
+def test_batched_kkt_check_matches_the_one_row_check():
+    from adacorl.amm.cvi import kkt_residual_rows
+
+    g = _upper_group()
+    rng = np.random.default_rng(5)
+    E = rng.gamma(1.0, 6.0, size=(40, 5)) + 0.2
+    center = lp_center(g.A_eq, g.A_in, 5, slacks=True)[1]
+    lam, conv, _ = solve_rows(E, g.A_eq, g.A_in, segment_start(E, g.A_eq, g.A_in, center))
+    assert conv.all()
+    # optimal rows, and perturbed (non-optimal) rows with the same active sets
+    for L in (lam, lam * rng.uniform(0.9, 1.1, size=lam.shape)):
+        stat, min_mu = kkt_residual_rows(L, E, g.A_eq, g.A_in)
+        for b in range(E.shape[0]):
+            k = kkt_residual(L[b], E[b], g.A_eq, g.A_in)
+            assert stat[b] == pytest.approx(k["stationarity"], rel=1e-9, abs=1e-13)
+            # the batched check counts inactive inequalities as multipliers 0
+            want = min(k["min_mu"], 0.0) / (1 + np.linalg.norm(row_gradient(L[b], E[b])))
+            assert min(min_mu[b], 0.0) == pytest.approx(want, rel=1e-9, abs=1e-13)
+    # rows that are not Dirichlet parameters fail every check (NaN), the others are kept
+    L = lam.copy()
+    L[3, 0] = -1.0
+    stat, min_mu = kkt_residual_rows(L, E, g.A_eq, g.A_in)
+    assert np.isnan(stat[3]) and np.isnan(min_mu[3])
+    assert np.all(np.isfinite(np.delete(stat, 3)))

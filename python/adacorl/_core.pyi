@@ -23,6 +23,19 @@ def amm_forward_backward(
            NDArray[np.float64], NDArray[np.float64]]:
     """(log_normalizer (I,), gamma (T, K) | None, u_b_x (K,), u_T_x (log_T_x.shape), u_pi (K, S, A))."""
 
+def amm_cvi_solve_rows(
+    e: NDArray[np.float64], A_eq: NDArray[np.float64], A_in: NDArray[np.float64],
+    lam0: NDArray[np.float64], max_iter: int, rtol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], int]:
+    """CVI rows (Eq. 4.34): e, lam0 (B, n); A_eq (B, m_eq, n), A_in (B, m_in, n).
+    (lambda (B, n), converged (B,), iterations)."""
+
+def amm_cvi_kkt_rows(
+    lam: NDArray[np.float64], e: NDArray[np.float64], A_eq: NDArray[np.float64],
+    A_in: NDArray[np.float64], active_tol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """KKT check of CVI rows: (stationarity (B,), min_mu (B,))."""
+
 def amm_viterbi(
     s: NDArray[np.int64], a: NDArray[np.int64], offsets: NDArray[np.int64],
     x: NDArray[np.int64] | None, c: NDArray[np.int64] | None, p_c: float | None,

@@ -6,7 +6,7 @@ use adacorl_core::amm::{self, LogParams, ModelParams, Traces};
 use adacorl_core::CoreError;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,
-    PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
+    PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
@@ -244,7 +244,99 @@ fn amm_sample<'py>(
     ))
 }
 
+/// The rows of a CVI batch as [`amm::cvi::Rows`]: `e (B, n)`, `A_eq (B, m_eq, n)`,
+/// `A_in (B, m_in, n)`; `lam (B, n)` is the rows' other input (named `lam_name`).
+fn cvi_rows<'a>(
+    e: &'a PyReadonlyArray2<'_, f64>,
+    A_eq: &'a PyReadonlyArray3<'_, f64>,
+    A_in: &'a PyReadonlyArray3<'_, f64>,
+    lam: &'a PyReadonlyArray2<'_, f64>,
+    lam_name: &str,
+) -> PyResult<(amm::cvi::Rows<'a>, &'a [f64])> {
+    let [b, n] = shape::<2>(e.shape());
+    let bad = |name: &str, got: &[usize], want: String| -> PyResult<()> {
+        Err(PyCoreError(CoreError::data(
+            name,
+            format!("has shape {got:?}, expected {want} (e has shape ({b}, {n}))"),
+        ))
+        .into())
+    };
+    for (name, arr) in [("A_eq", A_eq), ("A_in", A_in)] {
+        let sh = arr.shape();
+        if sh[0] != b || sh[2] != n {
+            bad(name, sh, format!("({b}, m, {n})"))?;
+        }
+    }
+    if lam.shape() != [b, n] {
+        bad(lam_name, lam.shape(), format!("({b}, {n})"))?;
+    }
+    let rows = amm::cvi::Rows {
+        n,
+        e: slice("e", e)?,
+        a_eq: slice("A_eq", A_eq)?,
+        m_eq: A_eq.shape()[1],
+        a_in: slice("A_in", A_in)?,
+        m_in: A_in.shape()[1],
+    };
+    Ok((rows, slice(lam_name, lam)?))
+}
+
+type CviOut<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>, usize);
+
+/// CVI's batched row solver (Eq. 4.34) from the feasible start `lam0`:
+/// `(lambda (B, n), converged (B,), iterations)`.
+#[pyfunction]
+#[pyo3(signature = (e, A_eq, A_in, lam0, max_iter, rtol))]
+fn amm_cvi_solve_rows<'py>(
+    py: Python<'py>,
+    e: PyReadonlyArray2<'py, f64>,
+    A_eq: PyReadonlyArray3<'py, f64>,
+    A_in: PyReadonlyArray3<'py, f64>,
+    lam0: PyReadonlyArray2<'py, f64>,
+    max_iter: &Bound<'py, PyAny>,
+    rtol: &Bound<'py, PyAny>,
+) -> PyResult<CviOut<'py>> {
+    let max_iter = args::size("max_iter", max_iter, Kind::Config)?;
+    let rtol = args::real("rtol", rtol, Kind::Config)?;
+    let (rows, lam0s) = cvi_rows(&e, &A_eq, &A_in, &lam0, "lam0")?;
+    let shp = [rows.n_rows(), rows.n];
+    let res = py
+        .allow_threads(|| amm::cvi::solve_rows(&rows, lam0s, max_iter, rtol))
+        .map_err(PyCoreError)?;
+    Ok((
+        res.lam.into_pyarray(py).reshape(shp)?,
+        res.converged.into_pyarray(py),
+        res.n_iter,
+    ))
+}
+
+type KktOut<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// The KKT check of CVI row solutions: `(stationarity (B,), min_mu (B,))`.
+#[pyfunction]
+#[pyo3(signature = (lam, e, A_eq, A_in, active_tol))]
+fn amm_cvi_kkt_rows<'py>(
+    py: Python<'py>,
+    lam: PyReadonlyArray2<'py, f64>,
+    e: PyReadonlyArray2<'py, f64>,
+    A_eq: PyReadonlyArray3<'py, f64>,
+    A_in: PyReadonlyArray3<'py, f64>,
+    active_tol: &Bound<'py, PyAny>,
+) -> PyResult<KktOut<'py>> {
+    let active_tol = args::real("active_tol", active_tol, Kind::Config)?;
+    let (rows, lams) = cvi_rows(&e, &A_eq, &A_in, &lam, "lam")?;
+    let res = py
+        .allow_threads(|| amm::cvi::kkt_residual_rows(&rows, lams, active_tol))
+        .map_err(PyCoreError)?;
+    Ok((
+        res.stationarity.into_pyarray(py),
+        res.min_mu.into_pyarray(py),
+    ))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(amm_cvi_solve_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(amm_cvi_kkt_rows, m)?)?;
     m.add_function(wrap_pyfunction!(amm_check_params, m)?)?;
     m.add_function(wrap_pyfunction!(amm_forward_backward, m)?)?;
     m.add_function(wrap_pyfunction!(amm_viterbi, m)?)?;

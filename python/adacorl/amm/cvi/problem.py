@@ -23,12 +23,14 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.special import digamma, gammaln
 
-from ...errors import InfeasibleConstraintsError
+from ... import _core
+from ...errors import InfeasibleConstraintsError, InvalidConfigError
 from ..constraints import CompiledConstraints, RowGroup
 
 __all__ = [
     "FEAS_TOL", "SUM_MAX", "trigamma_tetragamma", "row_objective", "row_gradient", "fisher",
-    "per_row", "violation", "lp_center", "check_feasible", "kkt_residual", "kkt_residual_rows",
+    "per_row", "row_arrays", "violation", "lp_center", "check_feasible", "kkt_residual",
+    "kkt_residual_rows",
 ]
 
 FEAS_TOL = 1e-9
@@ -115,6 +117,29 @@ def per_row(A: np.ndarray, B: int, n: int) -> np.ndarray:
         return A
     A = A.reshape(-1, n)
     return np.broadcast_to(A[None], (B, A.shape[0], n))
+
+
+def row_arrays(e: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``e (B, n)`` and the constraints per row, ``(B, m, n)``, as the Rust kernels read them
+    (C-contiguous float64; shared ``(m, n)`` constraints are broadcast to every row)."""
+    try:
+        e = np.ascontiguousarray(e, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidConfigError(f"e: cannot be read as a float array ({exc})") from None
+    if e.ndim != 2:
+        raise InvalidConfigError(f"e: expected rows of shape (B, n), got shape {e.shape}")
+    B, n = e.shape
+    out = [e]
+    for name, A in (("A_eq", A_eq), ("A_in", A_in)):
+        try:
+            A = np.asarray(A, dtype=np.float64)
+            if A.ndim != 3:
+                A = A.reshape(-1, n)
+        except (TypeError, ValueError) as exc:
+            raise InvalidConfigError(f"{name}: cannot be read as (m, {n}) or (B, m, {n}) "
+                                     f"constraints ({exc})") from None
+        out.append(np.ascontiguousarray(per_row(A, B, n)))
+    return tuple(out)
 
 
 def violation(theta: np.ndarray, A_eq: np.ndarray, A_in: np.ndarray) -> np.ndarray:
@@ -251,19 +276,21 @@ def kkt_residual_rows(lam: np.ndarray, e: np.ndarray, A_eq: np.ndarray, A_in: np
     """Vectorised :func:`kkt_residual` for rows ``lam``, ``e`` of shape ``(B, n)``; the
     constraints ``A_eq``, ``A_in`` are shared ``(m, n)`` or per row ``(B, m, n)`` (all-zero
     rows pad groups with fewer constraints: they never bind): returns ``(stationarity (B,),
-    min_mu (B,))`` (multipliers scaled by ``1 + ||grad L||``)."""
-    B, n = lam.shape
-    A_eq, A_in = per_row(A_eq, B, n), per_row(A_in, B, n)
-    g = row_gradient(lam, e)
-    theta = lam / lam.sum(axis=1, keepdims=True)
-    act = (np.abs(np.einsum("bn,bmn->bm", theta, A_in)) <= active_tol).astype(float)
-    M = np.concatenate([A_eq, A_in * act[:, :, None]], axis=1)  # (B, m, n)
-    gnorm = 1.0 + np.linalg.norm(g, axis=1)
-    if M.shape[1] == 0:
-        return np.linalg.norm(g, axis=1) / gnorm, np.zeros(B)
-    Mt = M.transpose(0, 2, 1)  # (B, n, m)
-    mult = -np.einsum("bmn,bn->bm", np.linalg.pinv(Mt), g)
-    resid = g + np.einsum("bnm,bm->bn", Mt, mult)
-    mu = mult[:, A_eq.shape[1]:] * act  # inactive ones are 0
-    min_mu = mu.min(axis=1) if mu.shape[1] else np.zeros(B)
-    return np.linalg.norm(resid, axis=1) / gnorm, min_mu / gnorm
+    min_mu (B,))`` (multipliers scaled by ``1 + ||grad L||``), NaN for rows whose ``lam`` or
+    ``e`` is not finite and > 0 (they fail every check).
+
+    In Rust (``_core.amm_cvi_kkt_rows``, rayon over rows; minimum-norm least-squares
+    multipliers by a one-sided Jacobi SVD, singular values cut as numpy's ``pinv`` cuts
+    them): numpy's batched ``pinv`` of thousands of ``(n, m)`` matrices was a third of CVI's
+    time in the Overcooked hybrid fit (issue 14).
+    """
+    lam = np.asarray(lam, dtype=np.float64)
+    e, A_eq, A_in = row_arrays(np.broadcast_to(e, lam.shape), A_eq, A_in)
+    ok = np.all(np.isfinite(lam) & (lam > 0) & np.isfinite(e) & (e > 0), axis=1)
+    stat, min_mu = np.full(lam.shape[0], np.nan), np.full(lam.shape[0], np.nan)
+    if ok.all():
+        return _core.amm_cvi_kkt_rows(np.ascontiguousarray(lam), e, A_eq, A_in, active_tol)
+    if ok.any():
+        stat[ok], min_mu[ok] = _core.amm_cvi_kkt_rows(
+            np.ascontiguousarray(lam[ok]), e[ok], A_eq[ok], A_in[ok], active_tol)
+    return stat, min_mu
