@@ -98,16 +98,21 @@ def _check_log_params(log_b_x: np.ndarray, log_T_x: np.ndarray, log_pi: np.ndarr
 
 
 def _kernel_args(data: Trajectories, log_b_x, log_T_x, log_pi, use_labels: bool,
-                 use_changepoints: bool) -> tuple:
-    """Convert at the boundary and return the positional arguments of the ``_core`` kernels."""
+                 use_changepoints: bool, checked_by_rust: bool = True) -> tuple:
+    """Convert at the boundary and return the positional arguments of the ``_core`` kernels.
+
+    The ``_core`` kernels check the tables and the trace indices themselves (every entry, on
+    every call): ``checked_by_rust=False`` runs the same checks here, for the numpy code that
+    reads the arrays without Rust. Checking twice cost a tenth of an E-step (issue 14)."""
     if not isinstance(data, Trajectories):
         raise InvalidDataError(f"data: expected Trajectories, got {type(data).__name__}")
     log_pi = _log_table("log_pi", log_pi, 3)
     log_b_x = _log_table("log_b_x", log_b_x, 1)
     log_T_x = _log_table("log_T_x", log_T_x, 4)
-    _check_log_params(log_b_x, log_T_x, log_pi)
-    K, S, A = log_pi.shape
-    data.check_against(S, A, K if use_labels else None)
+    if not checked_by_rust:
+        _check_log_params(log_b_x, log_T_x, log_pi)
+        K, S, A = log_pi.shape
+        data.check_against(S, A, K if use_labels else None)
     flat = np.ascontiguousarray  # the kernels read raw buffers; views of views may be strided
     x = flat(data.x) if use_labels and data.x is not None else None
     c = flat(data.c) if use_changepoints and data.c is not None else None
@@ -195,7 +200,7 @@ def forward_filter(data: Trajectories, log_b_x, log_T_x, log_pi, *, use_labels: 
     parameters may be subnormalised, so ``z_t`` then also carries their deficit.
     """
     s, a, offsets, x, c, p_c, log_b, log_tx, log_p = _kernel_args(
-        data, log_b_x, log_T_x, log_pi, use_labels, use_changepoints)
+        data, log_b_x, log_T_x, log_pi, use_labels, use_changepoints, checked_by_rust=False)
     K = log_p.shape[0]
     b, tx, pi = np.exp(log_b), np.exp(log_tx), np.exp(log_p)
     T = s.size

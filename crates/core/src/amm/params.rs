@@ -88,7 +88,16 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
             ),
         ));
     }
-    if let Some(i) = v.iter().position(|x| x.is_nan() || *x == f64::INFINITY) {
+    // Whether any entry is bad, without a branch per entry (so the scan vectorises: it
+    // runs over every table on every call); only a failing table is searched again.
+    let bad = |x: f64| x.is_nan() | (x == f64::INFINITY);
+    let any_bad = v
+        .chunks(64)
+        .any(|c| c.iter().fold(false, |acc, &x| acc | bad(x)));
+    if !any_bad {
+        return Ok(());
+    }
+    if let Some(i) = v.iter().position(|&x| bad(x)) {
         return Err(CoreError::model(
             name,
             format!(
@@ -166,6 +175,14 @@ impl LogParams<'_> {
 }
 
 fn check_index(name: &str, v: &[i64], low: i64, high: usize) -> Result<()> {
+    // The range of the entries first, branch-free (it vectorises; the traces are checked on
+    // every call); only an index array out of range is searched for its first bad entry.
+    let (lo, hi) = v
+        .iter()
+        .fold((i64::MAX, i64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    if v.is_empty() || (lo >= low && hi < high as i64) {
+        return Ok(());
+    }
     if let Some(i) = v.iter().position(|&x| x < low || x >= high as i64) {
         let unk = if low < 0 { " or -1 (unknown)" } else { "" };
         return Err(CoreError::data(
