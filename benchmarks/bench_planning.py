@@ -92,6 +92,7 @@ def latency(args) -> dict:
     rng = np.random.default_rng(args.seed)
     belief = ParticleBelief(model, num_particles=args.K, seed=args.seed)
     times, trials, margins = [], [], []
+    c0, w0, load0 = time.process_time(), time.perf_counter(), os.getloadavg()[0]
     for i in range(args.latency_decisions):
         if i % 20 == 0:  # a fresh initial belief now and then, so the search is not trivial
             belief = ParticleBelief(model, num_particles=args.K, seed=int(rng.integers(1 << 62)))
@@ -100,8 +101,10 @@ def latency(args) -> dict:
         times.append(time.perf_counter() - t0)
         trials.append(planner.action_info().trials)
         margins.append(planner.action_info().margin_s)
+    cpu_s, wall_s, load1 = time.process_time() - c0, time.perf_counter() - w0, os.getloadavg()[0]
     t = np.array(times)
     return dict(problem=PROBLEMS[args.latency_problem][0], n=len(t), budget=args.latency_budget,
+                cpu_s=cpu_s, wall_s=wall_s, load=(load0, load1),
                 p50=float(np.percentile(t, 50)), p99=float(np.percentile(t, 99)),
                 max=float(t.max()), trials=float(np.mean(trials)),
                 trials_p99=float(np.percentile(trials, 99)),
@@ -118,7 +121,9 @@ def thread_scaling(args) -> list[str]:
              "| problem | default policy | trials a decision, 1 thread | "
              f"{args.scaling_threads} threads | ratio | nodes a decision, 1 thread | "
              f"{args.scaling_threads} threads | CPU s a decision, 1 thread | "
-             f"{args.scaling_threads} threads |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             f"{args.scaling_threads} threads | wall s a decision, 1 thread | "
+             f"{args.scaling_threads} threads | load average before, after |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for key in [k for k in args.problems.split(",") if k]:
         model = PROBLEMS[key][1]()
         dp = BOUNDS["matched"].get(key, ("mode_mdp",))[0]
@@ -126,18 +131,21 @@ def thread_scaling(args) -> list[str]:
                                           random_state=args.seed, default_policy=dp, threads=t),
                              model) for t in (1, args.scaling_threads)}
         stats = {t: [] for t in planners}
+        load0 = os.getloadavg()[0]
         for i in range(args.scaling_decisions):
             belief = ParticleBelief(model, num_particles=args.K, seed=args.seed * 7919 + i)
             for t, planner in planners.items():
-                c0 = time.process_time()
+                c0, w0 = time.process_time(), time.perf_counter()
                 planner.plan(belief)
                 info = planner.action_info()
-                stats[t].append((info.trials, info.num_nodes, time.process_time() - c0))
+                stats[t].append((info.trials, info.num_nodes, time.process_time() - c0,
+                                 time.perf_counter() - w0))
         m = {t: np.mean(np.array(v), axis=0) for t, v in stats.items()}
         one, many = m[1], m[args.scaling_threads]
         lines.append(f"| {PROBLEMS[key][0]} | {BOUND_NAMES.get(dp, dp)} | {one[0]:.0f} | "
                      f"{many[0]:.0f} | {many[0] / one[0]:.2f} | {one[1]:.0f} | {many[1]:.0f} | "
-                     f"{one[2]:.3f} | {many[2]:.3f} |")
+                     f"{one[2]:.3f} | {many[2]:.3f} | {one[3]:.3f} | {many[3]:.3f} | "
+                     f"{load0:.2f}, {os.getloadavg()[0]:.2f} |")
     return lines + [""]
 
 
@@ -388,7 +396,10 @@ def main(argv=None) -> int:
                   f"{lat['p99']:.4f} s, max {lat['max']:.4f} s; {lat['over']} decisions over "
                   f"the budget; adaptive time margin p50 {lat['margin_p50'] * 1e3:.1f} ms, max "
                   f"{lat['margin_max'] * 1e3:.1f} ms; {lat['trials']:.0f} trials "
-                  f"per decision on average (p99 {lat['trials_p99']:.0f}).", ""]
+                  f"per decision on average (p99 {lat['trials_p99']:.0f}); {lat['cpu_s']:.1f} "
+                  f"CPU s in {lat['wall_s']:.1f} wall s (this process, the spinning one not "
+                  f"counted); load average {lat['load'][0]:.2f} before, {lat['load'][1]:.2f} "
+                  "after.", ""]
     keys = [k for k in args.problems.split(",") if k]
     if args.reference:
         bad = [k for k in keys if k not in REFERENCE]

@@ -149,9 +149,9 @@ def test_time_margin_fixed_and_adaptive():
     for _ in range(6):
         auto.plan(belief)
         margins.append(auto.action_info().margin_s)
-    assert margins[0] == 0.0  # nothing observed yet
+    assert margins[0] == pytest.approx(0.01 * 0.02)  # nothing observed yet: 1 % of the budget
     assert all(0.0 <= m <= 0.01 for m in margins)  # at most half the budget
-    assert margins == sorted(margins)  # the window only gains overruns in six decisions
+    assert margins[1:] == sorted(margins[1:])  # the window only gains overruns in six decisions
 
 
 def test_unbounded_search_is_rejected():

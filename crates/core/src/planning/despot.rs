@@ -15,7 +15,7 @@ use super::bounds::{resolve, DefaultPolicy, DefaultPolicySpec, UpperBound, Upper
 use super::pomdp::{
     check_action, check_obs, GroupPolicy, GroupRollout, GroupValue, Obs, Pomdp, State,
 };
-use super::tree::{Particle, QNode, QNodeId, Tree, VNode, VNodeId};
+use super::tree::{Particle, QNode, QNodeId, Span, Tree, VNode, VNodeId};
 use super::workers::with_team;
 use crate::error::{CoreError, Result};
 use rand::{Rng, RngCore, SeedableRng};
@@ -41,9 +41,10 @@ pub struct DespotConfig {
     /// Cap on trials per decision; gives machine-independent searches.
     pub max_trials: Option<u64>,
     /// Seconds the search stops before `time_budget`, so that a decision (belief sampling,
-    /// search, tree release) returns within the budget. `None`: adaptive, a high quantile
-    /// of the overruns of the last [`MARGIN_WINDOW`] clock-ended decisions (see
-    /// [`margin_rank`]), at most half the budget.
+    /// search, clearing the last tree) returns within the budget. `None`: adaptive,
+    /// [`MARGIN_FACTOR`] times a high quantile of the overruns of the last [`MARGIN_WINDOW`] clock-ended
+    /// decisions (see [`margin_rank`]), at most half the budget; [`MARGIN_PRIOR`] of the
+    /// budget before the first.
     pub time_margin: Option<f64>,
     pub upper_bound: UpperBoundSpec,
     pub default_policy: DefaultPolicySpec,
@@ -192,7 +193,7 @@ pub struct SearchStats {
     pub root_upper: f64,
     pub root_lower: f64,
     pub gap: f64,
-    /// Wall time of the decision: belief sampling, search and tree release.
+    /// Wall time of the decision: belief sampling, clearing the last tree, search.
     pub time_s: f64,
     /// Seconds the search stopped before the budget (see `DespotConfig::time_margin`).
     pub margin_s: f64,
@@ -213,10 +214,11 @@ pub struct Despot {
     rng: Pcg64,
     last: Option<SearchStats>,
     pending: Option<(Tree, VNodeId, QNodeId, SearchStats)>,
-    /// The last decision's tree, released at the start of the next search: inside that
-    /// decision's budget (the search then starts later and stops on time), not after the
-    /// deadline of the decision that grew it.
+    /// The last decision's tree, emptied and grown again by the next search (its arenas'
+    /// memory is reused, not freed and taken again).
     released: Option<Tree>,
+    /// The last search's random numbers (`Ctx::streams`), whose memory the next reuses.
+    streams: Vec<f64>,
     /// Overruns past the search's own deadline of the last clock-ended decisions.
     overruns: std::collections::VecDeque<f64>,
     /// `config.threads` with 0 resolved to the number of cores.
@@ -236,6 +238,19 @@ pub fn margin_rank(n: usize) -> usize {
     ((n + 1) / 256).max(1)
 }
 
+/// The adaptive margin is this multiple of the [`margin_rank`]-th largest overrun. Below
+/// 511 decisions that overrun is the largest so far, and the first n decisions of even an
+/// unchanging machine set about ln n new largest ones (about 6 in 500), each of them a
+/// late decision at a factor of 1; a new largest overrun is seldom half as large again as
+/// the last. On the benchmarks' shared machine (RockSample(7, 8), 0.3 s, a busy second
+/// core) the factor 1 once left 1.4 % of 1,000 decisions late. The price is half as much
+/// margin again in search time, a few milliseconds of 0.3 s on that machine.
+pub const MARGIN_FACTOR: f64 = 1.5;
+
+/// The adaptive margin, as a fraction of the budget, before any overrun was recorded: a
+/// search stopped at the budget itself always returns a little after it.
+pub const MARGIN_PRIOR: f64 = 0.01;
+
 /// Up to this many distinct observations an expansion groups its scenarios by scanning for
 /// each; beyond, by a stable sort.
 const MAX_BUCKETS: usize = 8;
@@ -244,7 +259,9 @@ const MAX_BUCKETS: usize = 8;
 struct Expansion {
     action: usize,
     reward: f64,
-    children: Vec<(Obs, Vec<Particle>, f64, f64)>,
+    /// Per observation child: the observation, its number of scenarios and `(l_0, u_0)`
+    /// (the scenarios themselves are simulated again if the child is expanded).
+    children: Vec<(Obs, u32, f64, f64)>,
 }
 
 /// Reusable buffers of the default-policy rollouts, one per thread of an expansion, so a
@@ -502,16 +519,18 @@ impl<'a> Ctx<'a> {
             }
         }
         // Children in increasing observation order, each group in the scenarios' order (so
-        // its steps read the streams in order): a pass per observation, or a stable sort.
+        // its steps read the streams in order, and `Search::scenarios` can rebuild it): a
+        // pass per observation, or a stable sort.
         let mut scratch = Scratch::default();
         let mut children = Vec::new();
+        let mut group: Vec<Particle> = Vec::with_capacity(next.len());
         if !many {
             seen.sort_unstable_by_key(|x| x.0);
             for &(o, count) in &seen {
-                let mut group = Vec::with_capacity(count);
+                group.clear();
                 group.extend(next.iter().filter(|x| x.0 == o).map(|x| x.1));
                 let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
-                children.push((o, group, l0, u0));
+                children.push((o, count as u32, l0, u0));
             }
         } else {
             next.sort_by_key(|x| x.0);
@@ -519,9 +538,10 @@ impl<'a> Ctx<'a> {
             while i < next.len() {
                 let o = next[i].0;
                 let j = i + next[i..].partition_point(|x| x.0 == o);
-                let group: Vec<Particle> = next[i..j].iter().map(|x| x.1).collect();
+                group.clear();
+                group.extend(next[i..j].iter().map(|x| x.1));
                 let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
-                children.push((o, group, l0, u0));
+                children.push((o, (j - i) as u32, l0, u0));
                 i = j;
             }
         }
@@ -534,18 +554,52 @@ impl<'a> Ctx<'a> {
 }
 
 impl<'a> Search<'a> {
-    fn new_vnode(
-        &mut self,
-        parent: Option<QNodeId>,
-        obs: Obs,
-        depth: u32,
-        particles: Vec<Particle>,
-    ) -> VNodeId {
+    fn new_root(&mut self, particles: &[Particle]) -> VNodeId {
         let (l0, u0) = self
             .ctx
-            .evaluate(&particles, depth as usize, &mut Scratch::default(), None)
+            .evaluate(particles, 0, &mut Scratch::default(), None)
             .expect("no deadline");
-        self.insert_vnode(parent, obs, depth, particles, l0, u0)
+        let root = self.insert_vnode(None, 0, 0, particles.len() as u32, l0, u0);
+        self.tree.v_mut(root).particles = self.tree.add_particles(particles);
+        root
+    }
+
+    /// The scenarios of `b`, stored in the tree's arena. A leaf holds only their number
+    /// (see `tree.rs`): its parent's scenarios are stepped again with the parent's action
+    /// and those that give b's observation kept. Steps are deterministic in the scenario's
+    /// random number, so these are the states, in the order, that the expansion creating b
+    /// simulated; it costs one step per scenario of the parent, against the expansion's one
+    /// per scenario and action plus the children's bounds.
+    fn scenarios(&mut self, b: VNodeId) -> Span {
+        let v = self.tree.v(b);
+        if v.count == 0 || !v.particles.is_empty() {
+            return v.particles;
+        }
+        let (count, obs) = (v.count, v.obs);
+        let q = v.parent.expect("the root's scenarios are stored");
+        let (p, a) = (self.tree.q(q).parent, self.tree.q(q).action);
+        let (from, depth) = (self.tree.v(p).particles, self.tree.v(p).depth as usize);
+        let start = self.tree.particles.len();
+        for i in from.range() {
+            let x = self.tree.particles[i];
+            let st = self
+                .ctx
+                .model
+                .step(x.state, a, self.ctx.u(x.scenario, depth));
+            if !st.terminal && st.obs == obs {
+                self.tree.particles.push(Particle {
+                    scenario: x.scenario,
+                    state: st.next,
+                });
+            }
+        }
+        let span = Span {
+            start,
+            len: (self.tree.particles.len() - start) as u32,
+        };
+        debug_assert_eq!(span.len, count, "the model's step is not deterministic");
+        self.tree.v_mut(b).particles = span;
+        span
     }
 
     fn insert_vnode(
@@ -553,7 +607,7 @@ impl<'a> Search<'a> {
         parent: Option<QNodeId>,
         obs: Obs,
         depth: u32,
-        particles: Vec<Particle>,
+        count: u32,
         l0: f64,
         u0: f64,
     ) -> VNodeId {
@@ -566,12 +620,13 @@ impl<'a> Search<'a> {
             parent,
             obs,
             depth,
-            particles,
+            count,
+            particles: Span::default(),
             default_value: l0,
             lower: l0,
             upper: u0.max(l0),
             mu: l0,
-            children: Vec::new(),
+            children: Span::default(),
             is_default: depth as usize >= self.ctx.cfg.depth,
         })
     }
@@ -581,12 +636,12 @@ impl<'a> Search<'a> {
     /// always expanded in full so that a decision has one level of look-ahead.
     fn expand(&mut self, b: VNodeId) -> bool {
         let (actions, depth, cut) = self.expansion_of(b);
-        let particles = std::mem::take(&mut self.tree.v_mut(b).particles);
+        let span = self.scenarios(b);
+        let particles = &self.tree.particles[span.range()];
         let expansions: Option<Vec<Expansion>> = actions
             .iter()
-            .map(|&a| self.ctx.simulate(&particles, a, depth, cut))
+            .map(|&a| self.ctx.simulate(particles, a, depth, cut))
             .collect();
-        self.tree.v_mut(b).particles = particles;
         match expansions {
             Some(e) => {
                 self.insert_expansions(b, e);
@@ -611,28 +666,34 @@ impl<'a> Search<'a> {
 
     fn insert_expansions(&mut self, b: VNodeId, expansions: Vec<Expansion>) {
         let depth = self.tree.v(b).depth;
-        for e in expansions {
+        let first_q = self.tree.qnodes.len();
+        for e in &expansions {
             let q = self.tree.add_q(QNode {
                 parent: b,
                 action: e.action,
                 reward: e.reward,
-                children: Vec::new(),
+                children: Span {
+                    start: self.tree.vnodes.len(),
+                    len: e.children.len() as u32,
+                },
                 lower: 0.0,
                 upper: 0.0,
                 mu: 0.0,
             });
-            for (o, group, l0, u0) in e.children {
-                let c = self.insert_vnode(Some(q), o, depth + 1, group, l0, u0);
-                self.tree.q_mut(q).children.push(c);
+            for &(o, count, l0, u0) in &e.children {
+                self.insert_vnode(Some(q), o, depth + 1, count, l0, u0);
             }
             self.tree.refresh_q(q, self.ctx.cfg.lambda);
-            self.tree.v_mut(b).children.push(q);
         }
+        self.tree.v_mut(b).children = Span {
+            start: first_q,
+            len: expansions.len() as u32,
+        };
         self.tree.refresh_v(b);
     }
 
     fn weight(&self, b: VNodeId) -> f64 {
-        self.tree.v(b).particles.len() as f64 * self.ctx.inv_k
+        self.tree.v(b).count as f64 * self.ctx.inv_k
     }
 
     fn excess(&self, b: VNodeId, root_gap: f64) -> f64 {
@@ -708,7 +769,7 @@ impl<'a> Search<'a> {
             let Some(q) = self.best_q(b, |q| q.upper) else {
                 break;
             };
-            let next = self.tree.q(q).children.iter().copied().max_by(|&x, &y| {
+            let next = self.tree.beliefs_of(q).max_by(|&x, &y| {
                 self.excess(x, root_gap)
                     .total_cmp(&self.excess(y, root_gap))
             });
@@ -722,7 +783,7 @@ impl<'a> Search<'a> {
 
     fn best_q(&self, b: VNodeId, key: impl Fn(&QNode) -> f64) -> Option<QNodeId> {
         let mut best: Option<(QNodeId, f64)> = None;
-        for &q in &self.tree.v(b).children {
+        for q in self.tree.actions_of(b) {
             let k = key(self.tree.q(q));
             if !matches!(best, Some((_, bk)) if k <= bk) {
                 best = Some((q, k));
@@ -831,7 +892,7 @@ impl<'a> Search<'a> {
             let Some(q) = self.best_q(b, |q| q.upper) else {
                 return Next::End(b);
             };
-            let next = self.tree.q(q).children.iter().copied().max_by(|&x, &y| {
+            let next = self.tree.beliefs_of(q).max_by(|&x, &y| {
                 self.excess(x, root_gap)
                     .total_cmp(&self.excess(y, root_gap))
             });
@@ -849,14 +910,11 @@ impl<'a> Search<'a> {
     /// The child of `b` with the largest positive excess that no trial of this round is
     /// expanding, under the first action (in decreasing upper bound) that has one.
     fn unclaimed_child(&self, b: VNodeId, root_gap: f64, claimed: &[VNodeId]) -> Option<VNodeId> {
-        let mut qs: Vec<QNodeId> = self.tree.v(b).children.clone();
+        let mut qs: Vec<QNodeId> = self.tree.actions_of(b).collect();
         qs.sort_by(|&x, &y| self.tree.q(y).upper.total_cmp(&self.tree.q(x).upper));
         qs.into_iter().find_map(|q| {
             self.tree
-                .q(q)
-                .children
-                .iter()
-                .copied()
+                .beliefs_of(q)
                 .filter(|c| !claimed.contains(c))
                 .map(|c| (c, self.excess(c, root_gap)))
                 .filter(|x| x.1 > 0.0)
@@ -871,29 +929,48 @@ impl<'a> Search<'a> {
         self.stats.trials += 1;
     }
 
-    /// Parallel R-DESPOT: `threads` trials in flight, advanced in rounds. In a round every
-    /// trial goes down the tree, in a fixed order, to the node it must expand next (a node
-    /// another trial claimed this round is passed over, see [`Search::advance`]); then every
-    /// action of every claimed node is simulated on the team of threads (the expensive
-    /// part: steps, rollouts, bounds); then the expansions enter the tree in that order and
-    /// the trials go on. Trials start and end as in [`Search::run`]. Which thread simulates
-    /// what never changes a result, so the same seed, trial cap and thread count give the
-    /// same tree.
+    /// Parallel R-DESPOT: about `threads` trials in flight, in two groups that take turns.
+    /// In a group's turn the calling thread enters the group's finished expansions into the
+    /// tree, in a fixed order, and takes each of its trials down the tree to the node it
+    /// must expand next (a node another trial claimed, of either group, is passed over, see
+    /// [`Search::advance`]); then every action of every node the group claimed is simulated
+    /// on the team of threads (the expensive part: steps, rollouts, bounds) while the
+    /// calling thread takes the other group's turn. So the tree's serial work (the descents,
+    /// the insertions, the backups, which the team cannot share) overlaps the simulations
+    /// instead of leaving the helpers idle; with a single group, on RockSample(7, 8), it
+    /// held the two threads to 1.44x one thread's trials. Trials start and end as in
+    /// [`Search::run`]. Which thread simulates what never changes a result, so the same
+    /// seed, trial cap and thread count give the same tree.
     fn run_parallel(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
         let ctx = self.ctx;
         let work = |j: &Job| ctx.simulate(&j.particles, j.action, j.depth, j.cut);
+        let per_group = self.threads.div_ceil(2);
         with_team(self.threads - 1, &work, |team| {
-            let mut slots: Vec<Option<(VNodeId, bool)>> = vec![None; self.threads];
+            let mut groups: [Group; 2] = std::array::from_fn(|_| Group {
+                slots: vec![None; per_group],
+                ..Group::default()
+            });
             let mut started = 0u64;
-            let mut round = 0u64;
+            let mut turn = 0u64;
+            // Turns in a row in which nothing was claimed and nothing was in flight.
+            let mut idle = 0;
+            let mut in_flight = false;
             loop {
-                if round % 32 == 31 && interrupt() {
+                if turn % 32 == 31 && interrupt() {
                     return Err(CoreError::Interrupted);
                 }
-                round += 1;
-                let mut claimed: Vec<VNodeId> = Vec::new();
-                let mut owners: Vec<usize> = Vec::new();
-                for (i, slot) in slots.iter_mut().enumerate() {
+                let [a, b] = &mut groups;
+                let (this, other) = if turn.is_multiple_of(2) {
+                    (a, b)
+                } else {
+                    (b, a)
+                };
+                turn += 1;
+                self.enter_results(this);
+                // Claims of the other group's batch (in flight) are taken already.
+                let mut claimed = other.claimed.clone();
+                let taken = claimed.len();
+                for (i, slot) in this.slots.iter_mut().enumerate() {
                     loop {
                         let (b, expanded) = match *slot {
                             Some(x) => x,
@@ -906,7 +983,7 @@ impl<'a> Search<'a> {
                         match self.advance(root, b, expanded, &claimed) {
                             Next::Expand(c) => {
                                 claimed.push(c);
-                                owners.push(i);
+                                this.owners.push(i);
                                 *slot = Some((c, false));
                                 break;
                             }
@@ -921,59 +998,91 @@ impl<'a> Search<'a> {
                         }
                     }
                 }
-                if claimed.is_empty() {
-                    // Nothing to expand: the in-flight trials (none can wait on no claim) end.
-                    for slot in slots.iter_mut() {
-                        if let Some((b, _)) = slot.take() {
-                            self.end_trial(b);
+                this.claimed = claimed.split_off(taken);
+                if this.claimed.is_empty() && other.claimed.is_empty() {
+                    idle += 1;
+                    if idle == 2 {
+                        // Nothing to expand for either group: the in-flight trials (none can
+                        // wait on no claim) end.
+                        for slot in groups.iter_mut().flat_map(|g| g.slots.iter_mut()) {
+                            if let Some((b, _)) = slot.take() {
+                                self.end_trial(b);
+                            }
                         }
+                        return Ok(());
                     }
-                    return Ok(());
+                } else {
+                    idle = 0;
                 }
                 let mut jobs = Vec::new();
-                for (n, &b) in claimed.iter().enumerate() {
+                for (n, &b) in this.claimed.iter().enumerate() {
                     let (actions, depth, cut) = self.expansion_of(b);
-                    let particles = Arc::new(std::mem::take(&mut self.tree.v_mut(b).particles));
+                    // A copy (at most K scenarios) the team reads while the tree grows.
+                    let span = self.scenarios(b);
+                    let particles: Arc<[Particle]> = Arc::from(&self.tree.particles[span.range()]);
+                    this.job_claims.extend(actions.iter().map(|_| n));
                     jobs.extend(actions.into_iter().map(|action| Job {
-                        claim: n,
                         action,
                         depth,
                         cut,
                         particles: particles.clone(),
                     }));
                 }
-                let results = team.run(jobs);
-                let mut per_claim: Vec<Option<Vec<Expansion>>> =
-                    claimed.iter().map(|_| Some(Vec::new())).collect();
-                let mut returned: Vec<Option<Arc<Vec<Particle>>>> = vec![None; claimed.len()];
-                for (job, r) in results {
-                    returned[job.claim].get_or_insert(job.particles);
-                    match (r, &mut per_claim[job.claim]) {
-                        (Some(e), Some(list)) => list.push(e),
-                        (_, entry) => *entry = None,
-                    }
+                if in_flight {
+                    other.results = team.finish();
                 }
-                for (n, &b) in claimed.iter().enumerate() {
-                    if let Some(p) = returned[n].take() {
-                        self.tree.v_mut(b).particles =
-                            Arc::try_unwrap(p).unwrap_or_else(|p| p.as_ref().clone());
-                    }
-                    let slot = &mut slots[owners[n]];
-                    match per_claim[n].take() {
-                        Some(e) => {
-                            self.insert_expansions(b, e);
-                            *slot = Some((b, true));
-                        }
-                        None => {
-                            // The deadline passed during this expansion: the trial ends.
-                            self.end_trial(b);
-                            *slot = None;
-                        }
-                    }
+                in_flight = !jobs.is_empty();
+                if in_flight {
+                    team.start(jobs);
                 }
             }
         })
     }
+
+    /// Enter the finished expansions of `group`'s claims into the tree, in claim order;
+    /// each trial goes on from the node it expanded, or ends where the deadline cut the
+    /// expansion.
+    fn enter_results(&mut self, group: &mut Group) {
+        let mut per_claim: Vec<Option<Vec<Expansion>>> =
+            group.claimed.iter().map(|_| Some(Vec::new())).collect();
+        for (&claim, r) in group.job_claims.iter().zip(group.results.drain(..)) {
+            match (r, &mut per_claim[claim]) {
+                (Some(e), Some(list)) => list.push(e),
+                (_, entry) => *entry = None,
+            }
+        }
+        for (n, &b) in group.claimed.iter().enumerate() {
+            let slot = &mut group.slots[group.owners[n]];
+            match per_claim[n].take() {
+                Some(e) => {
+                    self.insert_expansions(b, e);
+                    *slot = Some((b, true));
+                }
+                None => {
+                    self.end_trial(b);
+                    *slot = None;
+                }
+            }
+        }
+        group.claimed.clear();
+        group.owners.clear();
+        group.job_claims.clear();
+    }
+}
+
+/// One of the two groups of trials of a parallel search.
+#[derive(Default)]
+struct Group {
+    /// Each trial's node and whether it was just expanded; `None`: no trial.
+    slots: Vec<Option<(VNodeId, bool)>>,
+    /// The nodes the group's batch expands (in flight until its results are entered).
+    claimed: Vec<VNodeId>,
+    /// The slot of each claim.
+    owners: Vec<usize>,
+    /// The claim of each job of the batch.
+    job_claims: Vec<usize>,
+    /// The finished batch's results, in job order.
+    results: Vec<Option<Expansion>>,
 }
 
 /// Where a trial of the parallel search stands after [`Search::advance`].
@@ -988,11 +1097,10 @@ enum Next {
 
 /// One action of one claimed node, for the team of a parallel search.
 struct Job {
-    claim: usize,
     action: usize,
     depth: usize,
     cut: Option<Instant>,
-    particles: Arc<Vec<Particle>>,
+    particles: Arc<[Particle]>,
 }
 
 /// The action R-DESPOT takes at belief node `b`: the action child with the largest
@@ -1001,7 +1109,7 @@ struct Job {
 fn best_action(tree: &Tree, b: VNodeId, model: &dyn Pomdp, default: &DefaultPolicy) -> usize {
     let v = tree.v(b);
     let mut best: Option<(usize, f64, f64)> = None;
-    for &q in &v.children {
+    for q in tree.actions_of(b) {
         let qn = tree.q(q);
         let better = match best {
             None => true,
@@ -1012,9 +1120,9 @@ fn best_action(tree: &Tree, b: VNodeId, model: &dyn Pomdp, default: &DefaultPoli
         }
     }
     match best {
-        Some((a, mu, _)) if mu >= v.default_value || v.particles.is_empty() => a,
+        Some((a, mu, _)) if mu >= v.default_value || v.count == 0 => a,
         _ => {
-            let states: Vec<State> = v.particles.iter().map(|p| p.state).collect();
+            let states: Vec<State> = tree.particles_of(b).iter().map(|p| p.state).collect();
             if states.is_empty() {
                 0
             } else {
@@ -1052,6 +1160,7 @@ impl Despot {
             last: None,
             pending: None,
             released: None,
+            streams: Vec::new(),
             overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
             threads: match config_threads {
                 0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -1084,12 +1193,12 @@ impl Despot {
         };
         self.config.time_margin.unwrap_or_else(|| {
             if self.overruns.is_empty() {
-                return 0.0;
+                return MARGIN_PRIOR * budget;
             }
             let mut o: Vec<f64> = self.overruns.iter().copied().collect();
             let k = margin_rank(o.len());
             let (_, kth, _) = o.select_nth_unstable_by(k - 1, |a, b| b.total_cmp(a));
-            kth.min(0.5 * budget)
+            (MARGIN_FACTOR * *kth).min(0.5 * budget)
         })
     }
 
@@ -1114,7 +1223,8 @@ impl Despot {
         start: Instant,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
-        self.released = None; // the last tree, freed inside this decision's budget
+        let mut tree = self.released.take().unwrap_or_default();
+        tree.clear();
         let margin = self.margin();
         let model = self.model.as_ref();
         let cfg = &self.config;
@@ -1133,10 +1243,12 @@ impl Despot {
             ));
         }
         let width = cfg.depth + 1;
-        // One generator per scenario (as before), stored depth-major. The size was capped
-        // by `validate`; reserve rather than abort should memory still run out.
+        // One generator per scenario (as before), stored depth-major, in the last search's
+        // memory. The size was capped by `validate`; reserve rather than abort should
+        // memory still run out.
         let n = cfg.k * width;
-        let mut streams = Vec::new();
+        let mut streams = std::mem::take(&mut self.streams);
+        streams.clear();
         streams.try_reserve_exact(n).map_err(|_| {
             CoreError::config(
                 "K",
@@ -1164,7 +1276,7 @@ impl Despot {
         let mut s = Search {
             ctx: &ctx,
             threads: self.threads,
-            tree: Tree::default(),
+            tree,
             root_action,
             stats: SearchStats {
                 margin_s: margin,
@@ -1180,7 +1292,7 @@ impl Despot {
             }),
             hit_deadline: false,
         };
-        let particles = states
+        let particles: Vec<Particle> = states
             .into_iter()
             .enumerate()
             .filter(|(_, st)| !model.is_terminal(*st))
@@ -1189,9 +1301,11 @@ impl Despot {
                 state,
             })
             .collect();
-        let root = s.new_vnode(None, 0, 0, particles);
+        let root = s.new_root(&particles);
         s.run(root, interrupt)?;
-        Ok((s.tree, root, s.stats, s.hit_deadline))
+        let (tree, stats, hit) = (s.tree, s.stats, s.hit_deadline);
+        self.streams = ctx.streams;
+        Ok((tree, root, stats, hit))
     }
 
     /// Search from `belief` and return the best action.
@@ -1219,7 +1333,7 @@ impl Despot {
         let (tree, root, mut stats, hit) = self.search(belief, Some(action), start, interrupt)?;
         self.finish(start, hit, &mut stats);
         // No trial ran: no child to reuse, `action_after` will search afresh.
-        let q = tree.v(root).children.first().copied();
+        let q = tree.actions_of(root).next();
         self.pending = q.map(|q| (tree, root, q, stats));
         Ok(())
     }
@@ -1342,8 +1456,8 @@ mod tests {
         p.plan(&b, &|| false).unwrap();
         assert_eq!(
             p.last_stats().unwrap().margin_s,
-            0.0,
-            "no history, no margin"
+            MARGIN_PRIOR * budget,
+            "no history, the prior margin"
         );
         for _ in 0..4 {
             p.plan(&b, &|| false).unwrap();
@@ -1352,12 +1466,12 @@ mod tests {
         let before: Vec<f64> = p.overruns.iter().copied().collect();
         p.plan(&b, &|| false).unwrap();
         let st = p.last_stats().unwrap();
-        // With fewer than 511 decisions the margin is the largest recorded overrun, never
-        // more than half the budget.
+        // With fewer than 511 decisions the margin is MARGIN_FACTOR times the largest
+        // recorded overrun, never more than half the budget.
         let worst = before.iter().copied().fold(0.0, f64::max);
         assert!(!before.is_empty());
         assert!(
-            st.margin_s == worst.min(0.5 * budget),
+            st.margin_s == (MARGIN_FACTOR * worst).min(0.5 * budget),
             "{st:?} {:?}",
             p.overruns
         );
@@ -1692,6 +1806,19 @@ mod tests {
         }
     }
 
+    /// K = 100, D = 40, a trial cap and no clock: searches independent of the machine.
+    fn capped(trials: u64, threads: usize, seed: u64) -> DespotConfig {
+        DespotConfig {
+            k: 100,
+            depth: 40,
+            time_budget: None,
+            max_trials: Some(trials),
+            threads,
+            seed,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn parallel_search_is_reproducible_and_keeps_the_bounds_ordered() {
         use crate::planning::problems::{RockSample, Tag};
@@ -1702,15 +1829,7 @@ mod tests {
         ];
         for model in models {
             for threads in [2, 3] {
-                let config = DespotConfig {
-                    k: 100,
-                    depth: 40,
-                    time_budget: None,
-                    max_trials: Some(60),
-                    threads,
-                    seed: 3,
-                    ..Default::default()
-                };
+                let config = capped(60, threads, 3);
                 let run = || {
                     let mut p = Despot::new(model.clone(), config.clone(), &|| false).unwrap();
                     let mut rng = Pcg64::seed_from_u64(4);
@@ -1733,6 +1852,66 @@ mod tests {
                 assert_eq!(run(), run(), "{} threads {threads}", model.name());
             }
         }
+    }
+
+    #[test]
+    fn the_flat_tree_keeps_counts_scenarios_and_bounds_consistent() {
+        use crate::planning::problems::{RockSample, Tag};
+        let models: Vec<Arc<dyn Pomdp>> = vec![
+            Arc::new(RockSample::new(7, 8).unwrap()),
+            Arc::new(Tag::default()),
+        ];
+        for model in models {
+            for threads in [1, 2] {
+                let mut p = Despot::new(model.clone(), capped(80, threads, 5), &|| false).unwrap();
+                let mut rng = Pcg64::seed_from_u64(6);
+                // Two decisions: the second grows its tree in the first one's memory.
+                for _ in 0..2 {
+                    let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+                    p.plan(&b, &|| false).unwrap();
+                    let tree = p.released.as_ref().unwrap();
+                    let mut stored = 0;
+                    for (i, v) in tree.vnodes.iter().enumerate() {
+                        let id = VNodeId(i as u32);
+                        assert!(v.lower <= v.upper + 1e-9, "{}: node {i}", model.name());
+                        // Expanded nodes have their scenarios stored, each count matches.
+                        if !v.children.is_empty() || v.parent.is_none() {
+                            assert_eq!(v.particles.len, v.count);
+                        }
+                        if let (false, Some(q)) = (v.particles.is_empty(), v.parent) {
+                            stored += 1;
+                            // They are the parent's stepped with the parent action, of b's
+                            // observation, in the parent's order.
+                            let q = tree.q(q);
+                            let parent = tree.v(q.parent);
+                            let want: Vec<Particle> = tree
+                                .particles_of(q.parent)
+                                .iter()
+                                .filter_map(|x| {
+                                    let u = p_stream(&p, x.scenario, parent.depth);
+                                    let st = model.step(x.state, q.action, u);
+                                    (!st.terminal && st.obs == v.obs).then_some(Particle {
+                                        scenario: x.scenario,
+                                        state: st.next,
+                                    })
+                                })
+                                .collect();
+                            assert_eq!(tree.particles_of(id), &want[..]);
+                        }
+                        for q in tree.actions_of(id) {
+                            let n: u32 = tree.beliefs_of(q).map(|c| tree.v(c).count).sum();
+                            assert!(n <= v.count);
+                        }
+                    }
+                    assert!(stored > 0, "{}", model.name());
+                }
+            }
+        }
+    }
+
+    /// The random number of `scenario` at `depth` in the planner's last search.
+    fn p_stream(p: &Despot, scenario: u32, depth: u32) -> f64 {
+        p.streams[depth as usize * p.config.k + scenario as usize]
     }
 
     #[test]

@@ -1,9 +1,22 @@
 //! The DESPOT tree as an arena: belief nodes ([`VNode`]) and action nodes ([`QNode`]) in two
-//! `Vec`s addressed by `u32` newtype indices.
+//! `Vec`s addressed by `u32` newtype indices, and every node's scenarios in a third.
 //!
 //! Node values are stored weighted as in Ye et al. (2017): a node at depth d holding the
 //! scenarios Phi_b carries `|Phi_b| / K * gamma^d` times its per-scenario values, so a
 //! parent's value is its reward plus the plain sum of its children's.
+//!
+//! Nodes own no heap memory: a node's scenarios and children are spans of the arenas (an
+//! expansion adds a node's action children one after another, and each action child's
+//! belief children one after another, so both are contiguous). A search's tree of 10^5
+//! nodes is then three allocations instead of two or three per node: clearing it for the
+//! next decision is free and keeps its capacity, where dropping the nodes one by one took
+//! tens of milliseconds of a 0.3 s decision on one thread.
+//!
+//! Only the root's and the expanded nodes' scenarios are stored. Most nodes stay leaves (on
+//! RockSample(7, 8) about one in fifteen is ever expanded), and storing every leaf's
+//! scenarios wrote about 120 MB a 0.3 s decision, copied on the search's one coordinating
+//! thread; a leaf keeps their number, and the search simulates them again from its parent's
+//! when it expands the leaf (`Search::scenarios` in `despot.rs`).
 
 use super::pomdp::{Obs, State};
 
@@ -19,13 +32,34 @@ pub struct Particle {
     pub state: State,
 }
 
+/// `len` consecutive entries of an arena from `start`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Span {
+    pub start: usize,
+    pub len: u32,
+}
+
+impl Span {
+    #[inline]
+    pub fn range(self) -> std::ops::Range<usize> {
+        self.start..self.start + self.len as usize
+    }
+    #[inline]
+    pub fn is_empty(self) -> bool {
+        self.len == 0
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct VNode {
     pub parent: Option<QNodeId>,
     /// The observation on the edge from the parent (0 at the root).
     pub obs: Obs,
     pub depth: u32,
-    pub particles: Vec<Particle>,
+    /// |Phi_b|, the number of scenarios at b.
+    pub count: u32,
+    /// Phi_b in `Tree::particles` once stored (the root's, an expanded node's); empty before.
+    pub particles: Span,
     /// l_0(b): weighted default-policy value.
     pub default_value: f64,
     /// l(b), u(b): weighted lower and upper bounds on the optimal value.
@@ -33,7 +67,8 @@ pub struct VNode {
     pub upper: f64,
     /// mu(b): weighted regularised value (RWDU) lower bound, lambda charged per policy node.
     pub mu: f64,
-    pub children: Vec<QNodeId>,
+    /// The action children in `Tree::qnodes`.
+    pub children: Span,
     /// Made a default-policy leaf (depth D reached or pruned): bounds fixed at l_0.
     pub is_default: bool,
 }
@@ -44,7 +79,8 @@ pub struct QNode {
     pub action: usize,
     /// Weighted immediate reward `sum_phi gamma^d R(s_phi, a) / K`.
     pub reward: f64,
-    pub children: Vec<VNodeId>,
+    /// The belief children in `Tree::vnodes`.
+    pub children: Span,
     pub lower: f64,
     pub upper: f64,
     pub mu: f64,
@@ -54,9 +90,25 @@ pub struct QNode {
 pub struct Tree {
     pub vnodes: Vec<VNode>,
     pub qnodes: Vec<QNode>,
+    pub particles: Vec<Particle>,
 }
 
 impl Tree {
+    /// Empty the tree for the next search, keeping its memory.
+    pub fn clear(&mut self) {
+        self.vnodes.clear();
+        self.qnodes.clear();
+        self.particles.clear();
+    }
+    /// Store a node's scenarios.
+    pub fn add_particles(&mut self, p: &[Particle]) -> Span {
+        let start = self.particles.len();
+        self.particles.extend_from_slice(p);
+        Span {
+            start,
+            len: p.len() as u32,
+        }
+    }
     pub fn add_v(&mut self, node: VNode) -> VNodeId {
         self.vnodes.push(node);
         VNodeId(self.vnodes.len() as u32 - 1)
@@ -81,19 +133,29 @@ impl Tree {
     pub fn q_mut(&mut self, id: QNodeId) -> &mut QNode {
         &mut self.qnodes[id.0 as usize]
     }
+    /// The scenarios of `b`.
+    #[inline]
+    pub fn particles_of(&self, b: VNodeId) -> &[Particle] {
+        &self.particles[self.v(b).particles.range()]
+    }
+    /// The action children of `b`, in the order they were added.
+    #[inline]
+    pub fn actions_of(&self, b: VNodeId) -> impl Iterator<Item = QNodeId> + Clone {
+        self.v(b).children.range().map(|i| QNodeId(i as u32))
+    }
+    /// The belief children of `q`, in the order they were added.
+    #[inline]
+    pub fn beliefs_of(&self, q: QNodeId) -> impl Iterator<Item = VNodeId> + Clone {
+        self.q(q).children.range().map(|i| VNodeId(i as u32))
+    }
     /// The child of action node `q` reached by `obs`.
     pub fn child_by_obs(&self, q: QNodeId, obs: Obs) -> Option<VNodeId> {
-        self.q(q)
-            .children
-            .iter()
-            .copied()
-            .find(|&c| self.v(c).obs == obs)
+        self.beliefs_of(q).find(|&c| self.v(c).obs == obs)
     }
     /// Recompute `q` from its children.
     pub fn refresh_q(&mut self, q: QNodeId, lambda: f64) {
         let (mut lo, mut up, mut mu) = (0.0, 0.0, 0.0);
-        for &c in &self.q(q).children {
-            let v = self.v(c);
+        for v in &self.vnodes[self.q(q).children.range()] {
             lo += v.lower;
             up += v.upper;
             mu += v.mu;
@@ -111,8 +173,7 @@ impl Tree {
         }
         let l0 = node.default_value;
         let (mut lo, mut up, mut mu) = (l0, f64::NEG_INFINITY, l0);
-        for &q in &node.children {
-            let qn = self.q(q);
+        for qn in &self.qnodes[node.children.range()] {
             lo = lo.max(qn.lower);
             up = up.max(qn.upper);
             mu = mu.max(qn.mu);

@@ -1,45 +1,103 @@
 //! A team of threads for the lifetime of one search, running rounds of independent jobs.
 //!
-//! The calling thread coordinates: it publishes a round's jobs, takes jobs itself like the
-//! helpers do, waits until every job is done and gets the results in job order, so what a
-//! round computes does not depend on which thread ran which job. Between rounds the helpers
-//! spin briefly, then yield: a round follows the previous one within microseconds, which a
-//! sleeping thread's wake-up (a scheduler delay on a busy machine) would exceed.
+//! The calling thread coordinates: it publishes a round's jobs ([`Rounds::start`]), may do
+//! other work while the helpers take them, then takes jobs itself and gets the results in
+//! job order ([`Rounds::finish`]), so what a round computes does not depend on which thread
+//! ran which job. Between rounds the helpers spin briefly, then yield: a round follows the
+//! previous one within microseconds, which a sleeping thread's wake-up (a scheduler delay
+//! on a busy machine) would exceed.
+//!
+//! Jobs are pure functions of their input, so the coordinator never waits long on a
+//! helper: once no job is left to take, it waits about one job's time for those the
+//! helpers are running, then runs the unfinished ones itself and keeps whichever result is
+//! stored first (they are equal). A helper the scheduler took off its core (another busy
+//! process, a stalled virtual CPU) then delays a round by microseconds, not by the length
+//! of a time slice. No lock is held across a job, so a descheduled helper holds up no one.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Mutex, RwLock};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
-/// Spins of a waiting thread before it starts yielding its core.
+/// Spins of a waiting helper before it starts yielding its core.
 const SPINS: u32 = 1 << 12;
 
-struct Shared<J, R> {
-    jobs: RwLock<Vec<J>>,
-    results: Mutex<Vec<Option<R>>>,
-    /// The next job to take (reset, under the write lock of `jobs`, for each round).
+/// How long the coordinator waits for a helper's job before running it itself, as a
+/// multiple of the mean job time it measured, plus a floor for a clock read's noise.
+const PATIENCE_JOBS: f64 = 2.0;
+const PATIENCE_FLOOR: Duration = Duration::from_micros(20);
+
+/// One round: its jobs, their results and who has done what.
+struct Round<J, R> {
+    jobs: Vec<J>,
+    /// Each job's result, stored once (under its lock) by the first thread to finish it.
+    results: Vec<Mutex<Option<R>>>,
+    finished: Vec<AtomicBool>,
+    /// The next job to take.
     next: AtomicUsize,
+    /// Jobs whose result is stored.
     done: AtomicUsize,
+}
+
+impl<J, R> Round<J, R> {
+    fn new(jobs: Vec<J>) -> Self {
+        let n = jobs.len();
+        Round {
+            jobs,
+            results: (0..n).map(|_| Mutex::new(None)).collect(),
+            finished: (0..n).map(|_| AtomicBool::new(false)).collect(),
+            next: AtomicUsize::new(0),
+            done: AtomicUsize::new(0),
+        }
+    }
+
+    /// Run job `i` unless it is finished; store the result if no other thread did first.
+    fn run(&self, i: usize, work: &(dyn Fn(&J) -> R + Sync)) {
+        if self.finished[i].load(Ordering::Acquire) {
+            return;
+        }
+        let r = work(&self.jobs[i]);
+        let mut slot = self.results[i].lock().unwrap_or_else(|e| e.into_inner());
+        if !self.finished[i].load(Ordering::Acquire) {
+            *slot = Some(r);
+            self.finished[i].store(true, Ordering::Release);
+            drop(slot);
+            self.done.fetch_add(1, Ordering::AcqRel);
+        }
+    }
+
+    /// Take and run jobs until none is left to take.
+    fn drain(&self, work: &(dyn Fn(&J) -> R + Sync)) -> usize {
+        let mut ran = 0;
+        loop {
+            let i = self.next.fetch_add(1, Ordering::AcqRel);
+            if i >= self.jobs.len() {
+                return ran;
+            }
+            self.run(i, work);
+            ran += 1;
+        }
+    }
+
+    fn all_done(&self) -> bool {
+        self.done.load(Ordering::Acquire) == self.jobs.len()
+    }
+}
+
+struct Shared<J, R> {
+    /// The current round; a helper clones it (under the lock, briefly) and works on its
+    /// copy, so a helper late on an old round never touches the new one.
+    current: Mutex<Option<Arc<Round<J, R>>>>,
     round: AtomicU64,
     stop: AtomicBool,
 }
 
-/// The coordinator's handle: [`Rounds::run`] runs one round.
+/// The coordinator's handle: [`Rounds::start`] and [`Rounds::finish`] run one round.
 pub struct Rounds<'s, J, R> {
     shared: &'s Shared<J, R>,
     work: &'s (dyn Fn(&J) -> R + Sync),
-}
-
-/// Take and run jobs of the current round until none is left.
-fn drain<J, R>(shared: &Shared<J, R>, work: &(dyn Fn(&J) -> R + Sync)) {
-    let jobs = shared.jobs.read().unwrap_or_else(|e| e.into_inner());
-    loop {
-        let i = shared.next.fetch_add(1, Ordering::AcqRel);
-        if i >= jobs.len() {
-            return;
-        }
-        let r = work(&jobs[i]);
-        shared.results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
-        shared.done.fetch_add(1, Ordering::AcqRel);
-    }
+    started: Option<Arc<Round<J, R>>>,
+    /// Mean seconds of the jobs the coordinator ran (an exponential average).
+    job_s: f64,
 }
 
 fn wait_while(mut busy: impl FnMut() -> bool) {
@@ -55,37 +113,68 @@ fn wait_while(mut busy: impl FnMut() -> bool) {
 }
 
 impl<J, R> Rounds<'_, J, R> {
-    /// Run `jobs` on the team; the jobs back with their results, in job order.
-    pub fn run(&mut self, jobs: Vec<J>) -> Vec<(J, R)> {
-        let n = jobs.len();
-        {
-            // Helpers still reading the last round's jobs hold the read lock: resetting the
-            // counters under the write lock keeps their last `next` from taking a new job.
-            let mut w = self.shared.jobs.write().unwrap_or_else(|e| e.into_inner());
-            *w = jobs;
-            let mut res = self
-                .shared
-                .results
-                .lock()
-                .unwrap_or_else(|e| e.into_inner());
-            res.clear();
-            res.resize_with(n, || None);
-            self.shared.next.store(0, Ordering::Release);
-            self.shared.done.store(0, Ordering::Release);
-        }
-        self.shared.round.fetch_add(1, Ordering::AcqRel);
-        drain(self.shared, self.work);
-        wait_while(|| self.shared.done.load(Ordering::Acquire) < n);
-        let jobs =
-            std::mem::take(&mut *self.shared.jobs.write().unwrap_or_else(|e| e.into_inner()));
-        let mut res = self
+    /// Publish a round's `jobs`: the helpers start on them at once, while the caller may
+    /// do other work before it takes part in [`Rounds::finish`]. A round started before
+    /// must have been finished.
+    pub fn start(&mut self, jobs: Vec<J>) {
+        debug_assert!(self.started.is_none(), "the last round was not finished");
+        let round = Arc::new(Round::new(jobs));
+        *self
             .shared
-            .results
+            .current
             .lock()
-            .unwrap_or_else(|e| e.into_inner());
-        jobs.into_iter()
-            .zip(res.drain(..).map(|r| r.expect("every job done")))
+            .unwrap_or_else(|e| e.into_inner()) = Some(round.clone());
+        self.started = Some(round);
+        self.shared.round.fetch_add(1, Ordering::AcqRel);
+    }
+
+    /// Take part in the started round until every job is done; the results in job order.
+    pub fn finish(&mut self) -> Vec<R> {
+        let Some(round) = self.started.take() else {
+            return Vec::new();
+        };
+        let t = Instant::now();
+        let ran = round.drain(self.work);
+        if ran > 0 {
+            let mean = t.elapsed().as_secs_f64() / ran as f64;
+            self.job_s = if self.job_s == 0.0 {
+                mean
+            } else {
+                0.9 * self.job_s + 0.1 * mean
+            };
+        }
+        if !round.all_done() {
+            let patience = Duration::from_secs_f64(PATIENCE_JOBS * self.job_s) + PATIENCE_FLOOR;
+            let waited = Instant::now();
+            while !round.all_done() && waited.elapsed() < patience {
+                std::hint::spin_loop();
+            }
+            // Still running on a helper: run it here too (whichever result comes first).
+            for i in 0..round.jobs.len() {
+                round.run(i, self.work);
+            }
+        }
+        *self
+            .shared
+            .current
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()) = None;
+        round
+            .results
+            .iter()
+            .map(|r| {
+                r.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .take()
+                    .expect("every job done")
+            })
             .collect()
+    }
+
+    /// Run `jobs` on the team: [`Rounds::start`], then [`Rounds::finish`].
+    pub fn run(&mut self, jobs: Vec<J>) -> Vec<R> {
+        self.start(jobs);
+        self.finish()
     }
 }
 
@@ -97,10 +186,7 @@ pub fn with_team<J: Send + Sync, R: Send, T>(
     body: impl FnOnce(&mut Rounds<'_, J, R>) -> T,
 ) -> T {
     let shared = Shared {
-        jobs: RwLock::new(Vec::new()),
-        results: Mutex::new(Vec::new()),
-        next: AtomicUsize::new(0),
-        done: AtomicUsize::new(0),
+        current: Mutex::new(None),
         round: AtomicU64::new(0),
         stop: AtomicBool::new(false),
     };
@@ -117,7 +203,14 @@ pub fn with_team<J: Send + Sync, R: Send, T>(
                         return;
                     }
                     seen = shared.round.load(Ordering::Acquire);
-                    drain(&shared, work);
+                    let round = shared
+                        .current
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .clone();
+                    if let Some(round) = round {
+                        round.drain(work);
+                    }
                 }
             });
         }
@@ -132,6 +225,8 @@ pub fn with_team<J: Send + Sync, R: Send, T>(
         let mut rounds = Rounds {
             shared: &shared,
             work,
+            started: None,
+            job_s: 0.0,
         };
         body(&mut rounds)
     })
@@ -152,11 +247,53 @@ mod tests {
             });
             for (r, res) in out.iter().enumerate() {
                 let r = r as u64;
-                let want: Vec<(u64, u64)> = (0..r % 7 + 1)
-                    .map(|i| (i * 1000 + r, work(&(i * 1000 + r))))
-                    .collect();
+                let want: Vec<u64> = (0..r % 7 + 1).map(|i| work(&(i * 1000 + r))).collect();
                 assert_eq!(res, &want);
             }
+        }
+    }
+
+    #[test]
+    fn a_slow_helper_does_not_hold_up_the_round() {
+        // The first job sleeps where a helper runs it (a descheduled thread): the
+        // coordinator runs it too and finishes the round with the same results.
+        let coordinator = std::thread::current().id();
+        let ran_zero_here = AtomicBool::new(false);
+        let work = |x: &u64| {
+            if *x == 0 {
+                if std::thread::current().id() == coordinator {
+                    ran_zero_here.store(true, Ordering::Release);
+                } else {
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+            }
+            x * 2
+        };
+        let out = with_team(1, &work, |rounds| {
+            rounds.start((0..4).collect());
+            // Time for the helper to take job 0 (if it does not, the coordinator takes it).
+            std::thread::sleep(Duration::from_millis(10));
+            rounds.finish()
+        });
+        assert_eq!(out, vec![0, 2, 4, 6]);
+        assert!(ran_zero_here.load(Ordering::Acquire));
+    }
+
+    #[test]
+    fn start_then_work_then_finish() {
+        let work = |x: &u64| x + 1;
+        let out = with_team(2, &work, |rounds| {
+            let mut all = Vec::new();
+            for r in 0..20u64 {
+                rounds.start((0..r).collect());
+                // The caller's own work between start and finish.
+                std::hint::black_box((0..1000u64).sum::<u64>());
+                all.push(rounds.finish());
+            }
+            all
+        });
+        for (r, res) in out.iter().enumerate() {
+            assert_eq!(res, &(1..=r as u64).collect::<Vec<_>>());
         }
     }
 }
