@@ -938,13 +938,16 @@ impl<'a> Search<'a> {
     /// calling thread takes the other group's turn. So the tree's serial work (the descents,
     /// the insertions, the backups, which the team cannot share) overlaps the simulations
     /// instead of leaving the helpers idle; with a single group, on RockSample(7, 8), it
-    /// held the two threads to 1.44x one thread's trials. Trials start and end as in
+    /// held the two threads to 1.44x one thread's trials. Each group holds `threads` trials
+    /// (not half of them): with one trial a group, RockSample's cheap trials left the team
+    /// waiting on the hand-over (2 threads: 0.77x one thread's trials, Tag 1.75x; with two a
+    /// group 0.97x and 2.09x, idle machine). Trials start and end as in
     /// [`Search::run`]. Which thread simulates what never changes a result, so the same
     /// seed, trial cap and thread count give the same tree.
     fn run_parallel(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
         let ctx = self.ctx;
         let work = |j: &Job| ctx.simulate(&j.particles, j.action, j.depth, j.cut);
-        let per_group = self.threads.div_ceil(2);
+        let per_group = self.threads;
         with_team(self.threads - 1, &work, |team| {
             let mut groups: [Group; 2] = std::array::from_fn(|_| Group {
                 slots: vec![None; per_group],
