@@ -962,9 +962,11 @@ impl PyDespot {
     }
 
     fn plan(&mut self, py: Python<'_>, belief: &Bound<'_, PyAny>) -> PyResult<usize> {
+        // The budget counts from here: reading the belief is part of the decision's time.
+        let start = std::time::Instant::now();
         let planner = &mut self.inner;
         let r = with_belief(belief, |b| {
-            py.allow_threads(|| planner.plan(b, &interrupted))
+            py.allow_threads(|| planner.plan_since(start, b, &interrupted))
         })?;
         core(r)
     }

@@ -241,11 +241,11 @@ pub fn margin_rank(n: usize) -> usize {
 /// The adaptive margin is this multiple of the [`margin_rank`]-th largest overrun. Below
 /// 511 decisions that overrun is the largest so far, and the first n decisions of even an
 /// unchanging machine set about ln n new largest ones (about 6 in 500), each of them a
-/// late decision at a factor of 1; a new largest overrun is seldom half as large again as
-/// the last. On the benchmarks' shared machine (RockSample(7, 8), 0.3 s, a busy second
-/// core) the factor 1 once left 1.4 % of 1,000 decisions late. The price is half as much
-/// margin again in search time, a few milliseconds of 0.3 s on that machine.
-pub const MARGIN_FACTOR: f64 = 1.5;
+/// late decision at a factor of 1. On the benchmarks' machine (RockSample(7, 8), 0.3 s, a
+/// spinning second core, 1,000 decisions) factor 1.5 left 1.2 % late and 2 left 0.4 %
+/// (benchmarks/RESULTS.md); the price is the extra margin in search time, about 3 ms of
+/// 0.3 s there (731 against 740 trials a decision).
+pub const MARGIN_FACTOR: f64 = 2.0;
 
 /// The adaptive margin, as a fraction of the budget, before any overrun was recorded: a
 /// search stopped at the budget itself always returns a little after it.
@@ -1313,7 +1313,18 @@ impl Despot {
 
     /// Search from `belief` and return the best action.
     pub fn plan(&mut self, belief: &dyn Belief, interrupt: &dyn Fn() -> bool) -> Result<usize> {
-        let start = Instant::now();
+        self.plan_since(Instant::now(), belief, interrupt)
+    }
+
+    /// [`Despot::plan`] with the time budget counted from `start`, when the caller asked
+    /// for the decision: a binding's own work before the search (reading the belief) then
+    /// counts against the budget, and its overruns teach the adaptive margin.
+    pub fn plan_since(
+        &mut self,
+        start: Instant,
+        belief: &dyn Belief,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Result<usize> {
         self.pending = None;
         let (tree, root, mut stats, hit) = self.search(belief, None, start, interrupt)?;
         let a = best_action(&tree, root, self.model.as_ref(), &self.default);
