@@ -261,7 +261,65 @@ struct Expansion {
     reward: f64,
     /// Per observation child: the observation, its number of scenarios and `(l_0, u_0)`
     /// (the scenarios themselves are simulated again if the child is expanded).
-    children: Vec<(Obs, u32, f64, f64)>,
+    children: Children,
+}
+
+/// One child of an expansion: its observation, number of scenarios and `(l_0, u_0)`.
+type Child = (Obs, u32, f64, f64);
+
+/// An expansion's children, inline up to [`MAX_BUCKETS`] (a step yields one to a few
+/// observations), so that a result made on a helper thread allocates nothing: made on one
+/// thread and freed on another, heap blocks went through glibc's arena locks, and a
+/// 2-thread RockSample(7, 8) search spent a fifth of its time in their futex calls.
+struct Children {
+    inline: [Child; MAX_BUCKETS],
+    len: usize,
+    /// All the children once there are more than `MAX_BUCKETS` (then `inline` is unused).
+    spill: Vec<Child>,
+}
+
+impl Children {
+    fn new() -> Self {
+        Children {
+            inline: [(0, 0, 0.0, 0.0); MAX_BUCKETS],
+            len: 0,
+            spill: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, c: Child) {
+        if self.spill.is_empty() && self.len < MAX_BUCKETS {
+            self.inline[self.len] = c;
+            self.len += 1;
+            return;
+        }
+        if self.spill.is_empty() {
+            self.spill.extend_from_slice(&self.inline[..self.len]);
+        }
+        self.spill.push(c);
+    }
+
+    fn as_slice(&self) -> &[Child] {
+        if self.spill.is_empty() {
+            &self.inline[..self.len]
+        } else {
+            &self.spill
+        }
+    }
+}
+
+/// The buffers of one expansion ([`Ctx::simulate`]), one set per thread and kept between
+/// expansions, so that an expansion allocates nothing once they have grown.
+#[derive(Default)]
+struct SimScratch {
+    next: Vec<(Obs, Particle)>,
+    seen: Vec<(Obs, usize)>,
+    group: Vec<Particle>,
+    rollout: Scratch,
+}
+
+thread_local! {
+    static SIM_SCRATCH: std::cell::RefCell<SimScratch> = std::cell::RefCell::default();
 }
 
 /// Reusable buffers of the default-policy rollouts, one per thread of an expansion, so a
@@ -482,7 +540,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// One action of an expansion: the weighted reward and, per observation, the child's
-    /// scenarios and `(l_0, u_0)`; `None` past `cut`.
+    /// scenarios and `(l_0, u_0)`; `None` past `cut`. Runs on this thread's buffers.
     fn simulate(
         &self,
         particles: &[Particle],
@@ -490,11 +548,28 @@ impl<'a> Ctx<'a> {
         depth: usize,
         cut: Option<Instant>,
     ) -> Option<Expansion> {
-        let mut reward = 0.0;
-        let mut next: Vec<(Obs, Particle)> = Vec::with_capacity(particles.len());
+        SIM_SCRATCH.with_borrow_mut(|scratch| self.simulate_with(particles, a, depth, cut, scratch))
+    }
+
+    fn simulate_with(
+        &self,
+        particles: &[Particle],
+        a: usize,
+        depth: usize,
+        cut: Option<Instant>,
+        scratch: &mut SimScratch,
+    ) -> Option<Expansion> {
+        let SimScratch {
+            next,
+            seen,
+            group,
+            rollout,
+        } = scratch;
+        next.clear();
         // The distinct observations with their counts (a step yields one to a few), until
         // there are more than MAX_BUCKETS.
-        let mut seen: Vec<(Obs, usize)> = Vec::new();
+        seen.clear();
+        let mut reward = 0.0;
         let mut many = false;
         for p in particles {
             let st = self.model.step(p.state, a, self.u(p.scenario, depth));
@@ -521,15 +596,13 @@ impl<'a> Ctx<'a> {
         // Children in increasing observation order, each group in the scenarios' order (so
         // its steps read the streams in order, and `Search::scenarios` can rebuild it): a
         // pass per observation, or a stable sort.
-        let mut scratch = Scratch::default();
-        let mut children = Vec::new();
-        let mut group: Vec<Particle> = Vec::with_capacity(next.len());
+        let mut children = Children::new();
         if !many {
             seen.sort_unstable_by_key(|x| x.0);
-            for &(o, count) in &seen {
+            for &(o, count) in seen.iter() {
                 group.clear();
                 group.extend(next.iter().filter(|x| x.0 == o).map(|x| x.1));
-                let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
+                let (l0, u0) = self.evaluate(group, depth + 1, rollout, cut)?;
                 children.push((o, count as u32, l0, u0));
             }
         } else {
@@ -540,7 +613,7 @@ impl<'a> Ctx<'a> {
                 let j = i + next[i..].partition_point(|x| x.0 == o);
                 group.clear();
                 group.extend(next[i..j].iter().map(|x| x.1));
-                let (l0, u0) = self.evaluate(&group, depth + 1, &mut scratch, cut)?;
+                let (l0, u0) = self.evaluate(group, depth + 1, rollout, cut)?;
                 children.push((o, (j - i) as u32, l0, u0));
                 i = j;
             }
@@ -674,13 +747,13 @@ impl<'a> Search<'a> {
                 reward: e.reward,
                 children: Span {
                     start: self.tree.vnodes.len(),
-                    len: e.children.len() as u32,
+                    len: e.children.as_slice().len() as u32,
                 },
                 lower: 0.0,
                 upper: 0.0,
                 mu: 0.0,
             });
-            for &(o, count, l0, u0) in &e.children {
+            for &(o, count, l0, u0) in e.children.as_slice() {
                 self.insert_vnode(Some(q), o, depth + 1, count, l0, u0);
             }
             self.tree.refresh_q(q, self.ctx.cfg.lambda);
@@ -941,12 +1014,14 @@ impl<'a> Search<'a> {
     /// held the two threads to 1.44x one thread's trials. Each group holds `threads` trials
     /// (not half of them): with one trial a group, RockSample's cheap trials left the team
     /// waiting on the hand-over (2 threads: 0.77x one thread's trials, Tag 1.75x; with two a
-    /// group 0.97x and 2.09x, idle machine). Trials start and end as in
+    /// group 0.97x and 2.09x, idle machine; without heap blocks passed between threads, see
+    /// [`Children`], 1.7-2.1x on both). Trials start and end as in
     /// [`Search::run`]. Which thread simulates what never changes a result, so the same
     /// seed, trial cap and thread count give the same tree.
     fn run_parallel(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
         let ctx = self.ctx;
-        let work = |j: &Job| ctx.simulate(&j.particles, j.action, j.depth, j.cut);
+        let work =
+            |j: &Job| ctx.simulate(&j.particles[j.scenarios.clone()], j.action, j.depth, j.cut);
         let per_group = self.threads;
         with_team(self.threads - 1, &work, |team| {
             let mut groups: [Group; 2] = std::array::from_fn(|_| Group {
@@ -1017,18 +1092,37 @@ impl<'a> Search<'a> {
                 } else {
                     idle = 0;
                 }
+                // A copy of the claimed nodes' scenarios that the team reads while the tree
+                // grows, in the group's buffer (reused once the team has let go of it).
+                if Arc::get_mut(&mut this.buffer).is_none() {
+                    this.buffer = Arc::default();
+                }
+                let mut spans = Vec::with_capacity(this.claimed.len());
+                {
+                    let claimed = std::mem::take(&mut this.claimed);
+                    let mut buffer = std::mem::take(
+                        Arc::get_mut(&mut this.buffer).expect("the buffer is not shared"),
+                    );
+                    buffer.clear();
+                    for &b in &claimed {
+                        let span = self.scenarios(b);
+                        let start = buffer.len();
+                        buffer.extend_from_slice(&self.tree.particles[span.range()]);
+                        spans.push(start..buffer.len());
+                    }
+                    *Arc::get_mut(&mut this.buffer).expect("the buffer is not shared") = buffer;
+                    this.claimed = claimed;
+                }
                 let mut jobs = Vec::new();
-                for (n, &b) in this.claimed.iter().enumerate() {
+                for (n, (&b, scenarios)) in this.claimed.iter().zip(spans).enumerate() {
                     let (actions, depth, cut) = self.expansion_of(b);
-                    // A copy (at most K scenarios) the team reads while the tree grows.
-                    let span = self.scenarios(b);
-                    let particles: Arc<[Particle]> = Arc::from(&self.tree.particles[span.range()]);
                     this.job_claims.extend(actions.iter().map(|_| n));
                     jobs.extend(actions.into_iter().map(|action| Job {
                         action,
                         depth,
                         cut,
-                        particles: particles.clone(),
+                        particles: this.buffer.clone(),
+                        scenarios: scenarios.clone(),
                     }));
                 }
                 if in_flight {
@@ -1086,6 +1180,8 @@ struct Group {
     job_claims: Vec<usize>,
     /// The finished batch's results, in job order.
     results: Vec<Option<Expansion>>,
+    /// The claimed nodes' scenarios, one after the other, for the team.
+    buffer: Arc<Vec<Particle>>,
 }
 
 /// Where a trial of the parallel search stands after [`Search::advance`].
@@ -1103,7 +1199,9 @@ struct Job {
     action: usize,
     depth: usize,
     cut: Option<Instant>,
-    particles: Arc<[Particle]>,
+    /// The group's buffer and this node's scenarios in it.
+    particles: Arc<Vec<Particle>>,
+    scenarios: std::ops::Range<usize>,
 }
 
 /// The action R-DESPOT takes at belief node `b`: the action child with the largest
@@ -1939,5 +2037,19 @@ mod tests {
         let a = p.action_after(0, &b, &|| false).unwrap();
         assert!(p.last_stats().unwrap().reused_tree);
         assert_eq!(a, 0); // one "hear left" is not enough to open a door
+    }
+
+    #[test]
+    fn children_keep_their_order_inline_and_past_the_inline_capacity() {
+        for n in [0, 1, MAX_BUCKETS, MAX_BUCKETS + 1, 3 * MAX_BUCKETS] {
+            let mut c = Children::new();
+            let want: Vec<Child> = (0..n as u64)
+                .map(|o| (o, o as u32 + 1, -(o as f64), o as f64))
+                .collect();
+            for &x in &want {
+                c.push(x);
+            }
+            assert_eq!(c.as_slice(), &want[..], "{n} children");
+        }
     }
 }

@@ -26,12 +26,23 @@ const SPINS: u32 = 1 << 12;
 const PATIENCE_JOBS: f64 = 2.0;
 const PATIENCE_FLOOR: Duration = Duration::from_micros(20);
 
+/// One job's result, on cache lines of its own: neighbouring jobs finish on different
+/// threads, and results packed together made each store a cache-line transfer.
+#[repr(align(128))]
+struct Slot<R> {
+    finished: AtomicBool,
+    /// Stored once (under its lock) by the first thread to finish the job.
+    result: Mutex<Option<R>>,
+}
+
 /// One round: its jobs, their results and who has done what.
 struct Round<J, R> {
     jobs: Vec<J>,
-    /// Each job's result, stored once (under its lock) by the first thread to finish it.
-    results: Vec<Mutex<Option<R>>>,
-    finished: Vec<AtomicBool>,
+    slots: Vec<Slot<R>>,
+    /// Jobs a thread takes at a time: a few, so that the shared counters below move once
+    /// per few jobs (a job may take only microseconds), but enough chunks for the threads
+    /// to share a round's end.
+    chunk: usize,
     /// The next job to take.
     next: AtomicUsize,
     /// Jobs whose result is stored.
@@ -39,42 +50,51 @@ struct Round<J, R> {
 }
 
 impl<J, R> Round<J, R> {
-    fn new(jobs: Vec<J>) -> Self {
+    fn new(jobs: Vec<J>, threads: usize) -> Self {
         let n = jobs.len();
         Round {
             jobs,
-            results: (0..n).map(|_| Mutex::new(None)).collect(),
-            finished: (0..n).map(|_| AtomicBool::new(false)).collect(),
+            slots: (0..n)
+                .map(|_| Slot {
+                    finished: AtomicBool::new(false),
+                    result: Mutex::new(None),
+                })
+                .collect(),
+            chunk: (n / (4 * threads)).clamp(1, 8),
             next: AtomicUsize::new(0),
             done: AtomicUsize::new(0),
         }
     }
 
     /// Run job `i` unless it is finished; store the result if no other thread did first.
-    fn run(&self, i: usize, work: &(dyn Fn(&J) -> R + Sync)) {
-        if self.finished[i].load(Ordering::Acquire) {
-            return;
+    /// Whether this call stored it.
+    fn run(&self, i: usize, work: &(dyn Fn(&J) -> R + Sync)) -> bool {
+        let slot = &self.slots[i];
+        if slot.finished.load(Ordering::Acquire) {
+            return false;
         }
         let r = work(&self.jobs[i]);
-        let mut slot = self.results[i].lock().unwrap_or_else(|e| e.into_inner());
-        if !self.finished[i].load(Ordering::Acquire) {
-            *slot = Some(r);
-            self.finished[i].store(true, Ordering::Release);
-            drop(slot);
-            self.done.fetch_add(1, Ordering::AcqRel);
+        let mut stored = slot.result.lock().unwrap_or_else(|e| e.into_inner());
+        if slot.finished.load(Ordering::Acquire) {
+            return false;
         }
+        *stored = Some(r);
+        slot.finished.store(true, Ordering::Release);
+        true
     }
 
-    /// Take and run jobs until none is left to take.
+    /// Take and run jobs, a chunk at a time, until none is left to take.
     fn drain(&self, work: &(dyn Fn(&J) -> R + Sync)) -> usize {
         let mut ran = 0;
         loop {
-            let i = self.next.fetch_add(1, Ordering::AcqRel);
-            if i >= self.jobs.len() {
+            let first = self.next.fetch_add(self.chunk, Ordering::AcqRel);
+            if first >= self.jobs.len() {
                 return ran;
             }
-            self.run(i, work);
-            ran += 1;
+            let last = (first + self.chunk).min(self.jobs.len());
+            let stored = (first..last).filter(|&i| self.run(i, work)).count();
+            self.done.fetch_add(stored, Ordering::AcqRel);
+            ran += last - first;
         }
     }
 
@@ -98,6 +118,8 @@ pub struct Rounds<'s, J, R> {
     started: Option<Arc<Round<J, R>>>,
     /// Mean seconds of the jobs the coordinator ran (an exponential average).
     job_s: f64,
+    /// The helpers and the coordinator.
+    threads: usize,
 }
 
 fn wait_while(mut busy: impl FnMut() -> bool) {
@@ -118,7 +140,7 @@ impl<J, R> Rounds<'_, J, R> {
     /// must have been finished.
     pub fn start(&mut self, jobs: Vec<J>) {
         debug_assert!(self.started.is_none(), "the last round was not finished");
-        let round = Arc::new(Round::new(jobs));
+        let round = Arc::new(Round::new(jobs, self.threads));
         *self
             .shared
             .current
@@ -150,9 +172,10 @@ impl<J, R> Rounds<'_, J, R> {
                 std::hint::spin_loop();
             }
             // Still running on a helper: run it here too (whichever result comes first).
-            for i in 0..round.jobs.len() {
-                round.run(i, self.work);
-            }
+            let stored = (0..round.jobs.len())
+                .filter(|&i| round.run(i, self.work))
+                .count();
+            round.done.fetch_add(stored, Ordering::AcqRel);
         }
         *self
             .shared
@@ -160,10 +183,11 @@ impl<J, R> Rounds<'_, J, R> {
             .lock()
             .unwrap_or_else(|e| e.into_inner()) = None;
         round
-            .results
+            .slots
             .iter()
             .map(|r| {
-                r.lock()
+                r.result
+                    .lock()
                     .unwrap_or_else(|e| e.into_inner())
                     .take()
                     .expect("every job done")
@@ -227,6 +251,7 @@ pub fn with_team<J: Send + Sync, R: Send, T>(
             work,
             started: None,
             job_s: 0.0,
+            threads: helpers + 1,
         };
         body(&mut rounds)
     })
