@@ -284,8 +284,8 @@ def side_by_side_table(args, keys: list[str], logged: dict | None = None) -> lis
              f"steps, {args.bounds} bounds, episodes interleaved:", "",
              "| problem | default policy | episodes | return, ours | return, reference |"
              " trials a step, ours | reference | trials per CPU s, ours | reference | ratio |"
-             " trials per wall s of search, ours | reference |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             " trials per wall s of search, ours | reference | wall ratio |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for k in keys:
         if logged is None:
             r = side_by_side(k, args)
@@ -299,8 +299,12 @@ def side_by_side_table(args, keys: list[str], logged: dict | None = None) -> lis
             f"{f['mean']:.2f} ± {f['se']:.2f} | {o['trials_per_step']:.0f} | "
             f"{f['trials_per_step']:.0f} | {o['per_cpu_s']:.0f} | {f['per_cpu_s']:.0f} | "
             f"{o['per_cpu_s'] / f['per_cpu_s']:.2f} | {o['per_wall_s']:.0f} | "
-            f"{f['per_wall_s']:.0f} |")
-    return lines + [""]
+            f"{f['per_wall_s']:.0f} | "
+            f"{o['per_wall_s'] / max(f['per_wall_s'], f['per_cpu_s']):.2f} |")
+    return lines + ["", "Wall ratio: our trials per wall second of search over the reference's "
+                    "trials per second of search, taken as the larger of its wall-clock and its "
+                    "CPU-time rate (a single thread cannot beat one CPU second a second, so this "
+                    "is the figure most favourable to the reference).", ""]
 
 
 def load_logs(paths: list[str]) -> dict[str, list[dict]]:

@@ -267,28 +267,31 @@ struct Expansion {
 /// One child of an expansion: its observation, number of scenarios and `(l_0, u_0)`.
 type Child = (Obs, u32, f64, f64);
 
-/// An expansion's children, inline up to [`MAX_BUCKETS`] (a step yields one to a few
+/// Children an expansion keeps inline (more go to the heap).
+const INLINE_CHILDREN: usize = 4;
+
+/// An expansion's children, inline up to [`INLINE_CHILDREN`] (a step yields one to a few
 /// observations), so that a result made on a helper thread allocates nothing: made on one
 /// thread and freed on another, heap blocks went through glibc's arena locks, and a
 /// 2-thread RockSample(7, 8) search spent a fifth of its time in their futex calls.
 struct Children {
-    inline: [Child; MAX_BUCKETS],
+    inline: [Child; INLINE_CHILDREN],
     len: usize,
-    /// All the children once there are more than `MAX_BUCKETS` (then `inline` is unused).
+    /// All the children once there are more than `INLINE_CHILDREN` (then `inline` is unused).
     spill: Vec<Child>,
 }
 
 impl Children {
     fn new() -> Self {
         Children {
-            inline: [(0, 0, 0.0, 0.0); MAX_BUCKETS],
+            inline: [(0, 0, 0.0, 0.0); INLINE_CHILDREN],
             len: 0,
             spill: Vec::new(),
         }
     }
 
     fn push(&mut self, c: Child) {
-        if self.spill.is_empty() && self.len < MAX_BUCKETS {
+        if self.spill.is_empty() && self.len < INLINE_CHILDREN {
             self.inline[self.len] = c;
             self.len += 1;
             return;
@@ -712,12 +715,11 @@ impl<'a> Search<'a> {
         let span = self.scenarios(b);
         let particles = &self.tree.particles[span.range()];
         let expansions: Option<Vec<Expansion>> = actions
-            .iter()
-            .map(|&a| self.ctx.simulate(particles, a, depth, cut))
+            .map(|a| self.ctx.simulate(particles, a, depth, cut))
             .collect();
         match expansions {
             Some(e) => {
-                self.insert_expansions(b, e);
+                self.insert_expansions(b, &e);
                 true
             }
             None => false,
@@ -726,21 +728,25 @@ impl<'a> Search<'a> {
 
     /// The actions an expansion of `b` simulates (the root's given action in interleaved
     /// mode), its depth and its deadline (none at the root).
-    fn expansion_of(&self, b: VNodeId) -> (Vec<usize>, usize, Option<Instant>) {
+    fn expansion_of(&self, b: VNodeId) -> (std::ops::Range<usize>, usize, Option<Instant>) {
         let v = self.tree.v(b);
         let is_root = v.parent.is_none();
-        let actions: Vec<usize> = match (self.root_action, is_root) {
-            (Some(a), true) => vec![a],
-            _ => (0..self.ctx.model.num_actions()).collect(),
+        let actions = match (self.root_action, is_root) {
+            (Some(a), true) => a..a + 1,
+            _ => 0..self.ctx.model.num_actions(),
         };
         let cut = if is_root { None } else { self.deadline };
         (actions, v.depth as usize, cut)
     }
 
-    fn insert_expansions(&mut self, b: VNodeId, expansions: Vec<Expansion>) {
+    fn insert_expansions<'e>(
+        &mut self,
+        b: VNodeId,
+        expansions: impl IntoIterator<Item = &'e Expansion>,
+    ) {
         let depth = self.tree.v(b).depth;
         let first_q = self.tree.qnodes.len();
-        for e in &expansions {
+        for e in expansions {
             let q = self.tree.add_q(QNode {
                 parent: b,
                 action: e.action,
@@ -760,7 +766,7 @@ impl<'a> Search<'a> {
         }
         self.tree.v_mut(b).children = Span {
             start: first_q,
-            len: expansions.len() as u32,
+            len: (self.tree.qnodes.len() - first_q) as u32,
         };
         self.tree.refresh_v(b);
     }
@@ -1116,8 +1122,8 @@ impl<'a> Search<'a> {
                 let mut jobs = Vec::new();
                 for (n, (&b, scenarios)) in this.claimed.iter().zip(spans).enumerate() {
                     let (actions, depth, cut) = self.expansion_of(b);
-                    this.job_claims.extend(actions.iter().map(|_| n));
-                    jobs.extend(actions.into_iter().map(|action| Job {
+                    this.job_claims.extend(actions.clone().map(|_| n));
+                    jobs.extend(actions.map(|action| Job {
                         action,
                         depth,
                         cut,
@@ -1140,27 +1146,22 @@ impl<'a> Search<'a> {
     /// each trial goes on from the node it expanded, or ends where the deadline cut the
     /// expansion.
     fn enter_results(&mut self, group: &mut Group) {
-        let mut per_claim: Vec<Option<Vec<Expansion>>> =
-            group.claimed.iter().map(|_| Some(Vec::new())).collect();
-        for (&claim, r) in group.job_claims.iter().zip(group.results.drain(..)) {
-            match (r, &mut per_claim[claim]) {
-                (Some(e), Some(list)) => list.push(e),
-                (_, entry) => *entry = None,
-            }
-        }
+        // A claim's jobs are consecutive (see `run_parallel`).
+        let mut first = 0;
         for (n, &b) in group.claimed.iter().enumerate() {
+            let last = first + group.job_claims[first..].partition_point(|&c| c == n);
+            let results = &group.results[first..last];
             let slot = &mut group.slots[group.owners[n]];
-            match per_claim[n].take() {
-                Some(e) => {
-                    self.insert_expansions(b, e);
-                    *slot = Some((b, true));
-                }
-                None => {
-                    self.end_trial(b);
-                    *slot = None;
-                }
+            if results.iter().all(Option::is_some) {
+                self.insert_expansions(b, results.iter().flatten());
+                *slot = Some((b, true));
+            } else {
+                self.end_trial(b);
+                *slot = None;
             }
+            first = last;
         }
+        group.results.clear();
         group.claimed.clear();
         group.owners.clear();
         group.job_claims.clear();
@@ -2041,7 +2042,7 @@ mod tests {
 
     #[test]
     fn children_keep_their_order_inline_and_past_the_inline_capacity() {
-        for n in [0, 1, MAX_BUCKETS, MAX_BUCKETS + 1, 3 * MAX_BUCKETS] {
+        for n in [0, 1, INLINE_CHILDREN, INLINE_CHILDREN + 1, 3 * MAX_BUCKETS] {
             let mut c = Children::new();
             let want: Vec<Child> = (0..n as u64)
                 .map(|o| (o, o as u32 + 1, -(o as f64), o as f64))
