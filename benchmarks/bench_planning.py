@@ -351,7 +351,9 @@ def main(argv=None) -> int:
     p.add_argument("--interleaved", action="store_true")
     p.add_argument("--default-policy", default="mode_mdp", choices=["mode_mdp", "scenario_mdp"],
                    help="rollout policy of the lower bound (scenario_mdp is clairvoyant)")
-    p.add_argument("--latency-decisions", type=int, default=1000)
+    p.add_argument("--latency-decisions", type=int, default=None,
+                   help="decisions of the latency benchmark (default 1,000; 0 with --from-logs, "
+                        "which only tabulates logged episodes unless this is given)")
     p.add_argument("--latency-budget", type=float, default=0.3)
     p.add_argument("--latency-problem", default="rs78", choices=sorted(PROBLEMS))
     p.add_argument("--seed", type=int, default=0)
@@ -374,6 +376,8 @@ def main(argv=None) -> int:
     p.add_argument("--busy", action="store_true",
                    help="keep a second core busy (a spinning process) during the latency run")
     args = p.parse_args(argv)
+    if args.latency_decisions is None:
+        args.latency_decisions = 0 if args.from_logs else 1000
 
     lines = ["## planning (R-DESPOT)", "",
              f"Machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}.",

@@ -83,8 +83,12 @@ def test_side_by_side_logs_are_summarised_pairwise(tmp_path, capsys):
     pairs = bench.load_side_by_side([str(log)])
     assert [len(pairs["Tag"][s]) for s in ("ours", "reference")] == [2, 2]
     assert bench.main(["--from-logs", str(log)]) == 0
-    row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| Tag")]
+    out = capsys.readouterr().out
+    assert "Decision latency" not in out  # --from-logs only tabulates unless asked
+    row = [line for line in out.splitlines() if line.startswith("| Tag")]
     cells = [c.strip() for c in row[0].strip("|").split("|")]
     # ours: 2,000 trials / 4 CPU s = 500; reference: 1,000 / 10 = 100; ratio 5.00
     assert cells[2] == "2" and cells[3] == "-4.00 ± 1.00" and cells[4] == "-8.00 ± 1.00"
     assert cells[7:10] == ["500", "100", "5.00"]
+    # per wall second of search: ours 2,000 / 8 s = 250, the reference's best rate 100
+    assert cells[10:13] == ["250", "100", "2.50"]
