@@ -1103,21 +1103,14 @@ impl<'a> Search<'a> {
                 if Arc::get_mut(&mut this.buffer).is_none() {
                     this.buffer = Arc::default();
                 }
+                let buffer = Arc::get_mut(&mut this.buffer).expect("the buffer is not shared");
+                buffer.clear();
                 let mut spans = Vec::with_capacity(this.claimed.len());
-                {
-                    let claimed = std::mem::take(&mut this.claimed);
-                    let mut buffer = std::mem::take(
-                        Arc::get_mut(&mut this.buffer).expect("the buffer is not shared"),
-                    );
-                    buffer.clear();
-                    for &b in &claimed {
-                        let span = self.scenarios(b);
-                        let start = buffer.len();
-                        buffer.extend_from_slice(&self.tree.particles[span.range()]);
-                        spans.push(start..buffer.len());
-                    }
-                    *Arc::get_mut(&mut this.buffer).expect("the buffer is not shared") = buffer;
-                    this.claimed = claimed;
+                for &b in &this.claimed {
+                    let span = self.scenarios(b);
+                    let start = buffer.len();
+                    buffer.extend_from_slice(&self.tree.particles[span.range()]);
+                    spans.push(start..buffer.len());
                 }
                 let mut jobs = Vec::new();
                 for (n, (&b, scenarios)) in this.claimed.iter().zip(spans).enumerate() {
