@@ -3,7 +3,9 @@
 //! The calling thread coordinates: it publishes a round's jobs ([`Rounds::start`]), may do
 //! other work while the helpers take them, then takes jobs itself and gets the results in
 //! job order ([`Rounds::finish`]), so what a round computes does not depend on which thread
-//! ran which job. Between rounds the helpers spin briefly, then yield: a round follows the
+//! ran which job. [`Rounds::swap`] finishes one round and starts the next, publishing the
+//! next as soon as the old one has no job left to take, so a helper goes from its last old
+//! job to a new one without waiting for the hand-over of the old round's results. Between rounds the helpers spin briefly, then yield: a round follows the
 //! previous one within microseconds, which a sleeping thread's wake-up (a scheduler delay
 //! on a busy machine) would exceed.
 //!
@@ -43,6 +45,8 @@ struct Round<J, R> {
     /// per few jobs (a job may take only microseconds), but enough chunks for the threads
     /// to share a round's end.
     chunk: usize,
+    /// The threads that take part (the helpers and the coordinator).
+    threads: usize,
     /// The next job to take.
     next: AtomicUsize,
     /// Jobs whose result is stored.
@@ -61,6 +65,7 @@ impl<J, R> Round<J, R> {
                 })
                 .collect(),
             chunk: (n / (4 * threads)).clamp(1, 8),
+            threads,
             next: AtomicUsize::new(0),
             done: AtomicUsize::new(0),
         }
@@ -83,18 +88,33 @@ impl<J, R> Round<J, R> {
         true
     }
 
-    /// Take and run jobs, a chunk at a time, until none is left to take.
+    /// Take and run jobs, a chunk at a time, until none is left to take. Chunks shrink
+    /// as the round runs out (a share of what is left, at most `chunk`), so that the
+    /// threads reach the round's end together.
     fn drain(&self, work: &(dyn Fn(&J) -> R + Sync)) -> usize {
+        let n = self.jobs.len();
         let mut ran = 0;
+        let mut first = self.next.load(Ordering::Acquire);
         loop {
-            let first = self.next.fetch_add(self.chunk, Ordering::AcqRel);
-            if first >= self.jobs.len() {
+            if first >= n {
                 return ran;
             }
-            let last = (first + self.chunk).min(self.jobs.len());
-            let stored = (first..last).filter(|&i| self.run(i, work)).count();
-            self.done.fetch_add(stored, Ordering::AcqRel);
-            ran += last - first;
+            let take = ((n - first) / (2 * self.threads)).clamp(1, self.chunk);
+            match self.next.compare_exchange_weak(
+                first,
+                first + take,
+                Ordering::AcqRel,
+                Ordering::Acquire,
+            ) {
+                Ok(_) => {
+                    let last = first + take;
+                    let stored = (first..last).filter(|&i| self.run(i, work)).count();
+                    self.done.fetch_add(stored, Ordering::AcqRel);
+                    ran += take;
+                    first = self.next.load(Ordering::Acquire);
+                }
+                Err(now) => first = now,
+            }
         }
     }
 
@@ -140,21 +160,46 @@ impl<J, R> Rounds<'_, J, R> {
     /// must have been finished.
     pub fn start(&mut self, jobs: Vec<J>) {
         debug_assert!(self.started.is_none(), "the last round was not finished");
-        let round = Arc::new(Round::new(jobs, self.threads));
-        *self
-            .shared
-            .current
-            .lock()
-            .unwrap_or_else(|e| e.into_inner()) = Some(round.clone());
-        self.started = Some(round);
-        self.shared.round.fetch_add(1, Ordering::AcqRel);
+        self.publish(jobs);
     }
 
     /// Take part in the started round until every job is done; the results in job order.
     pub fn finish(&mut self) -> Vec<R> {
-        let Some(round) = self.started.take() else {
-            return Vec::new();
-        };
+        self.swap(Vec::new())
+    }
+
+    /// [`Rounds::finish`] the started round and [`Rounds::start`] `next` (when it has
+    /// jobs), publishing `next` as soon as the old round has no job left to take: a
+    /// helper that finishes its last old job goes on to the new round at once instead of
+    /// waiting for the old round's end and the hand-over of its results.
+    pub fn swap(&mut self, next: Vec<J>) -> Vec<R> {
+        let current = self.started.take();
+        if let Some(round) = &current {
+            self.take_part(round);
+        }
+        self.publish(next);
+        match current {
+            Some(round) => self.complete(&round),
+            None => Vec::new(),
+        }
+    }
+
+    /// Make `jobs` the current round (none when empty).
+    fn publish(&mut self, jobs: Vec<J>) {
+        let round = (!jobs.is_empty()).then(|| Arc::new(Round::new(jobs, self.threads)));
+        *self
+            .shared
+            .current
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()) = round.clone();
+        if round.is_some() {
+            self.shared.round.fetch_add(1, Ordering::AcqRel);
+        }
+        self.started = round;
+    }
+
+    /// Take and run `round`'s jobs until none is left to take, timing them.
+    fn take_part(&mut self, round: &Round<J, R>) {
         let t = Instant::now();
         let ran = round.drain(self.work);
         if ran > 0 {
@@ -165,6 +210,12 @@ impl<J, R> Rounds<'_, J, R> {
                 0.9 * self.job_s + 0.1 * mean
             };
         }
+    }
+
+    /// Wait about a job's time for the jobs of `round` the helpers still run, run the
+    /// unfinished ones here (whichever result is stored first), and return the results
+    /// in job order.
+    fn complete(&mut self, round: &Round<J, R>) -> Vec<R> {
         if !round.all_done() {
             let patience = Duration::from_secs_f64(PATIENCE_JOBS * self.job_s) + PATIENCE_FLOOR;
             let waited = Instant::now();
@@ -177,11 +228,6 @@ impl<J, R> Rounds<'_, J, R> {
                 .count();
             round.done.fetch_add(stored, Ordering::AcqRel);
         }
-        *self
-            .shared
-            .current
-            .lock()
-            .unwrap_or_else(|e| e.into_inner()) = None;
         round
             .slots
             .iter()
@@ -302,6 +348,37 @@ mod tests {
         });
         assert_eq!(out, vec![0, 2, 4, 6]);
         assert!(ran_zero_here.load(Ordering::Acquire));
+    }
+
+    #[test]
+    fn swapped_rounds_return_their_own_results_in_job_order() {
+        let work = |x: &u64| x * 3 + 1;
+        for helpers in [0, 1, 3] {
+            let out = with_team(helpers, &work, |rounds| {
+                rounds.start((0..5).collect());
+                let mut all = Vec::new();
+                for r in 1..40u64 {
+                    // Round r's jobs; an empty round now and then (nothing is published).
+                    let next = if r % 9 == 0 {
+                        Vec::new()
+                    } else {
+                        (0..r % 11 + 1).map(|i| r * 100 + i).collect()
+                    };
+                    all.push(rounds.swap(next));
+                }
+                all.push(rounds.finish());
+                all
+            });
+            let mut want = vec![(0..5u64).map(|x| work(&x)).collect::<Vec<_>>()];
+            for r in 1..40u64 {
+                want.push(if r % 9 == 0 {
+                    Vec::new()
+                } else {
+                    (0..r % 11 + 1).map(|i| work(&(r * 100 + i))).collect()
+                });
+            }
+            assert_eq!(out, want, "{helpers} helpers");
+        }
     }
 
     #[test]
