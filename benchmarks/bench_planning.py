@@ -180,6 +180,54 @@ def returns(key: str, args) -> dict:
     return summarize(records)
 
 
+def std_error(x: np.ndarray) -> float:
+    return float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def reuse_comparison(args) -> list[str]:
+    """Episodes with and without the kept subtree (``reuse_min``), alternately, on the same
+    episode seeds: paired returns, trials a step, and the share of decisions that kept one."""
+    lines = [f"Kept subtrees (`reuse_min = {args.reuse_min}`) against a new tree every step, "
+             f"{args.time_budget} s a step, K = {args.K}, D = {args.D}, {args.threads} search "
+             f"thread(s), {args.reuse_episodes} episodes each on the same seeds, alternately:",
+             "", "| problem | default policy | return, new tree | kept subtree | paired "
+             "difference | trials a step, new tree | kept subtree | decisions that kept one |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for key in [k for k in args.problems.split(",") if k]:
+        name, make = PROBLEMS[key]
+        model = make()
+        dp = BOUNDS["matched"].get(key, ("mode_mdp",))[0]
+        planners = {r: solve(DespotConfig(K=args.K, D=args.D, lambda_=args.lambda_,
+                                          time_budget=args.time_budget, random_state=args.seed,
+                                          default_policy=dp, threads=args.threads,
+                                          reuse_min=r), model)
+                    for r in (None, args.reuse_min)}
+        rets = {r: [] for r in planners}
+        trials = {r: [0, 0] for r in planners}
+        kept = [0, 0]
+        for ep in range(args.first_episode, args.first_episode + args.reuse_episodes):
+            for r, planner in planners.items():
+                e = run_episode(planner, max_steps=args.max_steps, num_particles=args.K,
+                                random_state=args.seed * 100003 + ep)
+                rets[r].append(float(e.discounted_return))
+                trials[r][0] += sum(s.trials for s in e.search)
+                trials[r][1] += len(e.search)
+                if r is not None:
+                    kept[0] += sum(s.reused_tree for s in e.search[1:])
+                    kept[1] += max(len(e.search) - 1, 0)
+            print(f"  {name} episode {ep + 1}: new tree {rets[None][-1]:.2f}, kept subtree "
+                  f"{rets[args.reuse_min][-1]:.2f}", file=sys.stderr, flush=True)
+        a, b = np.array(rets[None]), np.array(rets[args.reuse_min])
+        lines.append(
+            f"| {name} | {BOUND_NAMES.get(dp, dp)} | {a.mean():.2f} ± {std_error(a):.2f} | "
+            f"{b.mean():.2f} ± {std_error(b):.2f} | {(b - a).mean():+.2f} ± "
+            f"{std_error(b - a):.2f} | "
+            f"{trials[None][0] / max(trials[None][1], 1):.0f} | "
+            f"{trials[args.reuse_min][0] / max(trials[args.reuse_min][1], 1):.0f} | "
+            f"{kept[0] / max(kept[1], 1):.0%} |")
+    return lines + [""]
+
+
 def summarize(records: list[dict]) -> dict:
     """Mean, standard error, trials per second of search time, steps and wall time."""
     r = np.array([x["discounted_return"] for x in records])
@@ -338,6 +386,15 @@ def load_side_by_side(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
     return out
 
 
+def emit(lines: list[str], args) -> int:
+    """Print the markdown section (and write it to ``--out``); the exit status."""
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        atomic_write_text(args.out, text + "\n")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--problems", default="rs78,rs1515,tag",
@@ -373,6 +430,10 @@ def main(argv=None) -> int:
     p.add_argument("--scaling-decisions", type=int, default=0,
                    help="run only the thread-scaling comparison, this many decisions a problem")
     p.add_argument("--scaling-threads", type=int, default=2)
+    p.add_argument("--reuse-episodes", type=int, default=0,
+                   help="run only the kept-subtree comparison, this many episodes a problem")
+    p.add_argument("--reuse-min", type=float, default=0.5,
+                   help="with --reuse-episodes: DespotConfig.reuse_min of the kept-subtree runs")
     p.add_argument("--busy", action="store_true",
                    help="keep a second core busy (a spinning process) during the latency run")
     args = p.parse_args(argv)
@@ -383,13 +444,12 @@ def main(argv=None) -> int:
              f"Machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}.",
              "Command: `.venv/bin/python benchmarks/bench_planning.py "
              + " ".join(sys.argv[1:] if argv is None else argv) + "`", ""]
+    if args.reuse_episodes > 0:
+        lines += reuse_comparison(args)
+        return emit(lines, args)
     if args.scaling_decisions > 0:
         lines += thread_scaling(args)
-        text = "\n".join(lines)
-        print(text)
-        if args.out:
-            atomic_write_text(args.out, text + "\n")
-        return 0
+        return emit(lines, args)
     if args.latency_decisions > 0:
         busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
         try:
@@ -414,11 +474,7 @@ def main(argv=None) -> int:
         if bad:
             p.error(f"--reference compares {','.join(REFERENCE)} only, not {','.join(bad)}")
         lines += side_by_side_table(args, keys)
-        text = "\n".join(lines)
-        print(text)
-        if args.out:
-            atomic_write_text(args.out, text + "\n")
-        return 0
+        return emit(lines, args)
     if args.from_logs and any('"side"' in open(path).readline() for path in args.from_logs):
         logged_pairs = load_side_by_side(args.from_logs)
         first = next(iter(next(iter(logged_pairs.values()))["ours"]))
@@ -427,11 +483,7 @@ def main(argv=None) -> int:
         args.threads, args.bounds = first["threads"], first["bounds"]
         keys = [k for k in REFERENCE if PROBLEMS[k][0] in logged_pairs]
         lines += side_by_side_table(args, keys, logged_pairs)
-        text = "\n".join(lines)
-        print(text)
-        if args.out:
-            atomic_write_text(args.out, text + "\n")
-        return 0
+        return emit(lines, args)
     logged = load_logs(args.from_logs) if args.from_logs else None
     if logged is not None:
         keys = [k for k in PROBLEMS if PROBLEMS[k][0] in logged]
@@ -457,11 +509,7 @@ def main(argv=None) -> int:
                          f" | {pub_text} | {r['trials_per_s']:.0f} |"
                          f" {r['steps']} | {r['max_decision_s']:.3f} | {r['wall_s']:.0f} |")
         lines.append("")
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        atomic_write_text(args.out, text + "\n")
-    return 0
+    return emit(lines, args)
 
 
 if __name__ == "__main__":

@@ -92,3 +92,16 @@ def test_side_by_side_logs_are_summarised_pairwise(tmp_path, capsys):
     assert cells[7:10] == ["500", "100", "5.00"]
     # per wall second of search: ours 2,000 / 8 s = 250, the reference's best rate 100
     assert cells[10:13] == ["250", "100", "2.50"]
+
+
+def test_reuse_comparison_pairs_episodes_and_reports_kept_decisions(capsys):
+    bench = load_bench()
+    assert bench.main(["--problems", "tag", "--reuse-episodes", "2", "--reuse-min", "0.3",
+                       "--time-budget", "0.02", "--K", "50", "--D", "20",
+                       "--max-steps", "8"]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("| Tag |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # Tag's same-cell observation keeps most scenarios together: most decisions keep one.
+    assert cells[7].endswith("%") and int(cells[7][:-1]) > 50
+    assert "paired" in out and "reuse_min = 0.3" in out

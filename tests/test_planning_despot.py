@@ -82,6 +82,43 @@ def test_interleaved_reuses_the_tree_and_matches_plain_on_tiger():
     assert ep.terminated and ep.actions[0] == LISTEN
 
 
+def test_plan_after_keeps_the_subtree_under_the_action_and_observation():
+    model = tiger()
+    planner = solve(config(trials=300, seed=2, reuse_min=0.1), model)
+    b = ExactBelief(model)
+    assert planner.plan(b) == LISTEN
+    assert not planner.action_info().reused_tree
+    b.update(LISTEN, 0)
+    # One "hear left" is not enough to open (the exact optimum listens again).
+    assert planner.plan_after(LISTEN, 0, b) == LISTEN
+    kept = planner.action_info()
+    assert kept.reused_tree and kept.root_lower <= kept.root_upper
+    # Without reuse_min the same call searches afresh.
+    plain = solve(config(trials=300, seed=2), model)
+    plain.plan(ExactBelief(model))
+    assert plain.plan_after(LISTEN, 0, b) == LISTEN
+    assert not plain.action_info().reused_tree
+
+
+def test_kept_subtrees_stay_near_optimal_on_tiger():
+    opt = tiger_optimum()
+    planner = solve(config(trials=100, seed=1, K=100, reuse_min=0.2), tiger())
+    eps = [run_episode(planner, max_steps=30, belief="exact", random_state=i)
+           for i in range(400)]
+    returns = np.array([e.discounted_return for e in eps])
+    mean, se = returns.mean(), returns.std(ddof=1) / np.sqrt(len(returns))
+    assert abs(mean - opt) < 4 * se + 0.3, (mean, se, opt)
+    # Most decisions after the first grow the kept subtree.
+    later = [s.reused_tree for e in eps for s in e.search[1:]]
+    assert np.mean(later) > 0.5
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
+def test_bad_reuse_min_names_the_option(bad):
+    with pytest.raises(InvalidConfigError, match="reuse_min"):
+        solve(config(reuse_min=bad), tiger())
+
+
 def test_rock_sample_and_tag_episodes_are_sensible():
     rs = run_episode(solve(config(trials=10, K=50), rock_sample(7, 8)), max_steps=60,
                      num_particles=200, random_state=1)

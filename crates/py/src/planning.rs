@@ -921,7 +921,7 @@ pub struct PyDespot {
 #[pymethods]
 impl PyDespot {
     #[new]
-    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed, time_margin=None, threads=None))]
+    #[pyo3(signature = (model, k, depth, lambda_, epsilon_0, xi, time_budget, max_trials, upper_bound, default_policy, seed, time_margin=None, threads=None, reuse_min=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -938,6 +938,7 @@ impl PyDespot {
         seed: &Bound<'_, PyAny>,
         time_margin: Option<&Bound<'_, PyAny>>,
         threads: Option<&Bound<'_, PyAny>>,
+        reuse_min: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = Kind::Config;
         let m = args::pomdp("model", model)?;
@@ -954,6 +955,7 @@ impl PyDespot {
             default_policy: parse_default_policy(default_policy, m.as_ref())?,
             seed: args::seed("seed", seed)?,
             threads: args::opt_size("threads", threads, cfg)?.unwrap_or(1),
+            reuse_min: args::opt_real("reuse_min", reuse_min, cfg)?,
         };
         let inner = py.allow_threads(|| Despot::new(m, config, &interrupted));
         Ok(PyDespot {
@@ -967,6 +969,23 @@ impl PyDespot {
         let planner = &mut self.inner;
         let r = with_belief(belief, |b| {
             py.allow_threads(|| planner.plan_since(start, b, &interrupted))
+        })?;
+        core(r)
+    }
+
+    fn plan_after(
+        &mut self,
+        py: Python<'_>,
+        action: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+        belief: &Bound<'_, PyAny>,
+    ) -> PyResult<usize> {
+        let start = std::time::Instant::now();
+        let action = args::action("action", action)?;
+        let obs = args::state("obs", obs)?;
+        let planner = &mut self.inner;
+        let r = with_belief(belief, |b| {
+            py.allow_threads(|| planner.plan_after(start, action, obs, b, &interrupted))
         })?;
         core(r)
     }

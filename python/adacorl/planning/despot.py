@@ -75,6 +75,11 @@ class DespotConfig:
         Search threads (1; 0: one per core). With more than one, that many trials run at
         once and their expansions are simulated in parallel: the same ``random_state``,
         ``max_trials`` and ``threads`` give the same decisions (see docs/planning.md).
+    reuse_min : float or None
+        :meth:`Planner.plan_after` keeps the last decision's subtree under the executed
+        action and the observation when it holds at least this share of the K scenarios
+        (in (0, 1]); the search then goes on growing it instead of a new tree. ``None``
+        (the default): every decision searches afresh from the belief.
     """
 
     K: int = 500
@@ -89,6 +94,7 @@ class DespotConfig:
     default_policy: Union[str, int, np.ndarray] = "mode_mdp"
     random_state: object = 0
     threads: int = 1
+    reuse_min: Optional[float] = None
 
     def validated(self) -> dict:
         """The keyword arguments of the Rust planner.
@@ -109,7 +115,8 @@ class DespotConfig:
         return dict(k=self.K, depth=self.D, lambda_=self.lambda_, epsilon_0=self.epsilon_0,
                     xi=self.xi, time_budget=self.time_budget, max_trials=self.max_trials,
                     upper_bound=self.upper_bound, default_policy=self.default_policy,
-                    seed=seed_of(self.random_state), time_margin=margin, threads=self.threads)
+                    seed=seed_of(self.random_state), time_margin=margin, threads=self.threads,
+                    reuse_min=self.reuse_min)
 
 
 @dataclass(frozen=True)
@@ -121,8 +128,10 @@ class SearchInfo:
     ``crossed_nodes`` counts tree nodes where that happened (their upper bound was raised);
     ``time_s`` is the whole decision's wall time and ``margin_s`` how long before the budget
     the search was told to stop (``DespotConfig.time_margin``);
-    ``reused_tree`` is true when an interleaved decision came from the tree grown while the
-    previous action executed.
+    ``reused_tree`` is true when the decision grew the last decision's tree: an interleaved
+    decision from the tree grown while the previous action executed, or
+    :meth:`Planner.plan_after` keeping the subtree under the executed action and the
+    observation (``DespotConfig.reuse_min``).
     """
 
     trials: int
@@ -154,6 +163,16 @@ class Planner:
         """Statistics of the last decision (None before the first)."""
         d = self._inner.last_stats()
         return None if d is None else SearchInfo(**d)
+
+    def plan_after(self, action: int, obs: int, belief) -> int:
+        """The decision after ``action`` was executed and ``obs`` received (``belief``
+        updated). With ``DespotConfig.reuse_min`` set, the last decision's subtree under
+        ``(action, obs)`` is kept when it was expanded and holds at least ``reuse_min * K``
+        scenarios: its scenarios (the last decision's that gave ``obs``, a sample of the
+        updated belief under the model) and its nodes' bounds carry over and the search
+        goes on growing it, so ``belief`` is then not sampled. Otherwise as :meth:`plan`.
+        """
+        return self._inner.plan_after(action, obs, belief)
 
     def plan_during(self, belief, action: int) -> None:
         """Interleaved planning: search while ``action`` executes from ``belief``."""

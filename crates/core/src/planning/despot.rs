@@ -53,6 +53,10 @@ pub struct DespotConfig {
     /// (their expansions in parallel, see `run_parallel`): the same seed, trial cap and
     /// thread count give the same decisions.
     pub threads: usize,
+    /// Keep the last decision's subtree under the executed action and the observation
+    /// ([`Despot::plan_after`]) when it holds at least this share of the K scenarios, in
+    /// (0, 1]; `None`: every decision searches afresh from the belief.
+    pub reuse_min: Option<f64>,
 }
 
 impl Default for DespotConfig {
@@ -70,6 +74,7 @@ impl Default for DespotConfig {
             default_policy: DefaultPolicySpec::ModeMdp,
             seed: 0,
             threads: 1,
+            reuse_min: None,
         }
     }
 }
@@ -169,6 +174,14 @@ impl DespotConfig {
         if self.max_trials == Some(0) {
             return Err(CoreError::config("max_trials", "must be >= 1, got 0"));
         }
+        if let Some(r) = self.reuse_min {
+            if !(r > 0.0 && r <= 1.0) {
+                return Err(CoreError::config(
+                    "reuse_min",
+                    format!("must lie in (0, 1] (a share of K), got {}", short(r)),
+                ));
+            }
+        }
         if self.threads > MAX_THREADS {
             return Err(CoreError::config(
                 "threads",
@@ -201,7 +214,9 @@ pub struct SearchStats {
     pub bounds_crossed: bool,
     /// Nodes whose initial upper bound fell below their default value (raised to it).
     pub crossed_nodes: u64,
-    /// Interleaved mode: the action came from the tree grown during the previous action.
+    /// The decision grew the last decision's tree instead of a new one: interleaved mode
+    /// (the tree grown during the previous action), or [`Despot::plan_after`] keeping the
+    /// subtree under the executed action and the observation.
     pub reused_tree: bool,
 }
 
@@ -219,6 +234,12 @@ pub struct Despot {
     released: Option<Tree>,
     /// The last search's random numbers (`Ctx::streams`), whose memory the next reuses.
     streams: Vec<f64>,
+    /// A second tree's memory, for a subtree kept by [`Despot::plan_after`].
+    spare: Option<Tree>,
+    /// `released` is the tree of a plain decision (root at index 0, every action
+    /// expanded), whose scenarios weighed `released_inv_k` each: what `plan_after` keeps.
+    released_plain: bool,
+    released_inv_k: f64,
     /// Overruns past the search's own deadline of the last clock-ended decisions.
     overruns: std::collections::VecDeque<f64>,
     /// `config.threads` with 0 resolved to the number of cores.
@@ -1258,6 +1279,9 @@ impl Despot {
             pending: None,
             released: None,
             streams: Vec::new(),
+            spare: None,
+            released_plain: false,
+            released_inv_k: 0.0,
             overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
             threads: match config_threads {
                 0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -1322,7 +1346,6 @@ impl Despot {
     ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
         let mut tree = self.released.take().unwrap_or_default();
         tree.clear();
-        let margin = self.margin();
         let model = self.model.as_ref();
         let cfg = &self.config;
         belief.check_model(model)?;
@@ -1359,7 +1382,47 @@ impl Despot {
                 streams[d * cfg.k + scenario] = r.gen::<f64>();
             }
         }
+        let particles: Vec<Particle> = states
+            .into_iter()
+            .enumerate()
+            .filter(|(_, st)| !model.is_terminal(*st))
+            .map(|(i, state)| Particle {
+                scenario: i as u32,
+                state,
+            })
+            .collect();
+        let inv_k = 1.0 / cfg.k as f64;
+        self.grow(
+            tree,
+            Some(&particles),
+            streams,
+            inv_k,
+            root_action,
+            start,
+            interrupt,
+        )
+    }
+
+    /// Search on `tree` until the budget, the trial cap or the gap stops it: from a new
+    /// root holding the `fresh` scenarios, or (`None`) from the tree's root, kept from the
+    /// last decision by [`Despot::plan_after`]. `inv_k` is the weight of one scenario
+    /// (`1 / K` for a fresh root, `1 / |Phi|` for a kept one, so the root weighs 1).
+    #[allow(clippy::too_many_arguments)]
+    fn grow(
+        &mut self,
+        tree: Tree,
+        fresh: Option<&[Particle]>,
+        streams: Vec<f64>,
+        inv_k: f64,
+        root_action: Option<usize>,
+        start: Instant,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
+        let margin = self.margin();
+        let model = self.model.as_ref();
+        let cfg = &self.config;
         let g = model.discount();
+        let width = cfg.depth + 1;
         let discount_pow = (0..=width).map(|d| g.powi(d as i32)).collect();
         let ctx = Ctx {
             model,
@@ -1368,7 +1431,7 @@ impl Despot {
             default: &self.default,
             streams,
             discount_pow,
-            inv_k: 1.0 / cfg.k as f64,
+            inv_k,
         };
         let mut s = Search {
             ctx: &ctx,
@@ -1377,6 +1440,7 @@ impl Despot {
             root_action,
             stats: SearchStats {
                 margin_s: margin,
+                reused_tree: fresh.is_none(),
                 ..SearchStats::default()
             },
             deadline: cfg.time_budget.map(|t| {
@@ -1389,19 +1453,14 @@ impl Despot {
             }),
             hit_deadline: false,
         };
-        let particles: Vec<Particle> = states
-            .into_iter()
-            .enumerate()
-            .filter(|(_, st)| !model.is_terminal(*st))
-            .map(|(i, state)| Particle {
-                scenario: i as u32,
-                state,
-            })
-            .collect();
-        let root = s.new_root(&particles);
+        let root = match fresh {
+            Some(particles) => s.new_root(particles),
+            None => VNodeId(0),
+        };
         s.run(root, interrupt)?;
         let (tree, stats, hit) = (s.tree, s.stats, s.hit_deadline);
         self.streams = ctx.streams;
+        self.released_inv_k = inv_k;
         Ok((tree, root, stats, hit))
     }
 
@@ -1420,12 +1479,84 @@ impl Despot {
         interrupt: &dyn Fn() -> bool,
     ) -> Result<usize> {
         self.pending = None;
-        let (tree, root, mut stats, hit) = self.search(belief, None, start, interrupt)?;
+        let searched = self.search(belief, None, start, interrupt)?;
+        Ok(self.decide(start, searched))
+    }
+
+    /// Close a plain decision begun at `start` on its searched tree: the best action, the
+    /// tree kept for the next decision's memory (or subtree), the statistics.
+    fn decide(&mut self, start: Instant, searched: (Tree, VNodeId, SearchStats, bool)) -> usize {
+        let (tree, root, mut stats, hit) = searched;
         let a = best_action(&tree, root, self.model.as_ref(), &self.default);
         self.released = Some(tree);
+        self.released_plain = true;
         self.finish(start, hit, &mut stats);
         self.last = Some(stats);
-        Ok(a)
+        a
+    }
+
+    /// The decision after `action` was executed and `obs` received, `belief` being the
+    /// updated belief. With [`DespotConfig::reuse_min`] set, the last decision's subtree
+    /// under `(action, obs)` is kept when it was expanded and holds at least `reuse_min *
+    /// K` scenarios: its scenarios (the last decision's that gave `obs`, each stepped with
+    /// its own random number, so a sample of the updated belief under the model) stay the
+    /// new root's, its nodes keep their bounds (rescaled to the new root's weight, see
+    /// [`Tree::copy_subtree`]) and the search goes on growing it; `belief` then only names
+    /// the model. The kept nodes' values were computed to the last decision's horizon, one
+    /// step short of a new tree's (D - 1 from the new root, against D for the nodes this
+    /// search adds): at most `gamma^(D-1)` of a scenario's reward range, 1 % of it at
+    /// gamma = 0.95, D = 90. Otherwise (and after an interleaved decision) as
+    /// [`Despot::plan_since`].
+    pub fn plan_after(
+        &mut self,
+        start: Instant,
+        action: usize,
+        obs: Obs,
+        belief: &dyn Belief,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Result<usize> {
+        check_action(self.model.as_ref(), "action", action)?;
+        check_obs(self.model.as_ref(), "obs", obs)?;
+        belief.check_model(self.model.as_ref())?;
+        let Some(kept) = self.kept_child(action, obs) else {
+            return self.plan_since(start, belief, interrupt);
+        };
+        self.pending = None;
+        let old = self
+            .released
+            .take()
+            .expect("kept_child found the last tree");
+        let mut tree = self.spare.take().unwrap_or_default();
+        let v = old.v(kept);
+        let inv_k = 1.0 / v.count as f64;
+        let weight = self.released_inv_k * self.model.discount().powi(v.depth as i32);
+        old.copy_subtree(kept, inv_k / weight, self.config.lambda, &mut tree);
+        self.spare = Some(old);
+        // The kept nodes' random numbers move up one depth; the deepest row is new.
+        let (k, depth) = (self.config.k, self.config.depth);
+        let mut streams = std::mem::take(&mut self.streams);
+        streams.copy_within(k.., 0);
+        for x in &mut streams[depth * k..] {
+            *x = self.rng.gen::<f64>();
+        }
+        let searched = self.grow(tree, None, streams, inv_k, None, start, interrupt)?;
+        Ok(self.decide(start, searched))
+    }
+
+    /// The last plain decision's root child under `(action, obs)`, when `reuse_min` allows
+    /// keeping it: expanded, and holding at least `reuse_min * K` scenarios.
+    fn kept_child(&self, action: usize, obs: Obs) -> Option<VNodeId> {
+        let min = self.config.reuse_min?;
+        let tree = self.released.as_ref().filter(|_| self.released_plain)?;
+        if tree.vnodes.is_empty() {
+            return None;
+        }
+        let q = tree
+            .actions_of(VNodeId(0))
+            .find(|&q| tree.q(q).action == action)?;
+        let c = tree.child_by_obs(q, obs)?;
+        let v = tree.v(c);
+        (!v.children.is_empty() && v.count as f64 >= min * self.config.k as f64).then_some(c)
     }
 
     /// Interleaved planning (thesis Sec. 5.5.2), first half: while `action` executes from
@@ -1463,6 +1594,7 @@ impl Despot {
                 .filter(|&c| !tree.v(c).children.is_empty())
                 .map(|c| best_action(&tree, c, self.model.as_ref(), &self.default));
             self.released = Some(tree);
+            self.released_plain = false;
             if let Some(a) = reused {
                 stats.reused_tree = true;
                 self.last = Some(stats);
@@ -1544,8 +1676,19 @@ mod tests {
             threads: MAX_THREADS + 1,
             ..Default::default()
         };
-        let err = Despot::new(model, bad, &|| false).err().unwrap();
+        let err = Despot::new(model.clone(), bad, &|| false).err().unwrap();
         assert!(matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "threads"));
+        for r in [0.0, -0.5, 1.5, f64::NAN] {
+            let bad = DespotConfig {
+                reuse_min: Some(r),
+                ..Default::default()
+            };
+            let err = Despot::new(model.clone(), bad, &|| false).err().unwrap();
+            assert!(
+                matches!(err, CoreError::InvalidConfig { ref name, .. } if name == "reuse_min"),
+                "{r}"
+            );
+        }
     }
 
     #[test]
@@ -1962,14 +2105,17 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_flat_tree_keeps_counts_scenarios_and_bounds_consistent() {
+    fn rock_sample_and_tag() -> Vec<Arc<dyn Pomdp>> {
         use crate::planning::problems::{RockSample, Tag};
-        let models: Vec<Arc<dyn Pomdp>> = vec![
+        vec![
             Arc::new(RockSample::new(7, 8).unwrap()),
             Arc::new(Tag::default()),
-        ];
-        for model in models {
+        ]
+    }
+
+    #[test]
+    fn the_flat_tree_keeps_counts_scenarios_and_bounds_consistent() {
+        for model in rock_sample_and_tag() {
             for threads in [1, 2] {
                 let mut p = Despot::new(model.clone(), capped(80, threads, 5), &|| false).unwrap();
                 let mut rng = Pcg64::seed_from_u64(6);
@@ -1977,42 +2123,152 @@ mod tests {
                 for _ in 0..2 {
                     let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
                     p.plan(&b, &|| false).unwrap();
-                    let tree = p.released.as_ref().unwrap();
-                    let mut stored = 0;
-                    for (i, v) in tree.vnodes.iter().enumerate() {
-                        let id = VNodeId(i as u32);
-                        assert!(v.lower <= v.upper + 1e-9, "{}: node {i}", model.name());
-                        // Expanded nodes have their scenarios stored, each count matches.
-                        if !v.children.is_empty() || v.parent.is_none() {
-                            assert_eq!(v.particles.len, v.count);
-                        }
-                        if let (false, Some(q)) = (v.particles.is_empty(), v.parent) {
-                            stored += 1;
-                            // They are the parent's stepped with the parent action, of b's
-                            // observation, in the parent's order.
-                            let q = tree.q(q);
-                            let parent = tree.v(q.parent);
-                            let want: Vec<Particle> = tree
-                                .particles_of(q.parent)
-                                .iter()
-                                .filter_map(|x| {
-                                    let u = p_stream(&p, x.scenario, parent.depth);
-                                    let st = model.step(x.state, q.action, u);
-                                    (!st.terminal && st.obs == v.obs).then_some(Particle {
-                                        scenario: x.scenario,
-                                        state: st.next,
-                                    })
-                                })
-                                .collect();
-                            assert_eq!(tree.particles_of(id), &want[..]);
-                        }
-                        for q in tree.actions_of(id) {
-                            let n: u32 = tree.beliefs_of(q).map(|c| tree.v(c).count).sum();
-                            assert!(n <= v.count);
-                        }
-                    }
-                    assert!(stored > 0, "{}", model.name());
+                    assert_tree_consistent(&p, model.as_ref());
                 }
+            }
+        }
+    }
+
+    /// The last tree's invariants: bounds ordered; expanded nodes (and the root) store
+    /// their scenarios, which are the parent's stepped with the parent action (with the
+    /// search's random numbers), of the node's observation, in the parent's order; an
+    /// action's children hold no more scenarios than their parent.
+    fn assert_tree_consistent(p: &Despot, model: &dyn Pomdp) {
+        let tree = p.released.as_ref().unwrap();
+        let mut stored = 0;
+        for (i, v) in tree.vnodes.iter().enumerate() {
+            let id = VNodeId(i as u32);
+            assert!(v.lower <= v.upper + 1e-9, "{}: node {i}", model.name());
+            if !v.children.is_empty() || v.parent.is_none() {
+                assert_eq!(v.particles.len, v.count);
+            }
+            if let (false, Some(q)) = (v.particles.is_empty(), v.parent) {
+                stored += 1;
+                let q = tree.q(q);
+                let parent = tree.v(q.parent);
+                let want: Vec<Particle> = tree
+                    .particles_of(q.parent)
+                    .iter()
+                    .filter_map(|x| {
+                        let u = p_stream(p, x.scenario, parent.depth);
+                        let st = model.step(x.state, q.action, u);
+                        (!st.terminal && st.obs == v.obs).then_some(Particle {
+                            scenario: x.scenario,
+                            state: st.next,
+                        })
+                    })
+                    .collect();
+                assert_eq!(tree.particles_of(id), &want[..]);
+            }
+            for q in tree.actions_of(id) {
+                let n: u32 = tree.beliefs_of(q).map(|c| tree.v(c).count).sum();
+                assert!(n <= v.count);
+            }
+        }
+        assert!(stored > 0, "{}", model.name());
+    }
+
+    #[test]
+    fn a_kept_subtree_carries_its_scenarios_and_bounds_into_the_next_decision() {
+        for model in rock_sample_and_tag() {
+            for threads in [1, 2] {
+                let cfg = DespotConfig {
+                    reuse_min: Some(0.05),
+                    ..capped(300, threads, 5)
+                };
+                let (k, g) = (cfg.k, model.discount());
+                let mut p = Despot::new(model.clone(), cfg.clone(), &|| false).unwrap();
+                let mut rng = Pcg64::seed_from_u64(8);
+                let b = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+                let a = p.plan(&b, &|| false).unwrap();
+                let old = p.released.clone().unwrap();
+                let q = old
+                    .actions_of(VNodeId(0))
+                    .find(|&q| old.q(q).action == a)
+                    .unwrap();
+                let c = old
+                    .beliefs_of(q)
+                    .filter(|&c| !old.v(c).children.is_empty())
+                    .max_by_key(|&c| old.v(c).count)
+                    .expect("an expanded child of the chosen action");
+                let (obs, count) = (old.v(c).obs, old.v(c).count);
+                assert_eq!(p.kept_child(a, obs), Some(c));
+                // Oracle for the rescaling and the shifted streams: the kept root's default
+                // value equals a fresh rollout of its scenarios at depth 0, one scenario
+                // weighing 1 / count, with the random numbers moved up one depth, to the
+                // old tree's horizon (D - 1 from the new root).
+                let scale = (1.0 / count as f64) / (g / k as f64);
+                let mut shifted = p.streams.clone();
+                shifted.copy_within(k.., 0);
+                let horizon = DespotConfig {
+                    depth: cfg.depth - 1,
+                    ..cfg.clone()
+                };
+                let ctx = Ctx {
+                    model: model.as_ref(),
+                    cfg: &horizon,
+                    upper: &p.upper,
+                    default: &p.default,
+                    streams: shifted,
+                    discount_pow: (0..=cfg.depth + 1).map(|d| g.powi(d as i32)).collect(),
+                    inv_k: 1.0 / count as f64,
+                };
+                let (l0, _) = ctx
+                    .evaluate(old.particles_of(c), 0, &mut Scratch::default(), None)
+                    .unwrap();
+                let want = old.v(c).default_value * scale;
+                assert!(
+                    (l0 - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                    "{l0} vs {want}"
+                );
+                // The next decision grows the kept subtree: its root holds c's scenarios,
+                // its lower bound only rose, and the tree stays consistent.
+                let b2 = ParticleBelief::initial(model.as_ref(), 100, &mut rng).unwrap();
+                let a2 = p
+                    .plan_after(Instant::now(), a, obs, &b2, &|| false)
+                    .unwrap();
+                let stats = p.last_stats().unwrap().clone();
+                assert!(stats.reused_tree, "{}", model.name());
+                let new = p.released.as_ref().unwrap();
+                assert_eq!(new.v(VNodeId(0)).count, count);
+                assert_eq!(new.particles_of(VNodeId(0)), old.particles_of(c));
+                assert!(new.v(VNodeId(0)).lower >= old.v(c).lower * scale - 1e-9);
+                assert_tree_consistent(&p, model.as_ref());
+                // The same seed gives the same two decisions.
+                let mut p2 = Despot::new(model.clone(), cfg.clone(), &|| false).unwrap();
+                assert_eq!(p2.plan(&b, &|| false).unwrap(), a);
+                assert_eq!(
+                    p2.plan_after(Instant::now(), a, obs, &b2, &|| false)
+                        .unwrap(),
+                    a2
+                );
+                assert_eq!(p2.last_stats().unwrap().root_lower, stats.root_lower);
+                // Without reuse_min the next decision searches afresh.
+                let mut p3 = Despot::new(
+                    model.clone(),
+                    DespotConfig {
+                        reuse_min: None,
+                        ..cfg.clone()
+                    },
+                    &|| false,
+                )
+                .unwrap();
+                p3.plan(&b, &|| false).unwrap();
+                p3.plan_after(Instant::now(), a, obs, &b2, &|| false)
+                    .unwrap();
+                assert!(!p3.last_stats().unwrap().reused_tree);
+                // A share above the child's refuses to keep it.
+                let mut p4 = Despot::new(
+                    model.clone(),
+                    DespotConfig {
+                        reuse_min: Some((count as f64 + 0.5) / k as f64),
+                        ..cfg.clone()
+                    },
+                    &|| false,
+                )
+                .unwrap();
+                p4.plan(&b, &|| false).unwrap();
+                assert_eq!(p4.kept_child(a, obs), None);
             }
         }
     }

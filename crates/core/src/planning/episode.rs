@@ -108,7 +108,9 @@ pub fn run_episode(
         action = if opts.interleaved {
             planner.action_after(st.obs, belief.as_ref(), interrupt)?
         } else {
-            planner.plan(belief.as_ref(), interrupt)?
+            // Keeps the subtree under (action, obs) when `reuse_min` allows it.
+            let now = std::time::Instant::now();
+            planner.plan_after(now, action, st.obs, belief.as_ref(), interrupt)?
         };
     }
     Ok(out)

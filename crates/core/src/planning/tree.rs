@@ -152,6 +152,82 @@ impl Tree {
     pub fn child_by_obs(&self, q: QNodeId, obs: Obs) -> Option<VNodeId> {
         self.beliefs_of(q).find(|&c| self.v(c).obs == obs)
     }
+    /// Copy the subtree under `b` into `out` (emptied first) as a tree of its own: `b`
+    /// becomes the root at depth 0, every node moves up by `b`'s depth, and every weighted
+    /// value (rewards, bounds, default values) is multiplied by `scale`, the ratio of the
+    /// new root's weight to `b`'s (Ye et al. 2017 weigh a node's values by
+    /// `|Phi_b| / K * gamma^d`; the new root weighs 1). Nodes go in breadth-first order, so
+    /// children stay contiguous and after their parents; the regularised values `mu`, which
+    /// charge lambda per node and so do not scale, are then recomputed from the leaves.
+    /// Stored scenarios are copied; `b`'s must be stored (it was expanded).
+    pub fn copy_subtree(&self, b: VNodeId, scale: f64, lambda: f64, out: &mut Tree) {
+        out.clear();
+        let d0 = self.v(b).depth;
+        let copy_v = |out: &mut Tree, old: &VNode, parent: Option<QNodeId>| {
+            let particles = if old.particles.is_empty() {
+                Span::default()
+            } else {
+                out.add_particles(&self.particles[old.particles.range()])
+            };
+            out.add_v(VNode {
+                parent,
+                obs: if parent.is_none() { 0 } else { old.obs },
+                depth: old.depth - d0,
+                count: old.count,
+                particles,
+                default_value: old.default_value * scale,
+                lower: old.lower * scale,
+                upper: old.upper * scale,
+                mu: old.default_value * scale,
+                children: Span::default(),
+                is_default: old.is_default,
+            })
+        };
+        debug_assert!(!self.v(b).particles.is_empty() || self.v(b).children.is_empty());
+        copy_v(out, self.v(b), None);
+        // (old node, its copy), in breadth-first order.
+        let mut queue = std::collections::VecDeque::from([(b, VNodeId(0))]);
+        while let Some((old, new)) = queue.pop_front() {
+            let first_q = out.qnodes.len();
+            for q in self.actions_of(old) {
+                let oq = self.q(q);
+                out.add_q(QNode {
+                    parent: new,
+                    action: oq.action,
+                    reward: oq.reward * scale,
+                    children: Span::default(),
+                    lower: oq.lower * scale,
+                    upper: oq.upper * scale,
+                    mu: 0.0,
+                });
+            }
+            out.v_mut(new).children = Span {
+                start: first_q,
+                len: (out.qnodes.len() - first_q) as u32,
+            };
+            for (i, q) in self.actions_of(old).enumerate() {
+                let nq = QNodeId((first_q + i) as u32);
+                let first_v = out.vnodes.len();
+                for c in self.beliefs_of(q) {
+                    let id = copy_v(out, self.v(c), Some(nq));
+                    queue.push_back((c, id));
+                }
+                out.q_mut(nq).children = Span {
+                    start: first_v,
+                    len: (out.vnodes.len() - first_v) as u32,
+                };
+            }
+        }
+        // Children come after their parents: one backward pass recomputes every value.
+        for v in (0..out.vnodes.len()).rev() {
+            let v = VNodeId(v as u32);
+            for q in out.actions_of(v) {
+                out.refresh_q(q, lambda);
+            }
+            out.refresh_v(v);
+        }
+    }
+
     /// Recompute `q` from its children.
     pub fn refresh_q(&mut self, q: QNodeId, lambda: f64) {
         let (mut lo, mut up, mut mu) = (0.0, 0.0, 0.0);

@@ -332,8 +332,12 @@ pub fn run_episode(
         }
         action = if opts.interleaved {
             planner.action_after(obs, &belief, interrupt)?
-        } else {
+        } else if reset {
             planner.plan(&belief, interrupt)?
+        } else {
+            // Keeps the subtree under (executed, obs) when `reuse_min` allows it.
+            let now = std::time::Instant::now();
+            planner.plan_after(now, out.executed, obs, &belief, interrupt)?
         };
     }
     push_state(&mut rec, &world, &belief);
