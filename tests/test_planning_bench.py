@@ -102,6 +102,12 @@ def test_reuse_comparison_pairs_episodes_and_reports_kept_decisions(capsys):
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.startswith("| Tag |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    # Tag's same-cell observation keeps most scenarios together: most decisions keep one.
-    assert cells[7].endswith("%") and int(cells[7][:-1]) > 50
+    # Returns as mean ± s.e. for both arms and their paired difference, and the share of
+    # decisions that kept a subtree (how many depends on the machine's speed: the budget
+    # is a clock; the reuse itself is tested with trial caps in test_planning_despot.py).
+    for cell in cells[2:5]:
+        mean, se = cell.split(" ± ")
+        float(mean), float(se)
+    assert cells[7].endswith("%") and 0 <= int(cells[7][:-1]) <= 100
+    assert float(cells[5]) > 0 and float(cells[6]) > 0
     assert "paired" in out and "reuse_min = 0.3" in out
