@@ -1029,7 +1029,8 @@ impl<'a> Search<'a> {
         self.stats.trials += 1;
     }
 
-    /// Parallel R-DESPOT: about `threads` trials in flight, in two groups that take turns.
+    /// Parallel R-DESPOT: up to `4 * threads` trials in flight, in two groups of
+    /// `2 * threads` that take turns.
     /// In a group's turn the calling thread enters the group's finished expansions into the
     /// tree, in a fixed order, and takes each of its trials down the tree to the node it
     /// must expand next (a node another trial claimed, of either group, is passed over, see
@@ -1038,20 +1039,22 @@ impl<'a> Search<'a> {
     /// calling thread takes the other group's turn. So the tree's serial work (the descents,
     /// the insertions, the backups, which the team cannot share) overlaps the simulations
     /// instead of leaving the helpers idle; with a single group, on RockSample(7, 8), it
-    /// held the two threads to 1.44x one thread's trials. Each group holds `threads` trials
-    /// (not half of them): with one trial a group, RockSample's cheap trials left the team
+    /// held the two threads to 1.44x one thread's trials. Each group holds `2 * threads`
+    /// trials: with one trial a group, RockSample's cheap trials left the team
     /// waiting on the hand-over (2 threads: 0.77x one thread's trials, Tag 1.75x; with two a
     /// group 0.97x and 2.09x, idle machine; without heap blocks passed between threads, see
     /// [`Children`], 1.7-2.1x on both; with the next batch published before the last one's
     /// results are collected, [`Rounds::swap`](super::workers::Rounds::swap), the helper's
-    /// idle time fell from 16 % to 7 % of a RockSample(7, 8) decision). Trials start and end as in
+    /// idle time fell from 16 % to 7 % of a RockSample(7, 8) decision, and four trials a
+    /// group then made 1.6-1.9x one thread's tree nodes a decision on RockSample against
+    /// 1.5-1.6x with two, at the same returns, benchmarks/RESULTS.md). Trials start and end as in
     /// [`Search::run`]. Which thread simulates what never changes a result, so the same
     /// seed, trial cap and thread count give the same tree.
     fn run_parallel(&mut self, root: VNodeId, interrupt: &dyn Fn() -> bool) -> Result<()> {
         let ctx = self.ctx;
         let work =
             |j: &Job| ctx.simulate(&j.particles[j.scenarios.clone()], j.action, j.depth, j.cut);
-        let per_group = self.threads;
+        let per_group = 2 * self.threads;
         with_team(self.threads - 1, &work, |team| {
             let mut groups: [Group; 2] = std::array::from_fn(|_| Group {
                 slots: vec![None; per_group],
