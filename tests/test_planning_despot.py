@@ -113,6 +113,21 @@ def test_kept_subtrees_stay_near_optimal_on_tiger():
     assert np.mean(later) > 0.5
 
 
+@pytest.mark.parametrize("action, obs, match", [
+    (3, 0, "action"), (-1, 0, "action"), (0.5, 0, "action"), (0, 3, "obs"), (0, -1, "obs"),
+])
+def test_plan_after_names_a_bad_action_or_observation(action, obs, match):
+    model = tiger()
+    planner = solve(config(trials=20, reuse_min=0.1), model)
+    b = ExactBelief(model)
+    planner.plan(b)
+    with pytest.raises(ValueError, match=match):
+        planner.plan_after(action, obs, b)
+    # A belief of another model is refused too.
+    with pytest.raises(ValueError, match="belief|model"):
+        planner.plan_after(0, 0, ExactBelief(tag()))
+
+
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
 def test_bad_reuse_min_names_the_option(bad):
     with pytest.raises(InvalidConfigError, match="reuse_min"):

@@ -234,11 +234,11 @@ pub struct Despot {
     released: Option<Tree>,
     /// The last search's random numbers (`Ctx::streams`), whose memory the next reuses.
     streams: Vec<f64>,
-    /// A second tree's memory, for a subtree kept by [`Despot::plan_after`].
+    /// A second tree's memory: the tree a kept subtree was copied from, or an interleaved
+    /// decision's, so that `released` only ever holds a plain decision's tree (root at
+    /// index 0, every action expanded), the one [`Despot::plan_after`] keeps from.
     spare: Option<Tree>,
-    /// `released` is the tree of a plain decision (root at index 0, every action
-    /// expanded), whose scenarios weighed `released_inv_k` each: what `plan_after` keeps.
-    released_plain: bool,
+    /// The weight of one scenario in `released` (`Ctx::inv_k`).
     released_inv_k: f64,
     /// Overruns past the search's own deadline of the last clock-ended decisions.
     overruns: std::collections::VecDeque<f64>,
@@ -1064,7 +1064,6 @@ impl<'a> Search<'a> {
             let mut turn = 0u64;
             // Turns in a row in which nothing was claimed and nothing was in flight.
             let mut idle = 0;
-            let mut in_flight = false;
             loop {
                 if turn % 32 == 31 && interrupt() {
                     return Err(CoreError::Interrupted);
@@ -1150,13 +1149,8 @@ impl<'a> Search<'a> {
                         scenarios: scenarios.clone(),
                     }));
                 }
-                let next_in_flight = !jobs.is_empty();
-                if in_flight {
-                    other.results = team.swap(jobs);
-                } else {
-                    team.start(jobs);
-                }
-                in_flight = next_in_flight;
+                // The other group's batch (none on the first turn) ends as this one starts.
+                other.results = team.swap(jobs);
             }
         })
     }
@@ -1283,7 +1277,6 @@ impl Despot {
             released: None,
             streams: Vec::new(),
             spare: None,
-            released_plain: false,
             released_inv_k: 0.0,
             overruns: std::collections::VecDeque::with_capacity(MARGIN_WINDOW),
             threads: match config_threads {
@@ -1347,7 +1340,11 @@ impl Despot {
         start: Instant,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<(Tree, VNodeId, SearchStats, bool)> {
-        let mut tree = self.released.take().unwrap_or_default();
+        let mut tree = self
+            .released
+            .take()
+            .or_else(|| self.spare.take())
+            .unwrap_or_default();
         tree.clear();
         let model = self.model.as_ref();
         let cfg = &self.config;
@@ -1492,7 +1489,6 @@ impl Despot {
         let (tree, root, mut stats, hit) = searched;
         let a = best_action(&tree, root, self.model.as_ref(), &self.default);
         self.released = Some(tree);
-        self.released_plain = true;
         self.finish(start, hit, &mut stats);
         self.last = Some(stats);
         a
@@ -1550,7 +1546,7 @@ impl Despot {
     /// keeping it: expanded, and holding at least `reuse_min * K` scenarios.
     fn kept_child(&self, action: usize, obs: Obs) -> Option<VNodeId> {
         let min = self.config.reuse_min?;
-        let tree = self.released.as_ref().filter(|_| self.released_plain)?;
+        let tree = self.released.as_ref()?;
         if tree.vnodes.is_empty() {
             return None;
         }
@@ -1596,8 +1592,7 @@ impl Despot {
                 .child_by_obs(q, obs)
                 .filter(|&c| !tree.v(c).children.is_empty())
                 .map(|c| best_action(&tree, c, self.model.as_ref(), &self.default));
-            self.released = Some(tree);
-            self.released_plain = false;
+            self.spare = Some(tree);
             if let Some(a) = reused {
                 stats.reused_tree = true;
                 self.last = Some(stats);

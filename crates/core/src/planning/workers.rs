@@ -5,9 +5,10 @@
 //! job order ([`Rounds::finish`]), so what a round computes does not depend on which thread
 //! ran which job. [`Rounds::swap`] finishes one round and starts the next, publishing the
 //! next as soon as the old one has no job left to take, so a helper goes from its last old
-//! job to a new one without waiting for the hand-over of the old round's results. Between rounds the helpers spin briefly, then yield: a round follows the
-//! previous one within microseconds, which a sleeping thread's wake-up (a scheduler delay
-//! on a busy machine) would exceed.
+//! job to a new one without waiting for the hand-over of the old round's results. Between
+//! rounds the helpers spin briefly, then yield: a round follows the previous one within
+//! microseconds, which a sleeping thread's wake-up (a scheduler delay on a busy machine)
+//! would exceed.
 //!
 //! Jobs are pure functions of their input, so the coordinator never waits long on a
 //! helper: once no job is left to take, it waits about one job's time for those the
