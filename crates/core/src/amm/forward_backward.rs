@@ -29,8 +29,21 @@
 //! the forward pass divides beside the product with `T_x` (`fwd_step`), the K-vectors of a
 //! step live in registers when K is a compile-time constant, and the prefetches run where the
 //! tables outgrow the caches. What is left of a call beyond the recursions: validating every
-//! table entry and trace index (`params.rs`), `exp` of the visited blocks, and zeroing the
-//! full-size output tables.
+//! table entry (`params.rs`), `exp` of the visited blocks, and zeroing the full-size output
+//! tables.
+//!
+//! Counted with an instruction-level simulator (same benchmark, one call): the step loop
+//! cost 740 instructions a step. Row reads without bounds checks (offsets come from
+//! validated indices), prefetch loops of constant length, no re-fetch of `T_x` rows the
+//! forward pass has just read, and one shift per table where its entries span little (so
+//! no step looks two shifts up) bring it to 590; the trace indices are range-checked in the
+//! pass that reads them (`Gathered::steps_into`), not in a pass of their own over the two
+//! largest inputs. Together about 3 ms CPU of the call (16 %, paired runs). What remains is
+//! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
+//! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
+//! `exp` (a polynomial of the needed degree costs the C library's instruction count),
+//! AVX2 code (15 % fewer instructions, same time), second-level prefetch hints, longer
+//! prefetch distances, and a separate pass for the emission counts.
 
 use rayon::prelude::*;
 
@@ -67,6 +80,8 @@ struct Lane {
     u_b: Vec<f64>,
     u_t: Vec<f64>,
     u_pi: Vec<f64>,
+    /// Whether a trace of the lane held an `s` or `a` out of range (the call then fails).
+    bad_index: bool,
 }
 
 /// At most this many lanes; each holds a copy of the (gathered) count tables.
@@ -115,8 +130,10 @@ pub(crate) struct Slot {
     inv: f64,
     prod: f64,
     logz: f64,
-    /// False once the trace has turned out impossible.
+    /// False once the trace has turned out impossible (or holds an index out of range).
     pub ok: bool,
+    /// Whether every `s` and `a` of the trace lies in range (see [`Gathered::steps_into`]).
+    pub in_range: bool,
 }
 
 /// Per-thread buffers: one [`Slot`] per trace of a group.
@@ -128,6 +145,9 @@ struct Scratch {
 /// Steps ahead that the kernels prefetch the table blocks of: the blocks of a step are at
 /// random places in tables of up to a few MiB, and a step's work is shorter than a miss.
 pub(crate) const AHEAD: usize = 4;
+
+/// Steps ahead that the emission copy prefetches: a step of that loop is a few cycles.
+const FILL_AHEAD: usize = 16;
 
 /// Tables of more entries than this (256 KiB) are prefetched from; smaller ones stay cached.
 const FAR_ENTRIES: usize = 1 << 15;
@@ -149,6 +169,39 @@ pub(crate) fn prefetch(v: &[f64], at: usize, len: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (v, at, len);
+}
+
+/// Prefetch the transition block at `at` of `v` (`T_x` or its counts): `K` entries when
+/// `T_x` ignores `x`, else `K x K`; both lengths are constants when `K` is, so the line loop
+/// of [`prefetch`] unrolls.
+#[inline(always)]
+fn prefetch_t<const KC: usize>(gt: &Gathered, v: &[f64], at: usize) {
+    let k = k_of::<KC>(gt);
+    if gt.tab.sk == 0 {
+        prefetch(v, at, k);
+    } else {
+        prefetch(v, at, k * k);
+    }
+}
+
+/// `v[at..at + k]` (`k = KC` when `KC > 0`) without a bounds check. Every offset the kernels
+/// pass comes from [`Gathered`], built from validated indices, so it lies inside its table;
+/// debug builds (and so `cargo test`) check it.
+#[inline(always)]
+fn row<const KC: usize>(v: &[f64], at: usize, k: usize) -> &[f64] {
+    let k = if KC > 0 { KC } else { k };
+    debug_assert!(at + k <= v.len());
+    // SAFETY: `at + k <= v.len()` for every caller (see above).
+    unsafe { v.get_unchecked(at..at + k) }
+}
+
+/// The mutable form of [`row`].
+#[inline(always)]
+fn row_mut<const KC: usize>(v: &mut [f64], at: usize, k: usize) -> &mut [f64] {
+    let k = if KC > 0 { KC } else { k };
+    debug_assert!(at + k <= v.len());
+    // SAFETY: as in [`row`].
+    unsafe { v.get_unchecked_mut(at..at + k) }
 }
 
 /// Make `buf` at least `len` long; its contents are left as they are (the kernels write every
@@ -183,21 +236,26 @@ fn fill_emissions<const KC: usize>(
     let k = k_of::<KC>(gt);
     let n = hi - lo;
     sl.at.clear();
-    gt.steps_into(&tr.s[lo..hi], &tr.a[lo..hi], &mut sl.at);
+    sl.in_range = gt.steps_into(&tr.s[lo..hi], &tr.a[lo..hi], &mut sl.at);
     grow(&mut sl.emis, n * k);
-    let mut shift = 0.0;
+    let mut shift = match gt.tab.flat {
+        Some((se, st)) => n as f64 * se + (n - 1) as f64 * st,
+        None => 0.0,
+    };
     for t in 0..n {
         let g = lo + t;
-        if sl.far && t + AHEAD < n {
-            prefetch(&gt.tab.e, sl.at[t + AHEAD].e as usize, k);
+        if sl.far && t + FILL_AHEAD < n {
+            prefetch(&gt.tab.e, sl.at[t + FILL_AHEAD].e as usize, k);
         }
         let at = sl.at[t];
-        shift += gt.tab.shift_e[at.es as usize];
-        if t + 1 < n {
-            shift += gt.tab.shift_t[at.ts as usize];
+        if gt.tab.flat.is_none() {
+            shift += gt.tab.shift_e[at.es as usize];
+            if t + 1 < n {
+                shift += gt.tab.shift_t[at.ts as usize];
+            }
         }
-        let src = &gt.tab.e[at.e as usize..][..k];
-        let dst = &mut sl.emis[t * k..(t + 1) * k];
+        let src = row::<KC>(&gt.tab.e, at.e as usize, k);
+        let dst = row_mut::<KC>(&mut sl.emis, t * k, k);
         let x = tr.label(g);
         if x >= 0 {
             dst.fill(0.0);
@@ -227,7 +285,7 @@ macro_rules! kvec {
 /// the dependent additions of one step are half as many.
 #[inline(always)]
 fn vec_mat<const KC: usize>(gt: &Gathered, base: usize, k: usize, prev: &[f64], cur: &mut [f64]) {
-    let row = |kk: usize| &gt.tab.t[base + kk * gt.tab.sk..][..k];
+    let row = |kk: usize| row::<KC>(&gt.tab.t, base + kk * gt.tab.sk, k);
     let mut kk = 0;
     while kk + 1 < k {
         let (a0, a1) = (prev[kk], prev[kk + 1]);
@@ -266,7 +324,7 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
         sl.alpha[j] = gt.tab.b[j] * sl.emis[j];
         c += sl.alpha[j];
     }
-    sl.ok = !(c.is_nan() || c <= 0.0);
+    sl.ok = sl.in_range && !(c.is_nan() || c <= 0.0);
     sl.c = c;
     sl.inv = 1.0 / c;
     sl.prod = c;
@@ -287,11 +345,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
     let g = sl.lo + t - 1;
     let base = sl.at[t - 1].t as usize;
     if sl.far && t + AHEAD < sl.n {
-        prefetch(
-            &gt.tab.t,
-            sl.at[t - 1 + AHEAD].t as usize,
-            gt.tab.dims.kx * k,
-        );
+        prefetch_t::<KC>(gt, &gt.tab.t, sl.at[t - 1 + AHEAD].t as usize);
     }
     let inv = sl.inv;
     let mut u_arr = [0.0f64; KC];
@@ -309,7 +363,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
                 if ak == 0.0 {
                     continue;
                 }
-                let row = &gt.tab.t[base + kk * gt.tab.sk..][..k];
+                let row = row::<KC>(&gt.tab.t, base + kk * gt.tab.sk, k);
                 let ad = ak * diff;
                 for j in (0..kk).chain(kk + 1..k) {
                     cur[j] += ad * row[j];
@@ -396,11 +450,8 @@ fn bwd_start<const KC: usize>(gt: &Gathered, sl: &mut Slot, lane: &mut Lane) {
 
     // gamma at the last step is alpha_hat (its beta_hat is 1).
     let n = sl.n;
-    let r = sl.at[n - 1].e as usize;
-    for (u, &gm) in lane.u_pi[r..r + k]
-        .iter_mut()
-        .zip(&sl.alpha[(n - 1) * k..n * k])
-    {
+    let acc = row_mut::<KC>(&mut lane.u_pi, sl.at[n - 1].e as usize, k);
+    for (u, &gm) in acc.iter_mut().zip(row::<KC>(&sl.alpha, (n - 1) * k, k)) {
         *u += gm;
     }
 }
@@ -423,9 +474,9 @@ fn bwd_step<const KC: usize>(
     let base = here.t as usize;
     if sl.far && t >= AHEAD {
         let ahead = sl.at[t - AHEAD];
-        let blk = gt.tab.dims.kx * k;
-        prefetch(&gt.tab.t, ahead.t as usize, blk);
-        prefetch(&lane.u_t, ahead.t as usize, blk);
+        // The rows of T_x were read by the forward pass moments ago: only the counts are
+        // fetched.
+        prefetch_t::<KC>(gt, &lane.u_t, ahead.t as usize);
         prefetch(&lane.u_pi, ahead.e as usize, k);
     }
     let mut w_arr = [0.0f64; KC];
@@ -441,7 +492,7 @@ fn bwd_step<const KC: usize>(
     let psi = tr.psi(g);
     for kk in 0..k {
         let r0 = base + kk * gt.tab.sk;
-        let row = &gt.tab.t[r0..r0 + k];
+        let row = row::<KC>(&gt.tab.t, r0, k);
         let mut v_arr = [0.0f64; KC];
         let v: &mut [f64] = kvec!(v_arr, sl.v, k);
         match psi {
@@ -469,12 +520,11 @@ fn bwd_step<const KC: usize>(
         }
         beta[kk] = d0 + d1;
         let ak = at[kk];
-        for (a, &vj) in lane.u_t[r0..r0 + k].iter_mut().zip(v.iter()) {
+        for (a, &vj) in row_mut::<KC>(&mut lane.u_t, r0, k).iter_mut().zip(v.iter()) {
             *a += ak * vj;
         }
     }
-    let r = here.e as usize;
-    let acc = &mut lane.u_pi[r..r + k];
+    let acc = row_mut::<KC>(&mut lane.u_pi, here.e as usize, k);
     for ((av, &b), u) in at.iter_mut().zip(beta.iter()).zip(acc) {
         *av *= b;
         *u += *av;
@@ -517,6 +567,7 @@ fn run_chunk<const KC: usize>(
         }
         for (w, sl) in slots.iter_mut().enumerate() {
             log_z[first - ch.traces.0 + w] = fwd_finish::<KC>(gt, sl);
+            lane.bad_index |= !sl.in_range;
             if sl.ok {
                 bwd_start::<KC>(gt, sl, lane);
             }
@@ -563,9 +614,11 @@ pub fn forward_backward(
     params: &LogParams<'_>,
     return_gamma: bool,
 ) -> Result<Smoothed> {
-    let dims = params.check()?;
-    traces.check(&dims)?;
-    let gt = Gathered::new(params, dims, traces)?;
+    let ck = params.check_all()?;
+    let dims = ck.dims;
+    // The ranges of `s` and `a` are checked as the kernel reads them (`steps_into`).
+    traces.check_layout(&dims)?;
+    let gt = Gathered::new(params, ck, traces)?;
     let k = dims.k;
     let chunks = partition(traces.offsets);
     let mut log_z = vec![0.0; traces.n_traces()];
@@ -600,6 +653,7 @@ pub fn forward_backward(
             u_b: vec![0.0; k],
             u_t: vec![0.0; gt.tab.t.len()],
             u_pi: vec![0.0; gt.tab.e.len()],
+            bad_index: false,
         };
         let mut scr = Scratch::default();
         for (ch, lz, gm) in items {
@@ -613,6 +667,12 @@ pub fn forward_backward(
     } else {
         work.into_par_iter().map(run_lane).collect()
     };
+    if lanes.iter().any(|l| l.bad_index) {
+        traces.check_indices(&dims)?;
+        return Err(CoreError::Internal(
+            "a trace index was out of range but no entry is".into(),
+        ));
+    }
     Ok(Smoothed {
         log_normalizer: log_z,
         gamma,

@@ -9,7 +9,7 @@
 //! or the tables are small next to the work of the steps, the whole-table conversion
 //! ([`Tables::new`], in storage order) is used instead.
 
-use super::params::{Dims, LogParams, Tables, Traces};
+use super::params::{Checked, Dims, LogParams, Tables, Traces};
 use crate::error::{CoreError, Result};
 
 /// Marks a block no step has visited yet.
@@ -44,6 +44,8 @@ pub(crate) struct Gathered {
     t_src: Vec<u32>,
     /// Where the blocks of each `s * A + a` are (meaningful for the visited ones).
     at_of: Vec<At>,
+    /// Whether `tab` holds the whole tables in storage order (block `c` is block `c`).
+    whole: bool,
 }
 
 /// Where one step's blocks are: offsets of its emission row in `tab.e` and of its row
@@ -59,7 +61,8 @@ pub(crate) struct At {
 
 impl Gathered {
     /// Gather the blocks that validated `traces` visit from validated `params`.
-    pub fn new(p: &LogParams<'_>, dims: Dims, tr: &Traces<'_>) -> Result<Self> {
+    pub fn new(p: &LogParams<'_>, ck: Checked, tr: &Traces<'_>) -> Result<Self> {
+        let dims = ck.dims;
         let Dims { k, s, a, kx, .. } = dims;
         let n_blk = dims.n_t_blocks();
         let full_len = (s * a + n_blk * kx) * k;
@@ -75,9 +78,12 @@ impl Gathered {
         }
         let mut at_of = vec![At::default(); s * a];
         if full_len <= tr.n_steps() * k {
-            return Ok(Self::whole(p, dims, at_of));
+            return Ok(Self::whole(p, ck, at_of));
         }
-        // Emission blocks in first-visit order; each brings its transition block.
+        // Emission blocks in first-visit order; each brings its transition block. This reads
+        // every index, so they are checked first (the whole-table path above leaves that to
+        // the kernel, see `steps_into`).
+        tr.check_indices(&dims)?;
         let mut e_map = vec![UNSEEN; s * a];
         let mut t_map = vec![UNSEEN; n_blk];
         let mut e_src = Vec::new();
@@ -98,7 +104,7 @@ impl Gathered {
         }
         let visited = (e_src.len() + t_src.len() * kx) * k;
         if visited as f64 >= DENSE_SHARE * full_len as f64 {
-            return Ok(Self::whole(p, dims, at_of));
+            return Ok(Self::whole(p, ck, at_of));
         }
         for (c, (&eb, &ct)) in e_src.iter().zip(&e_to_t).enumerate() {
             at_of[eb as usize] = At {
@@ -109,17 +115,19 @@ impl Gathered {
             };
         }
         Ok(Gathered {
-            tab: compact_tables(p, dims, &e_src, &t_src),
+            tab: compact_tables(p, ck, &e_src, &t_src),
             e_src,
             t_src,
             at_of,
+            whole: false,
         })
     }
 
     /// The whole tables, in storage order.
-    fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
+    fn whole(p: &LogParams<'_>, ck: Checked, mut at_of: Vec<At>) -> Self {
+        let dims = ck.dims;
         let Dims { k, s, a, .. } = dims;
-        let tab = Tables::new(p, dims);
+        let tab = Tables::new(p, ck);
         for (eb, at) in at_of.iter_mut().enumerate() {
             let (si, ai) = (eb / a, eb % a);
             *at = At {
@@ -134,22 +142,48 @@ impl Gathered {
             e_src: (0..(s * a) as u32).collect(),
             t_src: (0..dims.n_t_blocks() as u32).collect(),
             at_of,
+            whole: true,
         }
     }
 
-    /// The blocks of every step of a slice of validated traces, appended to `out`.
-    pub fn steps_into(&self, s: &[i64], a: &[i64], out: &mut Vec<At>) {
-        let na = self.tab.dims.a;
-        out.extend(
-            s.iter()
-                .zip(a)
-                .map(|(&si, &ai)| self.at_of[si as usize * na + ai as usize]),
-        );
+    /// Whether the whole tables were converted (else the visited blocks only).
+    #[cfg(test)]
+    pub fn is_whole(&self) -> bool {
+        self.whole
+    }
+
+    /// The blocks of every step of a slice of traces, appended to `out`; false when some
+    /// `s` or `a` is out of range (its step then gets block 0, and the caller reports
+    /// the error with [`Traces::check_indices`]). The check is branch-free, so it costs the
+    /// kernels almost nothing, and saves the separate pass over the indices.
+    pub fn steps_into(&self, s: &[i64], a: &[i64], out: &mut Vec<At>) -> bool {
+        let (ns, na) = (self.tab.dims.s as u64, self.tab.dims.a as u64);
+        let mut ok = true;
+        out.extend(s.iter().zip(a).map(|(&si, &ai)| {
+            // Negative entries wrap to huge unsigned values.
+            let good = ((si as u64) < ns) & ((ai as u64) < na);
+            ok &= good;
+            let eb = if good { si as u64 * na + ai as u64 } else { 0 };
+            self.at_of[eb as usize]
+        }));
+        ok
     }
 
     /// Scatter counts in the layout of `tab.t` into the caller's `T_x` layout.
     pub fn scatter_t(&self, compact: &[f64]) -> Vec<f64> {
         let Dims { k, kx, sx, ax, .. } = self.tab.dims;
+        if self.whole {
+            // Every block, in storage order: the caller's layout `(kk, blk, j)` is written in
+            // order, with no zeroing first.
+            let n_blk = sx * ax;
+            let mut out = Vec::with_capacity(kx * n_blk * k);
+            for kk in 0..kx {
+                for c in 0..n_blk {
+                    out.extend_from_slice(&compact[(c * kx + kk) * k..][..k]);
+                }
+            }
+            return out;
+        }
         let (osk, oss, osa) = self.tab.orig;
         let mut out = vec![0.0; kx * sx * ax * k];
         for (c, &tb) in self.t_src.iter().enumerate() {
@@ -176,7 +210,8 @@ impl Gathered {
 }
 
 /// [`Tables`] of the listed blocks only, in the listed order (values as [`Tables::new`]).
-fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -> Tables {
+fn compact_tables(p: &LogParams<'_>, ck: Checked, e_src: &[u32], t_src: &[u32]) -> Tables {
+    let dims = ck.dims;
     let Dims { k, s, a, kx, .. } = dims;
     let shift_b = max_of(p.log_b_x.iter().cloned());
     let b = p.log_b_x.iter().map(|v| (v - shift_b).exp()).collect();
@@ -184,7 +219,7 @@ fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -
     let mut shift_e = vec![0.0; e_src.len()];
     for ((&eb, sh), dst) in e_src.iter().zip(&mut shift_e).zip(e.chunks_exact_mut(k)) {
         let at = |j: usize| p.log_pi[j * s * a + eb as usize];
-        *sh = max_of((0..k).map(at));
+        *sh = ck.flat_e.unwrap_or_else(|| max_of((0..k).map(at)));
         for (j, d) in dst.iter_mut().enumerate() {
             *d = (at(j) - *sh).exp();
         }
@@ -200,13 +235,9 @@ fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -
     {
         let (s2, a2) = (tb as usize / dims.ax, tb as usize % dims.ax);
         let row = |kk: usize| &p.log_t_x[kk * osk + s2 * oss + a2 * osa..][..k];
-        let mut m = f64::NEG_INFINITY;
-        for kk in 0..kx {
-            for &v in row(kk) {
-                m = m.max(v);
-            }
-        }
-        *sh = finite_or_zero(m);
+        *sh = ck
+            .flat_t
+            .unwrap_or_else(|| max_of((0..kx).flat_map(row).cloned()));
         for (kk, d) in dst.chunks_exact_mut(k).enumerate() {
             for (d, &v) in d.iter_mut().zip(row(kk)) {
                 *d = (v - *sh).exp();
@@ -221,6 +252,7 @@ fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -
         shift_e,
         t,
         shift_t,
+        flat: ck.flat_e.zip(ck.flat_t),
         sk: if kx > 1 { k } else { 0 },
         orig,
     }

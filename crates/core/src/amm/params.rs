@@ -77,7 +77,27 @@ impl Dims {
     }
 }
 
-fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
+/// A table whose finite log entries span at most this many nats is shifted by one value, its
+/// maximum, instead of one per block, so that no step has to look its shifts up. Every finite
+/// entry is then at least `e^-200` (about 1e-87), so the product of a transition, an emission
+/// and a forward scale just above the kernels' eager bound (1e-50) stays far from the
+/// subnormals.
+const FLAT_SPAN: f64 = 200.0;
+
+/// The one shift of a table (see [`FLAT_SPAN`]): its largest finite entry (0 without one), or
+/// `None` when its finite entries span more than `FLAT_SPAN` (one shift per block then).
+fn flat_shift(max: f64, min: f64) -> Option<f64> {
+    if max == f64::NEG_INFINITY {
+        Some(0.0)
+    } else if max - min <= FLAT_SPAN {
+        Some(max)
+    } else {
+        None
+    }
+}
+
+/// Check a log table's size and values; returns its [`flat_shift`].
+fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<Option<f64>> {
     let want: usize = shape.iter().product();
     if v.len() != want {
         return Err(CoreError::model(
@@ -90,12 +110,33 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
     }
     // Whether any entry is bad, without a branch per entry (so the scan vectorises: it
     // runs over every table on every call); only a failing table is searched again.
+    // The largest and the smallest finite entry come with the same scan (selects, no
+    // branches; -inf never wins the minimum, NaN and +inf fail the table).
     let bad = |x: f64| x.is_nan() | (x == f64::INFINITY);
-    let any_bad = v
-        .chunks(64)
-        .any(|c| c.iter().fold(false, |acc, &x| acc | bad(x)));
+    let (mut any_bad, mut max, mut min) = (false, f64::NEG_INFINITY, f64::INFINITY);
+    for c in v.chunks(64) {
+        // Three single-accumulator folds: each vectorises, a fold of a tuple does not.
+        any_bad |= c.iter().fold(false, |acc, &x| acc | bad(x));
+        let hi = c
+            .iter()
+            .fold(f64::NEG_INFINITY, |m, &x| if x > m { x } else { m });
+        let lo = c.iter().fold(f64::INFINITY, |m, &x| {
+            let y = if x == f64::NEG_INFINITY {
+                f64::INFINITY
+            } else {
+                x
+            };
+            if y < m {
+                y
+            } else {
+                m
+            }
+        });
+        max = if hi > max { hi } else { max };
+        min = if lo < min { lo } else { min };
+    }
     if !any_bad {
-        return Ok(());
+        return Ok(flat_shift(max, min));
     }
     if let Some(i) = v.iter().position(|&x| bad(x)) {
         return Err(CoreError::model(
@@ -107,7 +148,7 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
             ),
         ));
     }
-    Ok(())
+    Ok(None)
 }
 
 /// The row-major multi-index of flat entry `i` of an array of `shape`, as Python writes a
@@ -126,9 +167,24 @@ fn multi_index(mut i: usize, shape: &[usize]) -> String {
     }
 }
 
+/// What [`LogParams::check_all`] learns: the model sizes and the tables' one shifts (see
+/// [`FLAT_SPAN`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Checked {
+    pub dims: Dims,
+    /// The shift of every block of `pi`, of `T_x`, when one serves them all.
+    pub flat_e: Option<f64>,
+    pub flat_t: Option<f64>,
+}
+
 impl LogParams<'_> {
     /// Check shapes and values; returns the model sizes.
     pub fn check(&self) -> Result<Dims> {
+        Ok(self.check_all()?.dims)
+    }
+
+    /// [`LogParams::check`], with the tables' one shifts from the same scan.
+    pub(crate) fn check_all(&self) -> Result<Checked> {
         let [k, s, a] = self.pi_shape;
         if k == 0 || s == 0 || a == 0 {
             return Err(CoreError::model(
@@ -136,7 +192,7 @@ impl LogParams<'_> {
                 format!("shape {:?} has an empty axis", self.pi_shape),
             ));
         }
-        check_log_table("log_pi", self.log_pi, &self.pi_shape)?;
+        let flat_e = check_log_table("log_pi", self.log_pi, &self.pi_shape)?;
         if self.log_b_x.len() != k {
             return Err(CoreError::model(
                 "log_b_x",
@@ -162,14 +218,19 @@ impl LogParams<'_> {
                 format!("last axis has size {k2}, expected K = {k}"),
             ));
         }
-        check_log_table("log_T_x", self.log_t_x, &self.t_x_shape)?;
-        Ok(Dims {
+        let flat_t = check_log_table("log_T_x", self.log_t_x, &self.t_x_shape)?;
+        let dims = Dims {
             k,
             s,
             a,
             kx,
             sx,
             ax,
+        };
+        Ok(Checked {
+            dims,
+            flat_e,
+            flat_t,
         })
     }
 }
@@ -206,6 +267,21 @@ impl Traces<'_> {
 
     /// Check the traces against a model of sizes `dims`.
     pub fn check(&self, dims: &Dims) -> Result<()> {
+        self.check_layout(dims)?;
+        self.check_indices(dims)
+    }
+
+    /// Whether every `s` and `a` lies in range, with an error naming the first that does
+    /// not.
+    pub(crate) fn check_indices(&self, dims: &Dims) -> Result<()> {
+        check_index("s", self.s, 0, dims.s)?;
+        check_index("a", self.a, 0, dims.a)
+    }
+
+    /// Everything [`Traces::check`] checks but the ranges of `s` and `a`: for a kernel that
+    /// checks those itself as it reads them (forward-backward: one pass over the two largest
+    /// inputs instead of two), and calls [`Traces::check_indices`] for the error.
+    pub(crate) fn check_layout(&self, dims: &Dims) -> Result<()> {
         let t = self.s.len();
         if self.offsets.len() < 2 {
             return Err(CoreError::data(
@@ -246,8 +322,6 @@ impl Traces<'_> {
                 format!("has {} steps but s has {t}", self.a.len()),
             ));
         }
-        check_index("s", self.s, 0, dims.s)?;
-        check_index("a", self.a, 0, dims.a)?;
         if let Some(x) = self.x {
             if x.len() != t {
                 return Err(CoreError::data(
@@ -308,9 +382,10 @@ impl Traces<'_> {
     }
 }
 
-/// Linear-domain tables, exponentiated once per call. Each block is shifted by its maximum
-/// log value (the shift is added back to the log normaliser), so tables stay in `[0, 1]`
-/// and very negative tilde parameters do not underflow.
+/// Linear-domain tables, exponentiated once per call. Each block is shifted by a log value
+/// that is added back to the log normaliser, so tables stay in `[0, 1]` and very negative
+/// tilde parameters do not underflow: the table's maximum when its finite entries span
+/// little (see `FLAT_SPAN`), else the block's own maximum.
 pub(crate) struct Tables {
     pub dims: Dims,
     /// `b_x[j] / max b_x`.
@@ -323,6 +398,9 @@ pub(crate) struct Tables {
     /// block divided by its maximum: the `Kx x K` rows of one step share a few cache lines.
     pub t: Vec<f64>,
     pub shift_t: Vec<f64>,
+    /// The one shift of every emission block and of every transition block, when both
+    /// tables have one: the kernels then sum a trace's shifts without looking them up.
+    pub flat: Option<(f64, f64)>,
     /// Stride between the rows of one block (`K`, or 0 when `T_x` ignores `x`).
     pub sk: usize,
     /// Strides `(x, s, a)` of the caller's `T_x` layout, for writing counts back.
@@ -338,7 +416,8 @@ fn finite_or_zero(m: f64) -> f64 {
 }
 
 impl Tables {
-    pub fn new(p: &LogParams<'_>, dims: Dims) -> Self {
+    pub fn new(p: &LogParams<'_>, ck: Checked) -> Self {
+        let dims = ck.dims;
         let Dims { k, s, a, kx, .. } = dims;
         let mb = finite_or_zero(p.log_b_x.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
         let b = p.log_b_x.iter().map(|v| (v - mb).exp()).collect();
@@ -347,7 +426,9 @@ impl Tables {
         for si in 0..s {
             for ai in 0..a {
                 let at = |j: usize| p.log_pi[(j * s + si) * a + ai];
-                let m = finite_or_zero((0..k).map(at).fold(f64::NEG_INFINITY, f64::max));
+                let m = ck.flat_e.unwrap_or_else(|| {
+                    finite_or_zero((0..k).map(at).fold(f64::NEG_INFINITY, f64::max))
+                });
                 let blk = si * a + ai;
                 shift_e[blk] = m;
                 for j in 0..k {
@@ -366,11 +447,14 @@ impl Tables {
                 let base = kk * sk + s2 * ss + a2 * sa;
                 &p.log_t_x[base..base + k]
             };
-            let m = (0..kx)
-                .flat_map(src)
-                .cloned()
-                .fold(f64::NEG_INFINITY, f64::max);
-            *sh = finite_or_zero(m);
+            *sh = ck.flat_t.unwrap_or_else(|| {
+                finite_or_zero(
+                    (0..kx)
+                        .flat_map(src)
+                        .cloned()
+                        .fold(f64::NEG_INFINITY, f64::max),
+                )
+            });
             for kk in 0..kx {
                 let dst = &mut t[(blk * kx + kk) * k..(blk * kx + kk + 1) * k];
                 for (d, v) in dst.iter_mut().zip(src(kk)) {
@@ -386,6 +470,7 @@ impl Tables {
             shift_e,
             t,
             shift_t,
+            flat: ck.flat_e.zip(ck.flat_t),
             sk: if kx > 1 { k } else { 0 },
             orig,
         }

@@ -3,6 +3,7 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
+use super::gather::Gathered;
 use super::*;
 use crate::error::CoreError;
 
@@ -541,6 +542,67 @@ fn gathered_and_whole_tables_match_dense_reference() {
             let lengths: Vec<usize> = (0..40).map(|i| 1 + (i * 7) % 23).collect();
             let d = data(200 + bits, &m, &lengths, 0.1, 0.2);
             assert_matches_reference(&format!("K={k} S={s} A={a} T_x {shape:?}"), &m, &d);
+        }
+    }
+}
+
+/// Tables whose finite entries span more than one shift can serve (an entry 500 nats below
+/// the rest in `T_x` and in `pi`) take a shift per block, on both paths, and match the
+/// reference as well.
+#[test]
+fn wide_tables_match_dense_reference() {
+    for (k, s, a, lengths) in [(3, 40, 30, vec![5, 9, 3]), (4, 3, 2, vec![60; 30])] {
+        let mut m = model(21, k, s, a, [k, s, a, k], 0.0);
+        m.log_t[1] -= 500.0;
+        m.log_pi[2] -= 500.0;
+        assert!(m.params().check_all().unwrap().flat_e.is_none());
+        assert!(m.params().check_all().unwrap().flat_t.is_none());
+        let d = data(22, &m, &lengths, 0.1, 0.2);
+        assert_matches_reference(&format!("wide tables, S = {s}"), &m, &d);
+    }
+    // And the narrow tables of the other tests get one shift, their maximum.
+    let m = model(23, 3, 4, 5, [3, 4, 5, 3], 0.3);
+    let ck = m.params().check_all().unwrap();
+    let max = m.log_pi.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(ck.flat_e, Some(max));
+    let max = m.log_t.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(ck.flat_t, Some(max));
+}
+
+/// An `s` or `a` out of range, negative or too large, is reported with its entry whether
+/// the call converts the whole tables (the kernel checks the indices as it reads them) or
+/// gathers the visited blocks (checked before gathering).
+#[test]
+fn out_of_range_indices_are_reported_on_both_paths() {
+    // 2 x 2 x 2 tables and 50 steps: the whole tables; 2 x 40 x 30 and 5 steps: gathered.
+    for (s, a, lengths) in [(2, 2, [30, 20]), (40, 30, [3, 2])] {
+        let m = model(31, 2, s, a, [2, s, a, 2], 0.0);
+        let d = data(32, &m, &lengths, 0.0, 0.0);
+        let dims = m.params().check().unwrap();
+        let whole = Gathered::new(&m.params(), m.params().check_all().unwrap(), &d.traces())
+            .unwrap()
+            .is_whole();
+        assert_eq!(whole, s == 2, "S = {s}: {dims:?}");
+        for (name, at, v) in [("s", 3, s as i64), ("s", 1, -1), ("a", 4, a as i64)] {
+            let mut bad = if name == "s" {
+                d.s.clone()
+            } else {
+                d.a.clone()
+            };
+            bad[at] = v;
+            let mut tr = d.traces();
+            if name == "s" {
+                tr.s = &bad;
+            } else {
+                tr.a = &bad;
+            }
+            match forward_backward(&tr, &m.params(), false) {
+                Err(CoreError::InvalidData { name: got, message }) => {
+                    assert_eq!(got, name);
+                    assert!(message.contains(&format!("entry {at} is {v}")), "{message}");
+                }
+                other => panic!("S = {s}: expected an error for {name}, got {other:?}"),
+            }
         }
     }
 }
