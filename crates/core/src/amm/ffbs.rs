@@ -75,9 +75,9 @@ fn run_chunk(
 /// with no possible path). Trace `i` uses its own stream derived from `seed`, so the same
 /// seed gives the same samples for any thread count.
 pub fn ffbs(traces: &Traces<'_>, params: &LogParams<'_>, seed: u64) -> Result<Vec<i64>> {
-    let ck = params.check_all()?;
-    traces.check(&ck.dims)?;
-    let gt = Gathered::new(params, ck, traces)?;
+    let dims = params.check()?;
+    traces.check(&dims)?;
+    let gt = Gathered::new(params, dims, traces)?;
     let chunks = partition(traces.offsets);
     let mut out = vec![0i64; traces.n_steps()];
     let parts = split_steps(&mut out, &chunks, 1);

@@ -614,11 +614,10 @@ pub fn forward_backward(
     params: &LogParams<'_>,
     return_gamma: bool,
 ) -> Result<Smoothed> {
-    let ck = params.check_all()?;
-    let dims = ck.dims;
+    let dims = params.check()?;
     // The ranges of `s` and `a` are checked as the kernel reads them (`steps_into`).
     traces.check_layout(&dims)?;
-    let gt = Gathered::new(params, ck, traces)?;
+    let gt = Gathered::new(params, dims, traces)?;
     let k = dims.k;
     let chunks = partition(traces.offsets);
     let mut log_z = vec![0.0; traces.n_traces()];

@@ -3,13 +3,14 @@
 //! A call exponentiates, stores and accumulates counts for only the blocks of `T_x` and
 //! `pi` that some step uses; the rest of the caller's tables is never read past validation.
 //! The gathered blocks are numbered in first-visit order and held in a [`Tables`] of that
-//! many blocks (same layouts and values as the whole-table conversion, block by block);
-//! every step carries the offsets of its blocks, and counts summed in the compact layout are
-//! scattered once into the callers' full layouts. When the traces visit nearly every block,
+//! many blocks (same layouts and values as the whole-table conversion, block by block, except
+//! that a table's one shift is taken over the visited blocks); every step carries the
+//! offsets of its blocks, and counts summed in the compact layout are scattered once into the
+//! callers' full layouts. When the traces visit nearly every block,
 //! or the tables are small next to the work of the steps, the whole-table conversion
 //! ([`Tables::new`], in storage order) is used instead.
 
-use super::params::{Checked, Dims, LogParams, Tables, Traces};
+use super::params::{Dims, LogParams, Span, Tables, Traces};
 use crate::error::{CoreError, Result};
 
 /// Marks a block no step has visited yet.
@@ -61,8 +62,7 @@ pub(crate) struct At {
 
 impl Gathered {
     /// Gather the blocks that validated `traces` visit from validated `params`.
-    pub fn new(p: &LogParams<'_>, ck: Checked, tr: &Traces<'_>) -> Result<Self> {
-        let dims = ck.dims;
+    pub fn new(p: &LogParams<'_>, dims: Dims, tr: &Traces<'_>) -> Result<Self> {
         let Dims { k, s, a, kx, .. } = dims;
         let n_blk = dims.n_t_blocks();
         let full_len = (s * a + n_blk * kx) * k;
@@ -78,7 +78,7 @@ impl Gathered {
         }
         let mut at_of = vec![At::default(); s * a];
         if full_len <= tr.n_steps() * k {
-            return Ok(Self::whole(p, ck, at_of));
+            return Ok(Self::whole(p, dims, at_of));
         }
         // Emission blocks in first-visit order; each brings its transition block. This reads
         // every index, so they are checked first (the whole-table path above leaves that to
@@ -104,7 +104,7 @@ impl Gathered {
         }
         let visited = (e_src.len() + t_src.len() * kx) * k;
         if visited as f64 >= DENSE_SHARE * full_len as f64 {
-            return Ok(Self::whole(p, ck, at_of));
+            return Ok(Self::whole(p, dims, at_of));
         }
         for (c, (&eb, &ct)) in e_src.iter().zip(&e_to_t).enumerate() {
             at_of[eb as usize] = At {
@@ -115,7 +115,7 @@ impl Gathered {
             };
         }
         Ok(Gathered {
-            tab: compact_tables(p, ck, &e_src, &t_src),
+            tab: compact_tables(p, dims, &e_src, &t_src),
             e_src,
             t_src,
             at_of,
@@ -124,10 +124,9 @@ impl Gathered {
     }
 
     /// The whole tables, in storage order.
-    fn whole(p: &LogParams<'_>, ck: Checked, mut at_of: Vec<At>) -> Self {
-        let dims = ck.dims;
+    fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
         let Dims { k, s, a, .. } = dims;
-        let tab = Tables::new(p, ck);
+        let tab = Tables::new(p, dims);
         for (eb, at) in at_of.iter_mut().enumerate() {
             let (si, ai) = (eb / a, eb % a);
             *at = At {
@@ -209,40 +208,52 @@ impl Gathered {
     }
 }
 
-/// [`Tables`] of the listed blocks only, in the listed order (values as [`Tables::new`]).
-fn compact_tables(p: &LogParams<'_>, ck: Checked, e_src: &[u32], t_src: &[u32]) -> Tables {
-    let dims = ck.dims;
+/// [`Tables`] of the listed blocks only, in the listed order (values as [`Tables::new`],
+/// except that a table's one shift, when it has one, is the largest entry of the listed
+/// blocks rather than of the whole table). Each block's logs are copied once, in order, with
+/// their maximum and the table's span, and shifted and exponentiated in place afterwards
+/// (the rows of one block are far apart in the caller's layout).
+fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -> Tables {
     let Dims { k, s, a, kx, .. } = dims;
     let shift_b = max_of(p.log_b_x.iter().cloned());
     let b = p.log_b_x.iter().map(|v| (v - shift_b).exp()).collect();
-    let mut e = vec![0.0; e_src.len() * k];
-    let mut shift_e = vec![0.0; e_src.len()];
-    for ((&eb, sh), dst) in e_src.iter().zip(&mut shift_e).zip(e.chunks_exact_mut(k)) {
-        let at = |j: usize| p.log_pi[j * s * a + eb as usize];
-        *sh = ck.flat_e.unwrap_or_else(|| max_of((0..k).map(at)));
-        for (j, d) in dst.iter_mut().enumerate() {
-            *d = (at(j) - *sh).exp();
+    let mut e = Vec::with_capacity(e_src.len() * k);
+    let mut shift_e = Vec::with_capacity(e_src.len());
+    let mut span_e = Span::EMPTY;
+    for &eb in e_src {
+        let mut m = Span::EMPTY;
+        for j in 0..k {
+            let v = p.log_pi[j * s * a + eb as usize];
+            m.add(v);
+            e.push(v);
         }
+        shift_e.push(m.max_or_zero());
+        span_e = span_e.merge(&m);
     }
-    let orig = dims.t_strides();
-    let (osk, oss, osa) = orig;
-    let mut t = vec![0.0; t_src.len() * kx * k];
-    let mut shift_t = vec![0.0; t_src.len()];
-    for ((&tb, sh), dst) in t_src
-        .iter()
-        .zip(&mut shift_t)
-        .zip(t.chunks_exact_mut(kx * k))
-    {
+    let (osk, oss, osa) = dims.t_strides();
+    let mut t = Vec::with_capacity(t_src.len() * kx * k);
+    let mut shift_t = Vec::with_capacity(t_src.len());
+    let mut span_t = Span::EMPTY;
+    for &tb in t_src {
         let (s2, a2) = (tb as usize / dims.ax, tb as usize % dims.ax);
-        let row = |kk: usize| &p.log_t_x[kk * osk + s2 * oss + a2 * osa..][..k];
-        *sh = ck
-            .flat_t
-            .unwrap_or_else(|| max_of((0..kx).flat_map(row).cloned()));
-        for (kk, d) in dst.chunks_exact_mut(k).enumerate() {
-            for (d, &v) in d.iter_mut().zip(row(kk)) {
-                *d = (v - *sh).exp();
+        let mut m = Span::EMPTY;
+        for kk in 0..kx {
+            for &v in &p.log_t_x[kk * osk + s2 * oss + a2 * osa..][..k] {
+                m.add(v);
+                t.push(v);
             }
         }
+        shift_t.push(m.max_or_zero());
+        span_t = span_t.merge(&m);
+    }
+    let (flat_e, flat_t) = (span_e.shift(), span_t.shift());
+    for (blk, sh) in e.chunks_exact_mut(k).zip(&mut shift_e) {
+        *sh = flat_e.unwrap_or(*sh);
+        blk.iter_mut().for_each(|v| *v = (*v - *sh).exp());
+    }
+    for (blk, sh) in t.chunks_exact_mut(kx * k).zip(&mut shift_t) {
+        *sh = flat_t.unwrap_or(*sh);
+        blk.iter_mut().for_each(|v| *v = (*v - *sh).exp());
     }
     Tables {
         dims,
@@ -252,8 +263,8 @@ fn compact_tables(p: &LogParams<'_>, ck: Checked, e_src: &[u32], t_src: &[u32]) 
         shift_e,
         t,
         shift_t,
-        flat: ck.flat_e.zip(ck.flat_t),
+        flat: flat_e.zip(flat_t),
         sk: if kx > 1 { k } else { 0 },
-        orig,
+        orig: dims.t_strides(),
     }
 }

@@ -84,20 +84,74 @@ impl Dims {
 /// subnormals.
 const FLAT_SPAN: f64 = 200.0;
 
-/// The one shift of a table (see [`FLAT_SPAN`]): its largest finite entry (0 without one), or
-/// `None` when its finite entries span more than `FLAT_SPAN` (one shift per block then).
-fn flat_shift(max: f64, min: f64) -> Option<f64> {
-    if max == f64::NEG_INFINITY {
-        Some(0.0)
-    } else if max - min <= FLAT_SPAN {
-        Some(max)
-    } else {
-        None
+/// The largest and the smallest finite entry of the part of a log table a call uses.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Span {
+    max: f64,
+    min: f64,
+}
+
+impl Span {
+    pub const EMPTY: Span = Span {
+        max: f64::NEG_INFINITY,
+        min: f64::INFINITY,
+    };
+
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        // Selects, not `f64::max`: -inf never wins the minimum (inputs are validated).
+        self.max = if x > self.max { x } else { self.max };
+        let y = if x == f64::NEG_INFINITY {
+            f64::INFINITY
+        } else {
+            x
+        };
+        self.min = if y < self.min { y } else { self.min };
+    }
+
+    /// The span of a whole table, in four lanes the compiler vectorises.
+    pub fn of(v: &[f64]) -> Span {
+        let mut lanes = [Span::EMPTY; 4];
+        let quads = v.chunks_exact(4);
+        let tail = quads.remainder();
+        for q in quads {
+            for (l, &x) in lanes.iter_mut().zip(q) {
+                l.add(x);
+            }
+        }
+        for (l, &x) in lanes.iter_mut().zip(tail) {
+            l.add(x);
+        }
+        lanes.iter().fold(Span::EMPTY, |m, l| m.merge(l))
+    }
+
+    /// The span of the entries of both.
+    pub fn merge(&self, o: &Span) -> Span {
+        Span {
+            max: if o.max > self.max { o.max } else { self.max },
+            min: if o.min < self.min { o.min } else { self.min },
+        }
+    }
+
+    /// The largest entry, or 0 when none is finite (a block's own shift).
+    pub fn max_or_zero(&self) -> f64 {
+        finite_or_zero(self.max)
+    }
+
+    /// The one shift of the table: its largest finite entry (0 without one), or `None` when
+    /// its finite entries span more than [`FLAT_SPAN`] (one shift per block then).
+    pub fn shift(&self) -> Option<f64> {
+        if self.max == f64::NEG_INFINITY {
+            Some(0.0)
+        } else if self.max - self.min <= FLAT_SPAN {
+            Some(self.max)
+        } else {
+            None
+        }
     }
 }
 
-/// Check a log table's size and values; returns its [`flat_shift`].
-fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<Option<f64>> {
+fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
     let want: usize = shape.iter().product();
     if v.len() != want {
         return Err(CoreError::model(
@@ -110,33 +164,12 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<Option<f64>
     }
     // Whether any entry is bad, without a branch per entry (so the scan vectorises: it
     // runs over every table on every call); only a failing table is searched again.
-    // The largest and the smallest finite entry come with the same scan (selects, no
-    // branches; -inf never wins the minimum, NaN and +inf fail the table).
     let bad = |x: f64| x.is_nan() | (x == f64::INFINITY);
-    let (mut any_bad, mut max, mut min) = (false, f64::NEG_INFINITY, f64::INFINITY);
-    for c in v.chunks(64) {
-        // Three single-accumulator folds: each vectorises, a fold of a tuple does not.
-        any_bad |= c.iter().fold(false, |acc, &x| acc | bad(x));
-        let hi = c
-            .iter()
-            .fold(f64::NEG_INFINITY, |m, &x| if x > m { x } else { m });
-        let lo = c.iter().fold(f64::INFINITY, |m, &x| {
-            let y = if x == f64::NEG_INFINITY {
-                f64::INFINITY
-            } else {
-                x
-            };
-            if y < m {
-                y
-            } else {
-                m
-            }
-        });
-        max = if hi > max { hi } else { max };
-        min = if lo < min { lo } else { min };
-    }
+    let any_bad = v
+        .chunks(64)
+        .any(|c| c.iter().fold(false, |acc, &x| acc | bad(x)));
     if !any_bad {
-        return Ok(flat_shift(max, min));
+        return Ok(());
     }
     if let Some(i) = v.iter().position(|&x| bad(x)) {
         return Err(CoreError::model(
@@ -148,7 +181,7 @@ fn check_log_table(name: &str, v: &[f64], shape: &[usize]) -> Result<Option<f64>
             ),
         ));
     }
-    Ok(None)
+    Ok(())
 }
 
 /// The row-major multi-index of flat entry `i` of an array of `shape`, as Python writes a
@@ -167,24 +200,9 @@ fn multi_index(mut i: usize, shape: &[usize]) -> String {
     }
 }
 
-/// What [`LogParams::check_all`] learns: the model sizes and the tables' one shifts (see
-/// [`FLAT_SPAN`]).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Checked {
-    pub dims: Dims,
-    /// The shift of every block of `pi`, of `T_x`, when one serves them all.
-    pub flat_e: Option<f64>,
-    pub flat_t: Option<f64>,
-}
-
 impl LogParams<'_> {
     /// Check shapes and values; returns the model sizes.
     pub fn check(&self) -> Result<Dims> {
-        Ok(self.check_all()?.dims)
-    }
-
-    /// [`LogParams::check`], with the tables' one shifts from the same scan.
-    pub(crate) fn check_all(&self) -> Result<Checked> {
         let [k, s, a] = self.pi_shape;
         if k == 0 || s == 0 || a == 0 {
             return Err(CoreError::model(
@@ -192,7 +210,7 @@ impl LogParams<'_> {
                 format!("shape {:?} has an empty axis", self.pi_shape),
             ));
         }
-        let flat_e = check_log_table("log_pi", self.log_pi, &self.pi_shape)?;
+        check_log_table("log_pi", self.log_pi, &self.pi_shape)?;
         if self.log_b_x.len() != k {
             return Err(CoreError::model(
                 "log_b_x",
@@ -218,19 +236,14 @@ impl LogParams<'_> {
                 format!("last axis has size {k2}, expected K = {k}"),
             ));
         }
-        let flat_t = check_log_table("log_T_x", self.log_t_x, &self.t_x_shape)?;
-        let dims = Dims {
+        check_log_table("log_T_x", self.log_t_x, &self.t_x_shape)?;
+        Ok(Dims {
             k,
             s,
             a,
             kx,
             sx,
             ax,
-        };
-        Ok(Checked {
-            dims,
-            flat_e,
-            flat_t,
         })
     }
 }
@@ -416,9 +429,10 @@ fn finite_or_zero(m: f64) -> f64 {
 }
 
 impl Tables {
-    pub fn new(p: &LogParams<'_>, ck: Checked) -> Self {
-        let dims = ck.dims;
+    pub fn new(p: &LogParams<'_>, dims: Dims) -> Self {
         let Dims { k, s, a, kx, .. } = dims;
+        let flat_e = Span::of(p.log_pi).shift();
+        let flat_t = Span::of(p.log_t_x).shift();
         let mb = finite_or_zero(p.log_b_x.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
         let b = p.log_b_x.iter().map(|v| (v - mb).exp()).collect();
         let mut e = vec![0.0; s * a * k];
@@ -426,7 +440,7 @@ impl Tables {
         for si in 0..s {
             for ai in 0..a {
                 let at = |j: usize| p.log_pi[(j * s + si) * a + ai];
-                let m = ck.flat_e.unwrap_or_else(|| {
+                let m = flat_e.unwrap_or_else(|| {
                     finite_or_zero((0..k).map(at).fold(f64::NEG_INFINITY, f64::max))
                 });
                 let blk = si * a + ai;
@@ -447,7 +461,7 @@ impl Tables {
                 let base = kk * sk + s2 * ss + a2 * sa;
                 &p.log_t_x[base..base + k]
             };
-            *sh = ck.flat_t.unwrap_or_else(|| {
+            *sh = flat_t.unwrap_or_else(|| {
                 finite_or_zero(
                     (0..kx)
                         .flat_map(src)
@@ -470,7 +484,7 @@ impl Tables {
             shift_e,
             t,
             shift_t,
-            flat: ck.flat_e.zip(ck.flat_t),
+            flat: flat_e.zip(flat_t),
             sk: if kx > 1 { k } else { 0 },
             orig,
         }

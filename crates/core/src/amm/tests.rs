@@ -4,6 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
 use super::gather::Gathered;
+use super::params::Span;
 use super::*;
 use crate::error::CoreError;
 
@@ -555,18 +556,25 @@ fn wide_tables_match_dense_reference() {
         let mut m = model(21, k, s, a, [k, s, a, k], 0.0);
         m.log_t[1] -= 500.0;
         m.log_pi[2] -= 500.0;
-        assert!(m.params().check_all().unwrap().flat_e.is_none());
-        assert!(m.params().check_all().unwrap().flat_t.is_none());
+        assert!(Span::of(&m.log_pi).shift().is_none());
+        assert!(Span::of(&m.log_t).shift().is_none());
         let d = data(22, &m, &lengths, 0.1, 0.2);
         assert_matches_reference(&format!("wide tables, S = {s}"), &m, &d);
     }
-    // And the narrow tables of the other tests get one shift, their maximum.
+    // And the narrow tables of the other tests get one shift, their maximum (-inf entries,
+    // zero_p = 0.3 of them, do not count; a table of -inf only takes 0).
     let m = model(23, 3, 4, 5, [3, 4, 5, 3], 0.3);
-    let ck = m.params().check_all().unwrap();
-    let max = m.log_pi.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    assert_eq!(ck.flat_e, Some(max));
-    let max = m.log_t.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    assert_eq!(ck.flat_t, Some(max));
+    assert!(m.log_t.contains(&f64::NEG_INFINITY));
+    for v in [&m.log_pi, &m.log_t] {
+        let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(Span::of(v).shift(), Some(max));
+    }
+    assert_eq!(Span::of(&[f64::NEG_INFINITY; 7]).shift(), Some(0.0));
+    assert_eq!(Span::of(&[-1.0, -201.5, -3.0]).shift(), None);
+    assert_eq!(
+        Span::of(&[-1.0, -199.5, f64::NEG_INFINITY]).shift(),
+        Some(-1.0)
+    );
 }
 
 /// An `s` or `a` out of range, negative or too large, is reported with its entry whether
@@ -579,7 +587,7 @@ fn out_of_range_indices_are_reported_on_both_paths() {
         let m = model(31, 2, s, a, [2, s, a, 2], 0.0);
         let d = data(32, &m, &lengths, 0.0, 0.0);
         let dims = m.params().check().unwrap();
-        let whole = Gathered::new(&m.params(), m.params().check_all().unwrap(), &d.traces())
+        let whole = Gathered::new(&m.params(), dims, &d.traces())
             .unwrap()
             .is_whole();
         assert_eq!(whole, s == 2, "S = {s}: {dims:?}");
