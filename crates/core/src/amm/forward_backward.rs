@@ -38,12 +38,14 @@
 //! forward pass has just read, and one shift per table where its entries span little (so
 //! no step looks two shifts up) bring it to 590; the trace indices are range-checked in the
 //! pass that reads them (`Gathered::steps_into`), not in a pass of their own over the two
-//! largest inputs. Together about 3 ms CPU of the call (16 %, paired runs). What remains is
-//! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
-//! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
-//! `exp` (a polynomial of the needed degree costs the C library's instruction count),
-//! AVX2 code (15 % fewer instructions, same time), second-level prefetch hints, longer
-//! prefetch distances, and a separate pass for the emission counts.
+//! largest inputs; and a trace without labels reads its emission rows from the table instead
+//! of a copy made in a loop of its own. Together about 4.5 ms CPU of the call (a fifth,
+//! paired runs). What remains is bound by the cache misses on the randomly visited blocks:
+//! the tables (2.5 MiB at K = 5, S = 50, A = 100) outgrow the 2 MiB second-level cache.
+//! Tried without gain: a vectorised `exp` (a polynomial of the needed degree costs the C
+//! library's instruction count), AVX2 code (15 % fewer instructions, same time),
+//! second-level prefetch hints, longer prefetch distances, 6 traces in lockstep, offsets
+//! computed instead of looked up, and a separate pass for the emission counts.
 
 use rayon::prelude::*;
 
@@ -110,8 +112,12 @@ pub(crate) struct Slot {
     pub n: usize,
     /// `alpha_hat[t]` rows once the forward pass is done, `gamma[t]` after the backward pass.
     pub alpha: Vec<f64>,
-    /// Emissions of the trace; divided by `c[t]` once the forward pass is done.
+    /// Emissions of the trace with its labels clamped, when it has labels (`copied`); a
+    /// trace without labels reads its emission rows from the table itself.
     pub emis: Vec<f64>,
+    copied: bool,
+    /// `1 / c[t]` of every step once the forward pass has passed it.
+    scale: Vec<f64>,
     /// Where each step's blocks are.
     pub at: Vec<At>,
     /// Whether the blocks are worth prefetching (the tables outgrow the caches).
@@ -146,7 +152,8 @@ struct Scratch {
 /// random places in tables of up to a few MiB, and a step's work is shorter than a miss.
 pub(crate) const AHEAD: usize = 4;
 
-/// Steps ahead that the emission copy prefetches: a step of that loop is a few cycles.
+/// Steps ahead that the emission copy of a labelled trace prefetches: a step of that loop is
+/// a few cycles.
 const FILL_AHEAD: usize = 16;
 
 /// Tables of more entries than this (256 KiB) are prefetched from; smaller ones stay cached.
@@ -223,9 +230,11 @@ pub(crate) fn k_of<const KC: usize>(gt: &Gathered) -> usize {
     }
 }
 
-/// Emissions `pi(a_t | s_t, j)` (shifted, see [`Gathered`]) with labels clamped to zero
-/// elsewhere, and the blocks of every step; returns the sum of the emission and transition
-/// shifts of the trace.
+/// The blocks of every step and, for a trace with labels, its emissions `pi(a_t | s_t, j)`
+/// (shifted, see [`Gathered`]) with the labels clamped to zero elsewhere; returns the sum of
+/// the emission and transition shifts of the trace. A trace without labels reads its
+/// emission rows from the table (see [`em_row!`]): copying them here cost a random read and
+/// a store a step in a loop of its own.
 fn fill_emissions<const KC: usize>(
     gt: &Gathered,
     tr: &Traces<'_>,
@@ -237,23 +246,31 @@ fn fill_emissions<const KC: usize>(
     let n = hi - lo;
     sl.at.clear();
     sl.in_range = gt.steps_into(&tr.s[lo..hi], &tr.a[lo..hi], &mut sl.at);
-    grow(&mut sl.emis, n * k);
-    let mut shift = match gt.tab.flat {
+    grow(&mut sl.scale, n);
+    let shift = match gt.tab.flat {
         Some((se, st)) => n as f64 * se + (n - 1) as f64 * st,
-        None => 0.0,
+        None => {
+            let mut sh = 0.0;
+            for (t, at) in sl.at.iter().enumerate() {
+                sh += gt.tab.shift_e[at.es as usize];
+                if t + 1 < n {
+                    sh += gt.tab.shift_t[at.ts as usize];
+                }
+            }
+            sh
+        }
     };
+    sl.copied = tr.x.is_some();
+    if !sl.copied {
+        return shift;
+    }
+    grow(&mut sl.emis, n * k);
     for t in 0..n {
         let g = lo + t;
         if sl.far && t + FILL_AHEAD < n {
             prefetch(&gt.tab.e, sl.at[t + FILL_AHEAD].e as usize, k);
         }
         let at = sl.at[t];
-        if gt.tab.flat.is_none() {
-            shift += gt.tab.shift_e[at.es as usize];
-            if t + 1 < n {
-                shift += gt.tab.shift_t[at.ts as usize];
-            }
-        }
         let src = row::<KC>(&gt.tab.e, at.e as usize, k);
         let dst = row_mut::<KC>(&mut sl.emis, t * k, k);
         let x = tr.label(g);
@@ -265,6 +282,19 @@ fn fill_emissions<const KC: usize>(
         }
     }
     shift
+}
+
+/// The emission row of step `t` of the slot's trace: the clamped copy of a trace with labels,
+/// else the table's row. A macro, not a method, so that it borrows the slot's fields
+/// `emis` and `at` only, beside a step's mutable borrows of its other buffers.
+macro_rules! em_row {
+    ($gt:expr, $sl:expr, $t:expr, $k:expr) => {
+        if $sl.copied {
+            row::<KC>(&$sl.emis, $t * $k, $k)
+        } else {
+            row::<KC>(&$gt.tab.e, $sl.at[$t].e as usize, $k)
+        }
+    };
 }
 
 /// A K-vector local to one step: a fixed-size array (kept in registers) when `KC > 0`, else
@@ -320,9 +350,10 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
     sl.shift = fill_emissions::<KC>(gt, tr, lo, hi, sl);
     grow(&mut sl.alpha, n * k);
     let mut c = 0.0;
-    for j in 0..k {
-        sl.alpha[j] = gt.tab.b[j] * sl.emis[j];
-        c += sl.alpha[j];
+    let em = em_row!(gt, sl, 0, k);
+    for ((al, &b), &e) in sl.alpha[..k].iter_mut().zip(&gt.tab.b).zip(em) {
+        *al = b * e;
+        c += *al;
     }
     sl.ok = sl.in_range && !(c.is_nan() || c <= 0.0);
     sl.c = c;
@@ -336,7 +367,8 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
 /// multiplied by `e[t] / c[t-1]`, so the division by `c[t-1]` runs beside the product with
 /// `T_x` instead of before it, which halves the dependent chain of a step. A step whose scale
 /// is below [`EAGER_BELOW`] is normalised first instead, as in the textbook order. Then the
-/// row and emissions of step `t-1` are finished (divided by `c[t-1]`).
+/// row of step `t-1` is finished (divided by `c[t-1]`) and `1 / c[t-1]` kept for the backward
+/// pass, which divides the emissions of step `t-1` by it.
 // Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
@@ -345,7 +377,11 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
     let g = sl.lo + t - 1;
     let base = sl.at[t - 1].t as usize;
     if sl.far && t + AHEAD < sl.n {
-        prefetch_t::<KC>(gt, &gt.tab.t, sl.at[t - 1 + AHEAD].t as usize);
+        let ahead = sl.at[t - 1 + AHEAD];
+        prefetch_t::<KC>(gt, &gt.tab.t, ahead.t as usize);
+        if !sl.copied {
+            prefetch(&gt.tab.e, sl.at[t + AHEAD].e as usize, k);
+        }
     }
     let inv = sl.inv;
     let mut u_arr = [0.0f64; KC];
@@ -373,8 +409,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
         }
     }
     let f = if eager { 1.0 } else { inv };
-    let (done_e, rest_e) = sl.emis.split_at_mut(t * k);
-    let em = &rest_e[..k];
+    let em = em_row!(gt, sl, t, k);
     let (mut c0, mut c1) = (0.0, 0.0);
     let mut j = 0;
     while j + 1 < k {
@@ -392,7 +427,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
     if !eager {
         prev.iter_mut().for_each(|v| *v *= inv);
     }
-    done_e[(t - 1) * k..].iter_mut().for_each(|v| *v *= inv);
+    sl.scale[t - 1] = inv;
     let c = c0 + c1;
     if c.is_nan() || c <= 0.0 {
         sl.ok = false;
@@ -420,7 +455,7 @@ fn fwd_finish<const KC: usize>(gt: &Gathered, sl: &mut Slot) -> f64 {
     let last = (sl.n - 1) * k;
     let inv = sl.inv;
     sl.alpha[last..last + k].iter_mut().for_each(|v| *v *= inv);
-    sl.emis[last..last + k].iter_mut().for_each(|v| *v *= inv);
+    sl.scale[sl.n - 1] = inv;
     sl.logz + sl.prod.ln() + sl.shift
 }
 
@@ -481,9 +516,11 @@ fn bwd_step<const KC: usize>(
     }
     let mut w_arr = [0.0f64; KC];
     let w: &mut [f64] = kvec!(w_arr, sl.w, k);
-    let em = &sl.emis[(t + 1) * k..][..k];
+    // e[t+1] / c[t+1], times beta_hat[t+1].
+    let em = em_row!(gt, sl, t + 1, k);
+    let sc = sl.scale[t + 1];
     for j in 0..k {
-        w[j] = em[j] * sl.beta_next[j];
+        w[j] = (em[j] * sc) * sl.beta_next[j];
     }
     let mut b_arr = [0.0f64; KC];
     let beta: &mut [f64] = kvec!(b_arr, sl.beta, k);
