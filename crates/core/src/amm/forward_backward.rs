@@ -44,8 +44,10 @@
 //! the tables (2.5 MiB at K = 5, S = 50, A = 100) outgrow the 2 MiB second-level cache.
 //! Tried without gain: a vectorised `exp` (a polynomial of the needed degree costs the C
 //! library's instruction count), AVX2 code (15 % fewer instructions, same time),
-//! second-level prefetch hints, longer prefetch distances, 6 traces in lockstep, offsets
-//! computed instead of looked up, and a separate pass for the emission counts.
+//! second-level prefetch hints, longer prefetch distances, 2, 3 or 6 traces in lockstep
+//! (within the noise, or slower), offsets computed instead of looked up, and separate
+//! passes for the emission counts or the transition counts (the latter 2.5 ms slower: the
+//! counts' extra write and read cost more than the overlapped misses gain).
 
 use rayon::prelude::*;
 
