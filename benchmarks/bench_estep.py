@@ -88,7 +88,8 @@ def _adacorl_rows(data, lb, lt, lp, lt_stat, repeats):
 
 def _one_thread(repeats):
     """The adacorl timings of a child process on one rayon thread."""
-    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    # numpy's BLAS threads too: their spinning after a BLAS call would count as CPU time.
+    env = dict(os.environ, RAYON_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     res = subprocess.run([sys.executable, __file__, "--adacorl-only", "--repeats",
                           str(repeats)], env=env, capture_output=True, text=True, check=True)
     return {k: tuple(v) for k, v in json.loads(res.stdout.splitlines()[-1]).items()}
