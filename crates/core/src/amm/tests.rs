@@ -633,13 +633,17 @@ fn small_and_large_calls_match_dense_reference() {
 /// order of the forward pass and still match the reference.
 #[test]
 fn tiny_scales_match_dense_reference() {
-    let mut m = model(11, 3, 2, 2, [3, 2, 2, 3], 0.0);
-    // Action 1 in state 0 is 1e-120 times as likely as elsewhere: steps with a = 1 after a
-    // confident x = 0 have scales near 1e-120.
-    for si in 0..2 {
-        m.log_pi[si * 2 + 1] = -276.0;
+    // Action 1 in state 0 is e^-276 (about 1e-120) times as likely as elsewhere: steps with
+    // a = 1 after a confident x = 0 have scales near 1e-120, and pi then takes a shift per
+    // block. At e^-199 (1e-86) the table still takes one shift, and the scales are as tiny.
+    for (low, flat) in [(-276.0, false), (-199.0, true)] {
+        let mut m = model(11, 3, 2, 2, [3, 2, 2, 3], 0.0);
+        for si in 0..2 {
+            m.log_pi[si * 2 + 1] = low;
+        }
+        assert_eq!(Span::of(&m.log_pi).shift().is_some(), flat);
+        m.log_b = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let d = data(12, &m, &[30, 30, 30], 0.0, 0.0);
+        assert_matches_reference(&format!("tiny scales, ln pi = {low}"), &m, &d);
     }
-    m.log_b = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    let d = data(12, &m, &[30, 30, 30], 0.0, 0.0);
-    assert_matches_reference("tiny scales", &m, &d);
 }
