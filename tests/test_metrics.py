@@ -75,6 +75,17 @@ def test_hamming_bad_labels(true, pred, name):
         hamming_distance(true, pred)
 
 
+def test_labels_too_large_for_a_confusion_matrix_name_the_argument():
+    # Found by the fuzz profile: a label of 2^30 asked numpy for a 2^30-column matrix.
+    big = 1_073_741_823
+    for true, pred, name in (([0, big], [0, big], "true_x"), ([0, 1], [0, big], "pred_x")):
+        for fn in (hamming_distance, match_latent, confusion_matrix):
+            with pytest.raises(InvalidDataError, match=rf"{name}: labels up to {big}"):
+                fn(true, pred)
+    # Sparse labels of a truncated nonparametric model are fine.
+    assert hamming_distance([0, 49, 49], [3, 7, 7]) == 0.0
+
+
 def test_hamming_bad_n_latent_and_matching():
     with pytest.raises(InvalidDataError, match="n_latent"):
         hamming_distance([0, 3], [0, 1], n_latent=2)

@@ -66,12 +66,23 @@ def _pair(true_x: Any, pred_x: Any) -> tuple[np.ndarray, np.ndarray]:
     return t, p
 
 
+#: Most cells a confusion matrix may have (128 MiB of counts). Labels index latent states, so
+#: a label of a billion asks for a billion states: refused with an error, not an allocation.
+MAX_CONFUSION_CELLS = 1 << 24
+
+
 def confusion_matrix(true_x: Any, pred_x: Any, n_true: int | None = None,
                      n_pred: int | None = None) -> np.ndarray:
     """Counts ``C[i, j]`` of steps with true label ``i`` and inferred label ``j``,
-    shape ``(n_true, n_pred)``. Labels are flat int arrays (or labelled Trajectories)."""
+    shape ``(n_true, n_pred)``. Labels are flat int arrays (or labelled Trajectories).
+    At most :data:`MAX_CONFUSION_CELLS` cells."""
     t, p = _pair(true_x, pred_x)
     kt, kp = _size("n_true", n_true, t), _size("n_pred", n_pred, p)
+    if kt * kp > MAX_CONFUSION_CELLS:
+        name, k = ("true_x", kt) if kt >= kp else ("pred_x", kp)
+        raise InvalidDataError(
+            f"{name}: labels up to {k - 1} make a {kt} x {kp} confusion matrix, more than "
+            f"{MAX_CONFUSION_CELLS} cells; labels index latent states from 0")
     C = np.zeros((kt, kp), dtype=np.int64)
     np.add.at(C, (t, p), 1)
     return C
