@@ -10,7 +10,7 @@
 //! or the tables are small next to the work of the steps, the whole-table conversion
 //! ([`Tables::new`], in storage order) is used instead.
 
-use super::params::{Dims, LogParams, Span, Tables, Traces};
+use super::params::{initial_table, Dims, LogParams, Span, Tables, Traces};
 use crate::error::{CoreError, Result};
 
 /// Marks a block no step has visited yet.
@@ -21,18 +21,6 @@ const DENSE_SHARE: f64 = 0.9;
 // The whole tables are also converted, without looking at which blocks are visited, when
 // they have at most K entries per step: converting them then costs little next to the K^2
 // of every step. Either way the values, and so the results, are the same.
-
-fn finite_or_zero(m: f64) -> f64 {
-    if m.is_finite() {
-        m
-    } else {
-        0.0
-    }
-}
-
-fn max_of(v: impl Iterator<Item = f64>) -> f64 {
-    finite_or_zero(v.fold(f64::NEG_INFINITY, f64::max))
-}
 
 /// The tables of one call and where each step finds its blocks in them.
 pub(crate) struct Gathered {
@@ -215,8 +203,7 @@ impl Gathered {
 /// (the rows of one block are far apart in the caller's layout).
 fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -> Tables {
     let Dims { k, s, a, kx, .. } = dims;
-    let shift_b = max_of(p.log_b_x.iter().cloned());
-    let b = p.log_b_x.iter().map(|v| (v - shift_b).exp()).collect();
+    let (b, shift_b) = initial_table(p.log_b_x);
     let mut e = Vec::with_capacity(e_src.len() * k);
     let mut shift_e = Vec::with_capacity(e_src.len());
     let mut span_e = Span::EMPTY;

@@ -125,6 +125,13 @@ impl Span {
         lanes.iter().fold(Span::EMPTY, |m, l| m.merge(l))
     }
 
+    /// The span of any entries.
+    pub fn of_iter(v: impl IntoIterator<Item = f64>) -> Span {
+        let mut m = Span::EMPTY;
+        v.into_iter().for_each(|x| m.add(x));
+        m
+    }
+
     /// The span of the entries of both.
     pub fn merge(&self, o: &Span) -> Span {
         Span {
@@ -428,21 +435,24 @@ fn finite_or_zero(m: f64) -> f64 {
     }
 }
 
+/// `b_x` divided by its largest entry, and the log of that entry (0 when none is finite).
+pub(crate) fn initial_table(log_b_x: &[f64]) -> (Vec<f64>, f64) {
+    let shift = Span::of(log_b_x).max_or_zero();
+    (log_b_x.iter().map(|v| (v - shift).exp()).collect(), shift)
+}
+
 impl Tables {
     pub fn new(p: &LogParams<'_>, dims: Dims) -> Self {
         let Dims { k, s, a, kx, .. } = dims;
         let flat_e = Span::of(p.log_pi).shift();
         let flat_t = Span::of(p.log_t_x).shift();
-        let mb = finite_or_zero(p.log_b_x.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
-        let b = p.log_b_x.iter().map(|v| (v - mb).exp()).collect();
+        let (b, mb) = initial_table(p.log_b_x);
         let mut e = vec![0.0; s * a * k];
         let mut shift_e = vec![0.0; s * a];
         for si in 0..s {
             for ai in 0..a {
                 let at = |j: usize| p.log_pi[(j * s + si) * a + ai];
-                let m = flat_e.unwrap_or_else(|| {
-                    finite_or_zero((0..k).map(at).fold(f64::NEG_INFINITY, f64::max))
-                });
+                let m = flat_e.unwrap_or_else(|| Span::of_iter((0..k).map(at)).max_or_zero());
                 let blk = si * a + ai;
                 shift_e[blk] = m;
                 for j in 0..k {
@@ -461,14 +471,8 @@ impl Tables {
                 let base = kk * sk + s2 * ss + a2 * sa;
                 &p.log_t_x[base..base + k]
             };
-            *sh = flat_t.unwrap_or_else(|| {
-                finite_or_zero(
-                    (0..kx)
-                        .flat_map(src)
-                        .cloned()
-                        .fold(f64::NEG_INFINITY, f64::max),
-                )
-            });
+            *sh = flat_t
+                .unwrap_or_else(|| Span::of_iter((0..kx).flat_map(src).cloned()).max_or_zero());
             for kk in 0..kx {
                 let dst = &mut t[(blk * kx + kk) * k..(blk * kx + kk + 1) * k];
                 for (d, v) in dst.iter_mut().zip(src(kk)) {
