@@ -167,3 +167,36 @@ def test_table_run_resumes_from_its_records_and_refuses_another_config(tmp_path,
     assert _strip(again.records) == _strip(json.loads(json.dumps(first.to_dict()))["trials"])
     with pytest.raises(InvalidConfigError, match="another configuration"):
         table_4_2.run(n_trials=2, seed=3, out=tmp_path, **kw)
+
+
+def test_table_4_3_holds_beta_at_the_gem_mean_and_table_4_2_learns_it():
+    from adacorl.amm.priors import gem_mean
+
+    kw = dict(n_trials=1, columns=["Unsup"], max_iter=2, truncation=3)
+    assert table_4_3.run(**kw).config.beta == table_4_3.DEFAULT_BETA == "prior-mean"
+    assert table_4_2.run(**kw).config.beta == "learned"
+    cfg = npx.Config(table="table-4.3", n_trials=1, max_iter=3, truncation=3, gamma=2.0,
+                     beta="prior-mean")
+    trial = npx.make_trial(cfg, table_4_3.DOMAIN, 0)
+    fit = trial.learner().fit(trial.train.without_labels(), trial.domain.T_s)
+    np.testing.assert_array_equal(fit.beta_, gem_mean(2.0, 3))  # held, not moved
+    learned = npx.make_trial(npx.Config(table="table-4.3", n_trials=1, max_iter=3, truncation=3),
+                             table_4_3.DOMAIN, 0)
+    fit = learned.learner().fit(learned.train.without_labels(), learned.domain.T_s)
+    assert not np.allclose(fit.beta_, gem_mean(1.0, 3))  # beta* moves off the GEM mean
+
+
+def test_bad_beta_choice_names_the_argument():
+    for bad in ("mean", None, 0.5):
+        with pytest.raises(InvalidConfigError, match="beta"):
+            table_4_3.run(n_trials=1, beta=bad)
+    res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--beta", "fixed", "--quiet"])
+    assert res.exit_code == 2 and "beta" in res.output
+
+
+def test_cli_beta_option_overrides_the_table_default(tmp_path):
+    res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--n-trials", "1", "--max-iter", "2",
+                                   "--truncation", "3", "--columns", "Unsup", "--beta", "learned",
+                                   "--quiet", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "table-4.3.json").read_text())["config"]["beta"] == "learned"

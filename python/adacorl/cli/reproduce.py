@@ -50,16 +50,18 @@ def reproduce_table_4_4(
 def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_iter: int | None,
                              tol: float, n_init: int, alpha: float, gamma: float, rho: float,
                              kappa: float, merge_moves: bool, no_switch_bound: float,
-                             columns: str, seed: int, out: Path, quiet: bool) -> None:
+                             beta: str | None, columns: str, seed: int, out: Path,
+                             quiet: bool) -> None:
     import importlib
 
     mod = importlib.import_module(f"adacorl.experiments.{module}")
+    extra = {} if beta is None else {"beta": beta}  # None: the table's own default
     _report(lambda: mod.run(
         n_trials, seed, out=out, verbose=0 if quiet else 1,
         columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
         truncation=truncation, max_iter=max_iter, tol=tol, n_init=n_init, alpha=alpha,
         gamma=gamma, rho=rho, kappa=kappa, merge_moves=merge_moves,
-        no_switch_bound=no_switch_bound,
+        no_switch_bound=no_switch_bound, **extra,
     ), out)
 
 
@@ -80,6 +82,9 @@ _NP_OPTS = dict(
                              help="Also run the learner's merge moves after VI (the thesis's "
                              "Algorithm 4.1 has none)."),
     no_switch_bound=typer.Option(0.99, help="Global input: T_x(x|x,s,a) >= this on its rows."),
+    beta=typer.Option(None, help="Stick weights of every iAMM column: 'learned' (the point "
+                      "estimate beta* of Algorithm 4.1; Table 4.2's default) or 'prior-mean' "
+                      "(held at the GEM mean; Table 4.3's default, see docs/nonparametric.md)."),
     columns=typer.Option("", help="Comma-separated column names (default: all five)."),
     seed=typer.Option(0, help="Master seed; the same seed gives the same table."),
     quiet=typer.Option(False, "--quiet", help="No progress bar."),
@@ -97,14 +102,15 @@ def _nonparametric_command(name: str, module: str, doc: str):
         n_init: int = _NP_OPTS["n_init"], alpha: float = _NP_OPTS["alpha"],
         gamma: float = _NP_OPTS["gamma"], rho: float = _NP_OPTS["rho"],
         kappa: float = _NP_OPTS["kappa"], merge_moves: bool = _NP_OPTS["merge_moves"],
-        no_switch_bound: float = _NP_OPTS["no_switch_bound"], columns: str = _NP_OPTS["columns"],
+        no_switch_bound: float = _NP_OPTS["no_switch_bound"],
+        beta: Optional[str] = _NP_OPTS["beta"], columns: str = _NP_OPTS["columns"],
         seed: int = _NP_OPTS["seed"],
         out: Path = typer.Option(Path(f"results/{name}"), help="Output folder (JSON + CSV)."),
         quiet: bool = _NP_OPTS["quiet"],
     ) -> None:
         _reproduce_nonparametric(module, n_trials, truncation, max_iter, tol, n_init, alpha,
-                                 gamma, rho, kappa, merge_moves, no_switch_bound, columns, seed,
-                                 out, quiet)
+                                 gamma, rho, kappa, merge_moves, no_switch_bound, beta, columns,
+                                 seed, out, quiet)
 
     command.__name__ = command.__qualname__ = f"reproduce_{module}"
     command.__doc__ = doc

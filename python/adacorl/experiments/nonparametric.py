@@ -38,6 +38,7 @@ from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
 from ..amm.data import Trajectories
 from ..amm.learners import AMMLearner
 from ..amm.model import AgentMarkovModel
+from ..amm.priors import gem_mean
 from ..baselines.maxent_irl import MaxEntIRL
 from ..errors import InvalidConfigError
 from ..metrics import hamming_distance, match_latent, weighted_kl
@@ -48,11 +49,25 @@ from ._common import (
 from .table_4_4 import METRICS, Column
 
 __all__ = ["Config", "Trial", "COLUMNS", "TableResult", "run", "make_trial", "no_switch_constraints",
-           "orderings", "UNCAPPED"]
+           "orderings", "UNCAPPED", "BETAS"]
 
 AMM_COLUMNS = ("Unsup", "Semi-Sup", "Hybrid Unsup", "Hybrid Semi-Sup")
 UNCAPPED = 10**9
 """The learner's iteration bound for ``Config.max_iter=None``: VI stops on ``tol`` alone."""
+
+BETAS = ("learned", "prior-mean")
+"""How the iAMM columns treat the stick weights ``beta``: ``"learned"``, the point estimate
+``beta*`` of thesis Sec. 4.3.2 (Algorithm 4.1 as published; Table 4.2's default), or
+``"prior-mean"``, ``beta`` held at its GEM(gamma) mean ``E[beta]``
+(:func:`adacorl.amm.priors.gem_mean`; Table 4.3's default). Why Highway needs the second:
+the objective of ``beta*`` sums over every ``T_x`` row, and Highway has 600 rows a latent slot, most of
+them without data. Without a global input ``beta*`` follows the occupancy of the few rows
+with data and concentrates on one state step by step, so the iAMM columns end with one or
+two states. With the global input on every slot (``T_x(x|x,s,a) >= 0.99`` on about 300 rows
+a slot), the constrained rows pull every ``beta*_x`` alike and ``beta*`` goes uniform, so
+the hybrid columns keep all five slots. Either way the auxiliary inputs cannot show
+(benchmarks/RESULTS.md, Table 4.3). Line World has 15 rows a slot, all visited, and keeps
+the thesis's orderings with ``beta*``."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +81,8 @@ class Config:
     ``max_iter=None`` (default) runs VI until the relative ELBO change falls below ``tol``
     (the thesis's termination condition, Sec. 4.9.1), an int caps the iterations;
     ``cvi_solver`` picks how the hybrid columns solve their constraints (see
-    :meth:`Trial.constraints`)."""
+    :meth:`Trial.constraints`); ``beta`` is how every iAMM column treats the stick weights
+    (see :data:`BETAS`)."""
 
     table: str
     n_trials: int = 25
@@ -86,6 +102,7 @@ class Config:
     no_switch_bound: float = 0.99
     maxent_l2: float = 1e-2
     cvi_solver: str = "batched"
+    beta: str = "learned"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -110,6 +127,10 @@ class Config:
         if not 0.0 < float(self.no_switch_bound) < 1.0:
             raise InvalidConfigError(
                 f"no_switch_bound: must lie in (0, 1), got {self.no_switch_bound!r}"
+            )
+        if self.beta not in BETAS:
+            raise InvalidConfigError(
+                f"beta: expected one of {', '.join(map(repr, BETAS))}, got {self.beta!r}"
             )
         if self.cvi_solver not in ("batched", "slsqp"):
             raise InvalidConfigError(
@@ -148,9 +169,11 @@ class Trial:
 
     def learner(self, **overrides: Any) -> AMMLearner:
         c = self.config
+        beta = gem_mean(c.gamma, c.truncation) if c.beta == "prior-mean" else None
         kw = dict(truncation=c.truncation, alpha=c.alpha, gamma=c.gamma, rho=c.rho, kappa=c.kappa,
-                  merge_moves=c.merge_moves,
-                  max_iter=UNCAPPED if c.max_iter is None else c.max_iter, tol=c.tol, n_init=c.n_init, random_state=self.learner_seed)
+                  beta=beta, merge_moves=c.merge_moves,
+                  max_iter=UNCAPPED if c.max_iter is None else c.max_iter, tol=c.tol,
+                  n_init=c.n_init, random_state=self.learner_seed)
         kw.update(overrides)
         return AMMLearner(**kw)
 

@@ -8,6 +8,10 @@ one randomly chosen half of the road -- the left shoulder and lane 1, or lane 2 
 shoulder -- on whose rows the mode never switches (no race in sight, no car caught;
 :meth:`adacorl.domains.highway.Highway.no_switch_mask`), given to the hybrid columns as C4
 constraints on ``T_x``. VI runs until the ELBO converges unless ``max_iter`` caps it.
+The stick weights ``beta`` are held at their GEM mean (``beta="prior-mean"``), not learned:
+with the point estimate ``beta*`` every iAMM column loses its second mode or keeps all five
+slots, whatever the inputs (:data:`adacorl.experiments.nonparametric.BETAS` says why;
+``beta="learned"`` runs Algorithm 4.1's ``beta*`` as Table 4.2 does).
 Machinery: :mod:`adacorl.experiments.nonparametric`.
 """
 
@@ -20,7 +24,7 @@ import numpy as np
 from ..domains.highway import Highway
 from . import nonparametric as npx
 
-__all__ = ["THESIS_TABLE_4_3", "DOMAIN", "ROAD_HALVES", "run"]
+__all__ = ["THESIS_TABLE_4_3", "DOMAIN", "DEFAULT_BETA", "ROAD_HALVES", "run"]
 
 # Unhelkar (2020), "Effective Information Sharing for Human-Robot Collaboration", MIT PhD
 # thesis, Table 4.3 (Highway, mean of 25 trials); None = undefined ("-").
@@ -37,6 +41,9 @@ THESIS_TABLE_4_3: dict[str, dict[str, float | None]] = {
                         "wkl_pi": 0.33, "wkl_b_x": 1.58},
 }
 
+
+DEFAULT_BETA = "prior-mean"
+"""Table 4.3's ``beta`` (module doc); Table 4.2 keeps ``"learned"``."""
 
 ROAD_HALVES = ((0, 1), (2, 3))
 """Police positions of each half of the road (shoulder and lane) a global input may cover."""
@@ -55,6 +62,8 @@ DOMAIN = npx.Domain("Highway", Highway, THESIS_TABLE_4_3, _no_switch_rows,
 def run(n_trials: int = 25, seed: int = 0, *, columns=None, out=None, verbose: int = 0,
         **config: Any) -> npx.TableResult:
     """Run Table 4.3; ``config`` as for :func:`adacorl.experiments.table_4_2.run`
-    (``max_iter=None``, the default: VI until the relative ELBO change is below ``tol``)."""
+    (``max_iter=None``, the default: VI until the relative ELBO change is below ``tol``),
+    except that ``beta`` defaults to ``"prior-mean"`` (module doc)."""
+    config.setdefault("beta", DEFAULT_BETA)
     cfg = npx.Config(table="table-4.3", n_trials=n_trials, seed=seed, **config)
     return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose)
