@@ -40,7 +40,10 @@
 //! pass that reads them (`Gathered::steps_into`), not in a pass of their own over the two
 //! largest inputs; and a trace without labels reads its emission rows from the table instead
 //! of a copy made in a loop of its own. Together about 4.5 ms CPU of the call (a fifth,
-//! paired runs). What remains is bound by the cache misses on the randomly visited blocks:
+//! paired runs). With `T_x` on `(x, s, a)` the emission counts are then taken as row sums
+//! of the transition counts after the kernel (`sum_j xi[t, i, j] = gamma[t, i]`), which
+//! saves a random read-modify-write a step: about 1 ms more (paired, against an A/A
+//! difference of 0.2 ms). What remains is bound by the cache misses on the randomly visited blocks:
 //! the tables (2.5 MiB at K = 5, S = 50, A = 100) outgrow the 2 MiB second-level cache.
 //! Tried without gain: a vectorised `exp` (a polynomial of the needed degree costs the C
 //! library's instruction count), AVX2 code (15 % fewer instructions, same time),
@@ -84,6 +87,9 @@ struct Lane {
     u_b: Vec<f64>,
     u_t: Vec<f64>,
     u_pi: Vec<f64>,
+    /// Whether `u_pi` takes only the traces' last steps, the rest coming from the row sums
+    /// of `u_t` ([`Gathered::add_t_row_sums`]): one random read-modify-write a step fewer.
+    pi_from_t: bool,
     /// Whether a trace of the lane held an `s` or `a` out of range (the call then fails).
     bad_index: bool,
 }
@@ -514,7 +520,9 @@ fn bwd_step<const KC: usize>(
         // The rows of T_x were read by the forward pass moments ago: only the counts are
         // fetched.
         prefetch_t::<KC>(gt, &lane.u_t, ahead.t as usize);
-        prefetch(&lane.u_pi, ahead.e as usize, k);
+        if !lane.pi_from_t {
+            prefetch(&lane.u_pi, ahead.e as usize, k);
+        }
     }
     let mut w_arr = [0.0f64; KC];
     let w: &mut [f64] = kvec!(w_arr, sl.w, k);
@@ -563,10 +571,16 @@ fn bwd_step<const KC: usize>(
             *a += ak * vj;
         }
     }
-    let acc = row_mut::<KC>(&mut lane.u_pi, here.e as usize, k);
-    for ((av, &b), u) in at.iter_mut().zip(beta.iter()).zip(acc) {
-        *av *= b;
-        *u += *av;
+    if lane.pi_from_t {
+        for (av, &b) in at.iter_mut().zip(beta.iter()) {
+            *av *= b;
+        }
+    } else {
+        let acc = row_mut::<KC>(&mut lane.u_pi, here.e as usize, k);
+        for ((av, &b), u) in at.iter_mut().zip(beta.iter()).zip(acc) {
+            *av *= b;
+            *u += *av;
+        }
     }
     sl.beta_next[..k].copy_from_slice(beta);
 }
@@ -691,6 +705,7 @@ pub fn forward_backward(
             u_b: vec![0.0; k],
             u_t: vec![0.0; gt.tab.t.len()],
             u_pi: vec![0.0; gt.tab.e.len()],
+            pi_from_t: dims.t_full(),
             bad_index: false,
         };
         let mut scr = Scratch::default();
@@ -734,6 +749,9 @@ fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
         for (o, v) in acc.u_pi.iter_mut().zip(&lane.u_pi) {
             *o += v;
         }
+    }
+    if acc.pi_from_t {
+        gt.add_t_row_sums(&acc.u_t, &mut acc.u_pi);
     }
     Ok(ExpectedCounts {
         b_x: acc.u_b,

@@ -183,6 +183,23 @@ impl Gathered {
         out
     }
 
+    /// Add to the emission counts `u_pi` (layout of `tab.e`) the row sums of the transition
+    /// counts `u_t` (layout of `tab.t`) of the same `(s, a)`. For a `T_x` with a row per
+    /// `(x, s, a)` ([`Dims::t_full`]), step `t` adds `xi[t, i, j]` to row `i` of the block of
+    /// `(s_t, a_t)`, and `sum_j xi[t, i, j] = gamma[t, i]` (Eq. 4.17 against Eq. 4.24): so the
+    /// emission counts of all steps but the traces' last ones need no accumulation of their
+    /// own in the kernel.
+    pub fn add_t_row_sums(&self, u_t: &[f64], u_pi: &mut [f64]) {
+        let (k, sk) = (self.tab.dims.k, self.tab.sk);
+        debug_assert!(self.tab.dims.t_full());
+        for (acc, &eb) in u_pi.chunks_exact_mut(k).zip(&self.e_src) {
+            let base = self.at_of[eb as usize].t as usize;
+            for (kk, u) in acc.iter_mut().enumerate() {
+                *u += u_t[base + kk * sk..][..k].iter().sum::<f64>();
+            }
+        }
+    }
+
     /// Scatter counts in the layout of `tab.e` into `(K, S, A)`.
     pub fn scatter_e(&self, compact: &[f64]) -> Vec<f64> {
         let Dims { k, s, a, .. } = self.tab.dims;

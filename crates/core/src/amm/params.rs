@@ -75,6 +75,13 @@ impl Dims {
     pub(crate) fn n_t_blocks(&self) -> usize {
         self.sx * self.ax
     }
+
+    /// Whether `T_x` has a row per `(x, s, a)` (no axis collapsed): then the emission counts
+    /// of every step but a trace's last are the row sums of its transition counts (see
+    /// [`super::gather::Gathered::add_t_row_sums`]).
+    pub(crate) fn t_full(&self) -> bool {
+        self.kx == self.k && self.sx == self.s && self.ax == self.a
+    }
 }
 
 /// A table whose finite log entries span at most this many nats is shifted by one value, its
