@@ -144,10 +144,31 @@ impl Gathered {
     /// the error with [`Traces::check_indices`]). The check is branch-free, so it costs the
     /// kernels almost nothing, and saves the separate pass over the indices.
     pub fn steps_into(&self, s: &[i64], a: &[i64], out: &mut Vec<At>) -> bool {
-        let (ns, na) = (self.tab.dims.s as u64, self.tab.dims.a as u64);
+        let dims = self.tab.dims;
+        let (ns, na) = (dims.s as u64, dims.a as u64);
         let mut ok = true;
+        if self.whole {
+            // Storage order: the offsets are arithmetic. Looking them up in `at_of` (16
+            // bytes for each of the S A blocks) missed the caches the tables fill.
+            let (k, kxk) = (dims.k as u64, (dims.kx * dims.k) as u64);
+            let (s_on, a_on, ax) = ((dims.sx > 1) as u64, (dims.ax > 1) as u64, dims.ax as u64);
+            out.extend(s.iter().zip(a).map(|(&si, &ai)| {
+                // Negative entries wrap to huge unsigned values.
+                let good = ((si as u64) < ns) & ((ai as u64) < na);
+                ok &= good;
+                let (si, ai) = if good { (si as u64, ai as u64) } else { (0, 0) };
+                let eb = si * na + ai;
+                let ts = si * s_on * ax + ai * a_on;
+                At {
+                    e: (eb * k) as u32,
+                    es: eb as u32,
+                    t: (ts * kxk) as u32,
+                    ts: ts as u32,
+                }
+            }));
+            return ok;
+        }
         out.extend(s.iter().zip(a).map(|(&si, &ai)| {
-            // Negative entries wrap to huge unsigned values.
             let good = ((si as u64) < ns) & ((ai as u64) < na);
             ok &= good;
             let eb = if good { si as u64 * na + ai as u64 } else { 0 };
