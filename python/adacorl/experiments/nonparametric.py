@@ -60,10 +60,10 @@ BETAS = ("learned", "prior-mean")
 ``beta*`` of thesis Sec. 4.3.2 (Algorithm 4.1 as published; Table 4.2's default), or
 ``"prior-mean"``, ``beta`` held at its GEM(gamma) mean ``E[beta]``
 (:func:`adacorl.amm.priors.gem_mean`; Table 4.3's default). Why Highway needs the second:
-the objective of ``beta*`` sums over every ``T_x`` row, and Highway has 600 rows a latent slot, most of
-them without data. Without a global input ``beta*`` follows the occupancy of the few rows
-with data and concentrates on one state step by step, so the iAMM columns end with one or
-two states. With the global input on every slot (``T_x(x|x,s,a) >= 0.99`` on about 300 rows
+the objective of ``beta*`` sums over every ``T_x`` row, and Highway has 600 rows a latent
+slot, most of them without data. Without a global input ``beta*`` follows the occupancy of
+the few rows with data and concentrates on one state step by step, so the iAMM columns end
+with one or two states. With the global input on every slot (``T_x(x|x,s,a) >= 0.99`` on about 300 rows
 a slot), the constrained rows pull every ``beta*_x`` alike and ``beta*`` goes uniform, so
 the hybrid columns keep all five slots. Either way the auxiliary inputs cannot show
 (benchmarks/RESULTS.md, Table 4.3). Line World has 15 rows a slot, all visited, and keeps

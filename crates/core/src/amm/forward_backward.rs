@@ -43,12 +43,14 @@
 //! paired runs). With `T_x` on `(x, s, a)` the emission counts are then taken as row sums
 //! of the transition counts after the kernel (`sum_j xi[t, i, j] = gamma[t, i]`), which
 //! saves a random read-modify-write a step: about 1 ms more (paired, against an A/A
-//! difference of 0.2 ms). What remains is bound by the cache misses on the randomly visited blocks:
-//! the tables (2.5 MiB at K = 5, S = 50, A = 100) outgrow the 2 MiB second-level cache.
-//! Tried without gain: a vectorised `exp` (a polynomial of the needed degree costs the C
-//! library's instruction count), AVX2 code (15 % fewer instructions, same time),
-//! second-level prefetch hints, longer prefetch distances, 2, 3 or 6 traces in lockstep
-//! (within the noise, or slower), offsets computed instead of looked up, and separate
+//! difference of 0.2 ms); and on whole tables the index pass computes each step's block
+//! offsets rather than looking them up in a table of its own (-0.4 ms). What remains is
+//! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
+//! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
+//! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
+//! code (15 % fewer instructions, same time), second-level prefetch hints, longer prefetch
+//! distances, 2, 3 or 6 traces in lockstep (within the noise, or slower), offsets computed
+//! in the steps of the recursions instead of read from the index pass, and separate
 //! passes for the emission counts or the transition counts (the latter 2.5 ms slower: the
 //! counts' extra write and read cost more than the overlapped misses gain).
 
