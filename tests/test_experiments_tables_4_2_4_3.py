@@ -187,7 +187,7 @@ def test_table_4_3_holds_beta_at_the_gem_mean_and_table_4_2_learns_it():
 
 
 def test_bad_beta_choice_names_the_argument():
-    for bad in ("mean", None, 0.5):
+    for bad in ("mean", None, 0.5, np.full(5, 0.2)):  # an array is the learner's beta, not this
         with pytest.raises(InvalidConfigError, match="beta"):
             table_4_3.run(n_trials=1, beta=bad)
     res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--beta", "fixed", "--quiet"])

@@ -128,7 +128,7 @@ class Config:
             raise InvalidConfigError(
                 f"no_switch_bound: must lie in (0, 1), got {self.no_switch_bound!r}"
             )
-        if self.beta not in BETAS:
+        if not isinstance(self.beta, str) or self.beta not in BETAS:
             raise InvalidConfigError(
                 f"beta: expected one of {', '.join(map(repr, BETAS))}, got {self.beta!r}"
             )
