@@ -48,6 +48,21 @@ pub(crate) struct At {
     pub ts: u32,
 }
 
+impl At {
+    /// The blocks of `(s, a)` in the whole tables, in storage order ([`Tables::new`]).
+    #[inline(always)]
+    fn whole(dims: Dims, s: usize, a: usize) -> At {
+        let eb = s * dims.a + a;
+        let tb = dims.t_block(s, a);
+        At {
+            e: (eb * dims.k) as u32,
+            es: eb as u32,
+            t: (tb * dims.kx * dims.k) as u32,
+            ts: tb as u32,
+        }
+    }
+}
+
 impl Gathered {
     /// Gather the blocks that validated `traces` visit from validated `params`.
     pub fn new(p: &LogParams<'_>, dims: Dims, tr: &Traces<'_>) -> Result<Self> {
@@ -113,16 +128,10 @@ impl Gathered {
 
     /// The whole tables, in storage order.
     fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
-        let Dims { k, s, a, .. } = dims;
+        let Dims { s, a, .. } = dims;
         let tab = Tables::new(p, dims);
         for (eb, at) in at_of.iter_mut().enumerate() {
-            let (si, ai) = (eb / a, eb % a);
-            *at = At {
-                e: (eb * k) as u32,
-                es: eb as u32,
-                t: tab.t_base(si, ai) as u32,
-                ts: dims.t_block(si, ai) as u32,
-            };
+            *at = At::whole(dims, eb / a, eb % a);
         }
         Gathered {
             tab,
@@ -150,21 +159,16 @@ impl Gathered {
         if self.whole {
             // Storage order: the offsets are arithmetic. Looking them up in `at_of` (16
             // bytes for each of the S A blocks) missed the caches the tables fill.
-            let (k, kxk) = (dims.k as u64, (dims.kx * dims.k) as u64);
-            let (s_on, a_on, ax) = ((dims.sx > 1) as u64, (dims.ax > 1) as u64, dims.ax as u64);
             out.extend(s.iter().zip(a).map(|(&si, &ai)| {
                 // Negative entries wrap to huge unsigned values.
                 let good = ((si as u64) < ns) & ((ai as u64) < na);
                 ok &= good;
-                let (si, ai) = if good { (si as u64, ai as u64) } else { (0, 0) };
-                let eb = si * na + ai;
-                let ts = si * s_on * ax + ai * a_on;
-                At {
-                    e: (eb * k) as u32,
-                    es: eb as u32,
-                    t: (ts * kxk) as u32,
-                    ts: ts as u32,
-                }
+                let (si, ai) = if good {
+                    (si as usize, ai as usize)
+                } else {
+                    (0, 0)
+                };
+                At::whole(dims, si, ai)
             }));
             return ok;
         }

@@ -65,11 +65,10 @@ impl Dims {
     }
 
     /// Index of the `(s, a)` block of `T_x` (over its own, possibly collapsed, axes).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn t_block(&self, s: usize, a: usize) -> usize {
-        let s2 = if self.sx > 1 { s } else { 0 };
-        let a2 = if self.ax > 1 { a } else { 0 };
-        s2 * self.ax + a2
+        // Products, not branches: the index pass runs this once a step.
+        s * (self.sx > 1) as usize * self.ax + a * (self.ax > 1) as usize
     }
 
     pub(crate) fn n_t_blocks(&self) -> usize {
@@ -499,12 +498,6 @@ impl Tables {
             sk: if kx > 1 { k } else { 0 },
             orig,
         }
-    }
-
-    /// Offset of row `T_x[k=0, s, a, :]` in `t` (add `k * sk` for row `k`).
-    #[inline]
-    pub fn t_base(&self, s: usize, a: usize) -> usize {
-        self.dims.t_block(s, a) * self.dims.kx * self.dims.k
     }
 }
 
