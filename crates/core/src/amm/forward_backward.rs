@@ -44,7 +44,12 @@
 //! of the transition counts after the kernel (`sum_j xi[t, i, j] = gamma[t, i]`), which
 //! saves a random read-modify-write a step: about 1 ms more (paired, against an A/A
 //! difference of 0.2 ms); and on whole tables the index pass computes each step's block
-//! offsets rather than looking them up in a table of its own (-0.4 ms). What remains is
+//! offsets rather than looking them up in a table of its own (-0.4 ms). Around the kernel
+//! since: the tables are exponentiated by a vectorised `exp` (`vexp.rs`) after being
+//! laid out without zeroing, the next group's index arrays are prefetched during a group's
+//! forward pass (`NextIndices`; the index pass had waited on those misses), and the row
+//! sums are taken in the pass that scatters the transition counts (-1.0 to -1.6 ms together,
+//! paired with the build order swapped). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
@@ -90,7 +95,7 @@ struct Lane {
     u_t: Vec<f64>,
     u_pi: Vec<f64>,
     /// Whether `u_pi` takes only the traces' last steps, the rest coming from the row sums
-    /// of `u_t` ([`Gathered::add_t_row_sums`]): one random read-modify-write a step fewer.
+    /// of `u_t` ([`Gathered::scatter_t`]): one random read-modify-write a step fewer.
     pi_from_t: bool,
     /// Whether a trace of the lane held an `s` or `a` out of range (the call then fails).
     bad_index: bool,
@@ -171,13 +176,13 @@ const FAR_ENTRIES: usize = 1 << 15;
 
 /// Ask for `len` values of `v` from `at` on to be brought into the cache (a hint only).
 #[inline(always)]
-pub(crate) fn prefetch(v: &[f64], at: usize, len: usize) {
+pub(crate) fn prefetch<T>(v: &[T], at: usize, len: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
         let p = v.as_ptr().wrapping_add(at) as *const i8;
         let mut off = 0;
-        while off < len * 8 {
+        while off < len * std::mem::size_of::<T>() {
             // SAFETY: a prefetch never faults and reads nothing architecturally; the address
             // is only a hint (and lies inside `v` for every caller).
             unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
@@ -587,6 +592,49 @@ fn bwd_step<const KC: usize>(
     sl.beta_next[..k].copy_from_slice(beta);
 }
 
+/// The index arrays of the next group of traces, fetched a few lines a step during this
+/// group's forward pass: they are read once a call, when the tables have long evicted them,
+/// and reading them (`Gathered::steps_into`) had waited on those misses.
+struct NextIndices {
+    at: usize,
+    end: usize,
+    /// Entries fetched a step (a whole number of cache lines).
+    per: usize,
+}
+
+impl NextIndices {
+    fn new(tr: &Traces<'_>, ch: Chunk, first: usize, m: usize, max_n: usize) -> Self {
+        if first >= ch.traces.1 || max_n < 2 {
+            return NextIndices {
+                at: 0,
+                end: 0,
+                per: 0,
+            };
+        }
+        let at = tr.offsets[first] as usize;
+        let end = tr.offsets[(first + m).min(ch.traces.1)] as usize;
+        let per = (end - at).div_ceil(max_n - 1).next_multiple_of(8);
+        NextIndices { at, end, per }
+    }
+
+    #[inline(always)]
+    fn fetch(&mut self, tr: &Traces<'_>) {
+        if self.at >= self.end {
+            return;
+        }
+        let n = self.per.min(self.end - self.at);
+        prefetch(tr.s, self.at, n);
+        prefetch(tr.a, self.at, n);
+        if let Some(x) = tr.x {
+            prefetch(x, self.at, n);
+        }
+        if let Some(c) = tr.c {
+            prefetch(c, self.at, n);
+        }
+        self.at += n;
+    }
+}
+
 fn run_chunk<const KC: usize>(
     gt: &Gathered,
     tr: &Traces<'_>,
@@ -613,7 +661,9 @@ fn run_chunk<const KC: usize>(
             );
         }
         let max_n = slots.iter().map(|sl| sl.n).max().unwrap_or(0);
+        let mut next = NextIndices::new(tr, ch, first + m, m, max_n);
         for t in 1..max_n {
+            next.fetch(tr);
             for sl in slots.iter_mut() {
                 if sl.ok && t < sl.n {
                     fwd_step::<KC>(gt, tr, sl, t);
@@ -752,12 +802,10 @@ fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
             *o += v;
         }
     }
-    if acc.pi_from_t {
-        gt.add_t_row_sums(&acc.u_t, &mut acc.u_pi);
-    }
+    let t_x = gt.scatter_t(&acc.u_t, acc.pi_from_t.then_some(&mut acc.u_pi[..]));
     Ok(ExpectedCounts {
         b_x: acc.u_b,
-        t_x: gt.scatter_t(&acc.u_t),
+        t_x,
         pi: gt.scatter_e(&acc.u_pi),
     })
 }

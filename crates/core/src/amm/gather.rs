@@ -11,6 +11,7 @@
 //! ([`Tables::new`], in storage order) is used instead.
 
 use super::params::{initial_table, Dims, LogParams, Span, Tables, Traces};
+use super::vexp::exp_in_place;
 use crate::error::{CoreError, Result};
 
 /// Marks a block no step has visited yet.
@@ -181,48 +182,33 @@ impl Gathered {
         ok
     }
 
-    /// Scatter counts in the layout of `tab.t` into the caller's `T_x` layout.
-    pub fn scatter_t(&self, compact: &[f64]) -> Vec<f64> {
+    /// Scatter transition counts in the layout of `tab.t` into the caller's `T_x` layout.
+    /// With `row_sums` (a `T_x` with a row per `(x, s, a)`, [`Dims::t_full`]), each row's
+    /// sum is also added to the emission counts of its `(s, a)` (layout of `tab.e`) in the
+    /// same pass: step `t` adds `xi[t, i, j]` to row `i` of the block of `(s_t, a_t)`, and
+    /// `sum_j xi[t, i, j] = gamma[t, i]` (Eq. 4.17 against Eq. 4.24), so the emission counts
+    /// of all steps but the traces' last ones need no accumulation of their own in the
+    /// kernel.
+    pub fn scatter_t(&self, u_t: &[f64], mut row_sums: Option<&mut [f64]>) -> Vec<f64> {
         let Dims { k, kx, sx, ax, .. } = self.tab.dims;
-        if self.whole {
-            // Every block, in storage order: the caller's layout `(kk, blk, j)` is written in
-            // order, with no zeroing first.
-            let n_blk = sx * ax;
-            let mut out = Vec::with_capacity(kx * n_blk * k);
-            for kk in 0..kx {
-                for c in 0..n_blk {
-                    out.extend_from_slice(&compact[(c * kx + kk) * k..][..k]);
-                }
-            }
-            return out;
-        }
+        debug_assert!(row_sums.is_none() || self.tab.dims.t_full());
         let (osk, oss, osa) = self.tab.orig;
         let mut out = vec![0.0; kx * sx * ax * k];
-        for (c, &tb) in self.t_src.iter().enumerate() {
+        // With a row per (x, s, a), transition block c belongs to emission block c: both
+        // are numbered in first-visit order of (s, a), or are in storage order.
+        for (c, (blk, &tb)) in u_t.chunks_exact(kx * k).zip(&self.t_src).enumerate() {
             let (s2, a2) = (tb as usize / ax, tb as usize % ax);
-            for kk in 0..kx {
+            for (kk, row) in blk.chunks_exact(k).enumerate() {
+                if let Some(u) = row_sums.as_deref_mut() {
+                    u[c * k + kk] += row.iter().sum::<f64>();
+                }
                 let base = kk * osk + s2 * oss + a2 * osa;
-                out[base..base + k].copy_from_slice(&compact[(c * kx + kk) * k..][..k]);
+                for (o, &v) in out[base..base + k].iter_mut().zip(row) {
+                    *o = v;
+                }
             }
         }
         out
-    }
-
-    /// Add to the emission counts `u_pi` (layout of `tab.e`) the row sums of the transition
-    /// counts `u_t` (layout of `tab.t`) of the same `(s, a)`. For a `T_x` with a row per
-    /// `(x, s, a)` ([`Dims::t_full`]), step `t` adds `xi[t, i, j]` to row `i` of the block of
-    /// `(s_t, a_t)`, and `sum_j xi[t, i, j] = gamma[t, i]` (Eq. 4.17 against Eq. 4.24): so the
-    /// emission counts of all steps but the traces' last ones need no accumulation of their
-    /// own in the kernel.
-    pub fn add_t_row_sums(&self, u_t: &[f64], u_pi: &mut [f64]) {
-        let (k, sk) = (self.tab.dims.k, self.tab.sk);
-        debug_assert!(self.tab.dims.t_full());
-        for (acc, &eb) in u_pi.chunks_exact_mut(k).zip(&self.e_src) {
-            let base = self.at_of[eb as usize].t as usize;
-            for (kk, u) in acc.iter_mut().enumerate() {
-                *u += u_t[base + kk * sk..][..k].iter().sum::<f64>();
-            }
-        }
     }
 
     /// Scatter counts in the layout of `tab.e` into `(K, S, A)`.
@@ -278,12 +264,14 @@ fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -
     let (flat_e, flat_t) = (span_e.shift(), span_t.shift());
     for (blk, sh) in e.chunks_exact_mut(k).zip(&mut shift_e) {
         *sh = flat_e.unwrap_or(*sh);
-        blk.iter_mut().for_each(|v| *v = (*v - *sh).exp());
+        blk.iter_mut().for_each(|v| *v -= *sh);
     }
     for (blk, sh) in t.chunks_exact_mut(kx * k).zip(&mut shift_t) {
         *sh = flat_t.unwrap_or(*sh);
-        blk.iter_mut().for_each(|v| *v = (*v - *sh).exp());
+        blk.iter_mut().for_each(|v| *v -= *sh);
     }
+    exp_in_place(&mut e);
+    exp_in_place(&mut t);
     Tables {
         dims,
         b,

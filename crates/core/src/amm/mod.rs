@@ -14,6 +14,7 @@ pub mod params;
 mod rng;
 pub mod sample;
 pub mod special;
+mod vexp;
 pub mod viterbi;
 
 #[cfg(test)]

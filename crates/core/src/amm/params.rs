@@ -6,6 +6,7 @@
 //! both accepted. `T_s` is never needed: it multiplies every path of a trace by the same
 //! constant (Eq. 4.10, 4.12), which the caller adds to the log normaliser itself.
 
+use super::vexp::exp_in_place;
 use crate::error::{CoreError, Result};
 
 /// A set of traces stored flat: trace `i` is steps `offsets[i]..offsets[i+1]`.
@@ -77,7 +78,7 @@ impl Dims {
 
     /// Whether `T_x` has a row per `(x, s, a)` (no axis collapsed): then the emission counts
     /// of every step but a trace's last are the row sums of its transition counts (see
-    /// [`super::gather::Gathered::add_t_row_sums`]).
+    /// [`super::gather::Gathered::scatter_t`]).
     pub(crate) fn t_full(&self) -> bool {
         self.kx == self.k && self.sx == self.s && self.ax == self.a
     }
@@ -444,7 +445,9 @@ fn finite_or_zero(m: f64) -> f64 {
 /// `b_x` divided by its largest entry, and the log of that entry (0 when none is finite).
 pub(crate) fn initial_table(log_b_x: &[f64]) -> (Vec<f64>, f64) {
     let shift = Span::of(log_b_x).max_or_zero();
-    (log_b_x.iter().map(|v| (v - shift).exp()).collect(), shift)
+    let mut b: Vec<f64> = log_b_x.iter().map(|v| v - shift).collect();
+    exp_in_place(&mut b);
+    (b, shift)
 }
 
 impl Tables {
@@ -453,39 +456,38 @@ impl Tables {
         let flat_e = Span::of(p.log_pi).shift();
         let flat_t = Span::of(p.log_t_x).shift();
         let (b, mb) = initial_table(p.log_b_x);
-        let mut e = vec![0.0; s * a * k];
-        let mut shift_e = vec![0.0; s * a];
+        // Both tables are written in order (no zeroing first).
+        let mut e = Vec::with_capacity(s * a * k);
+        let mut shift_e = Vec::with_capacity(s * a);
         for si in 0..s {
             for ai in 0..a {
                 let at = |j: usize| p.log_pi[(j * s + si) * a + ai];
                 let m = flat_e.unwrap_or_else(|| Span::of_iter((0..k).map(at)).max_or_zero());
-                let blk = si * a + ai;
-                shift_e[blk] = m;
-                for j in 0..k {
-                    e[blk * k + j] = (at(j) - m).exp();
-                }
+                shift_e.push(m);
+                e.extend((0..k).map(|j| at(j) - m));
             }
         }
         let orig = dims.t_strides();
         let (sk, ss, sa) = orig;
         let nblk = dims.n_t_blocks();
-        let mut shift_t = vec![0.0; nblk];
-        let mut t = vec![0.0; p.log_t_x.len()];
-        for (blk, sh) in shift_t.iter_mut().enumerate() {
+        let mut shift_t = Vec::with_capacity(nblk);
+        let mut t = Vec::with_capacity(p.log_t_x.len());
+        for blk in 0..nblk {
             let (s2, a2) = (blk / dims.ax, blk % dims.ax);
             let src = |kk: usize| {
                 let base = kk * sk + s2 * ss + a2 * sa;
                 &p.log_t_x[base..base + k]
             };
-            *sh = flat_t
+            let sh = flat_t
                 .unwrap_or_else(|| Span::of_iter((0..kx).flat_map(src).cloned()).max_or_zero());
+            shift_t.push(sh);
             for kk in 0..kx {
-                let dst = &mut t[(blk * kx + kk) * k..(blk * kx + kk + 1) * k];
-                for (d, v) in dst.iter_mut().zip(src(kk)) {
-                    *d = (v - *sh).exp();
-                }
+                t.extend(src(kk).iter().map(|v| v - sh));
             }
         }
+        // The shifted logs are laid out first, then exponentiated in one vectorised pass.
+        exp_in_place(&mut e);
+        exp_in_place(&mut t);
         Tables {
             dims,
             b,
