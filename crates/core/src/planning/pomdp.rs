@@ -104,12 +104,13 @@ pub trait Pomdp: Send + Sync {
     /// a history (a tree node), when the model can compute it faster than the planner's
     /// generic rollout (which steps every scenario through `step` and regroups them by
     /// observation after each step). The result must equal that rollout's, up to the
-    /// rounding of a different summation order: `sum over the group of sum_{t = depth}^{end
-    /// - 1} gamma^t r_t` (absolute discount `discount_pow[t]`), the policy choosing its
-    /// action from the group's [`Pomdp::mode_state`] at every step, scenarios that observe
-    /// differently splitting into groups, terminated scenarios dropping out, scenario `i`
-    /// reading `streams.u(i, t)` at depth `t`. [`GroupValue::Unsupported`]: use the generic
-    /// rollout; [`GroupValue::Cut`]: `cut()` said the deadline passed.
+    /// rounding of a different summation order: the sum over the group of
+    /// `sum_{t = depth}^{end - 1} gamma^t r_t` (absolute discount `discount_pow[t]`), the
+    /// policy choosing its action from the group's [`Pomdp::mode_state`] at every step,
+    /// scenarios that observe differently splitting into groups, terminated scenarios
+    /// dropping out, scenario `i` reading `streams.u(i, t)` at depth `t`.
+    /// [`GroupValue::Unsupported`]: use the generic rollout; [`GroupValue::Cut`]: `cut()`
+    /// said the deadline passed.
     fn group_rollout(&self, _rollout: &GroupRollout<'_>, _group: &[Particle]) -> GroupValue {
         GroupValue::Unsupported
     }

@@ -228,7 +228,7 @@ mod tests {
 }
 
 /// The human's communication as the robot observes it (thesis Sec. 6.8): after a step, the
-/// human says "I am going to <intent>" or nothing. Asked (the robot's action was an ask), it
+/// human says "I am going to `<intent>`" or nothing. Asked (the robot's action was an ask), it
 /// answers with probability `p_r` (responsivity); unasked, it tells with probability `p_a`;
 /// what it says is its new intent with probability `p_t` (truthfulness), else one of the
 /// other intents uniformly.

@@ -35,7 +35,7 @@ pub trait SimHuman: Send + Sync {
         0
     }
     /// After a step in which the robot asked (`asked`) or not: `Some(intent)` when the human
-    /// says "I am going to <intent>".
+    /// says "I am going to `<intent>`".
     fn say(&mut self, _asked: bool, _rng: &mut dyn RngCore) -> Option<usize> {
         None
     }

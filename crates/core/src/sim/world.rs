@@ -115,7 +115,7 @@ pub struct Outcome {
     pub executed: usize,
     pub stopped: bool,
     pub human_action: usize,
-    /// The human said "I am going to <intent>".
+    /// The human said "I am going to `<intent>`".
     pub said: Option<usize>,
     pub reward: f64,
     pub terminal: bool,
