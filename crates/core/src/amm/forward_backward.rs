@@ -49,7 +49,11 @@
 //! laid out without zeroing, the next group's index arrays are prefetched during a group's
 //! forward pass (`NextIndices`; the index pass had waited on those misses), and the row
 //! sums are taken in the pass that scatters the transition counts (-1.0 to -1.6 ms together,
-//! paired with the build order swapped). What remains is
+//! paired with the build order swapped). A call without labels and change-points runs
+//! kernels compiled without their lookups (`PLAIN`: no change-point factor, emission rows
+//! always from the table), which cut the step loop from about 515 to 435 instructions
+//! a step (paired: -0.5 to -1.5 ms on the full call, -1.2 to -2.9 ms on the stationary
+//! one). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
@@ -94,9 +98,6 @@ struct Lane {
     u_b: Vec<f64>,
     u_t: Vec<f64>,
     u_pi: Vec<f64>,
-    /// Whether `u_pi` takes only the traces' last steps, the rest coming from the row sums
-    /// of `u_t` ([`Gathered::scatter_t`]): one random read-modify-write a step fewer.
-    pi_from_t: bool,
     /// Whether a trace of the lane held an `s` or `a` out of range (the call then fails).
     bad_index: bool,
 }
@@ -135,8 +136,6 @@ pub(crate) struct Slot {
     scale: Vec<f64>,
     /// Where each step's blocks are.
     pub at: Vec<At>,
-    /// Whether the blocks are worth prefetching (the tables outgrow the caches).
-    far: bool,
     beta_next: Vec<f64>,
     /// K-vectors of one step when K is not a compile-time constant (see [`kvec`]).
     u: Vec<f64>,
@@ -173,6 +172,26 @@ const FILL_AHEAD: usize = 16;
 
 /// Tables of more entries than this (256 KiB) are prefetched from; smaller ones stay cached.
 const FAR_ENTRIES: usize = 1 << 15;
+
+/// What holds for every step of a call, taken once per chunk so that the steps test
+/// registers rather than loading it again.
+#[derive(Clone, Copy)]
+struct Call {
+    /// Whether the blocks are worth prefetching (the tables outgrow the caches).
+    far: bool,
+    /// Whether the lanes' `u_pi` take only the traces' last steps, the rest coming from the
+    /// row sums of `u_t` ([`Gathered::scatter_t`]): one random read-modify-write a step fewer.
+    pi_from_t: bool,
+}
+
+impl Call {
+    fn of(gt: &Gathered) -> Self {
+        Call {
+            far: gt.tab.t.len() + gt.tab.e.len() > FAR_ENTRIES,
+            pi_from_t: gt.tab.dims.t_full(),
+        }
+    }
+}
 
 /// Ask for `len` values of `v` from `at` on to be brought into the cache (a hint only).
 #[inline(always)]
@@ -282,7 +301,7 @@ fn fill_emissions<const KC: usize>(
     grow(&mut sl.emis, n * k);
     for t in 0..n {
         let g = lo + t;
-        if sl.far && t + FILL_AHEAD < n {
+        if Call::of(gt).far && t + FILL_AHEAD < n {
             prefetch(&gt.tab.e, sl.at[t + FILL_AHEAD].e as usize, k);
         }
         let at = sl.at[t];
@@ -300,11 +319,12 @@ fn fill_emissions<const KC: usize>(
 }
 
 /// The emission row of step `t` of the slot's trace: the clamped copy of a trace with labels,
-/// else the table's row. A macro, not a method, so that it borrows the slot's fields
-/// `emis` and `at` only, beside a step's mutable borrows of its other buffers.
+/// else the table's row (always when `$plain`: the call has no labels). A macro, not a
+/// method, so that it borrows the slot's fields `emis` and `at` only, beside a step's
+/// mutable borrows of its other buffers.
 macro_rules! em_row {
-    ($gt:expr, $sl:expr, $t:expr, $k:expr) => {
-        if $sl.copied {
+    ($gt:expr, $sl:expr, $t:expr, $k:expr, $plain:expr) => {
+        if !$plain && $sl.copied {
             row::<KC>(&$sl.emis, $t * $k, $k)
         } else {
             row::<KC>(&$gt.tab.e, $sl.at[$t].e as usize, $k)
@@ -358,14 +378,13 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
     let n = hi - lo;
     sl.lo = lo;
     sl.n = n;
-    sl.far = gt.tab.t.len() + gt.tab.e.len() > FAR_ENTRIES;
     for buf in [&mut sl.u, &mut sl.v, &mut sl.w, &mut sl.beta] {
         buf.resize(k, 0.0);
     }
     sl.shift = fill_emissions::<KC>(gt, tr, lo, hi, sl);
     grow(&mut sl.alpha, n * k);
     let mut c = 0.0;
-    let em = em_row!(gt, sl, 0, k);
+    let em = em_row!(gt, sl, 0, k, false);
     for ((al, &b), &e) in sl.alpha[..k].iter_mut().zip(&gt.tab.b).zip(em) {
         *al = b * e;
         c += *al;
@@ -387,14 +406,20 @@ fn fwd_start<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, lo:
 // Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: usize) {
+fn fwd_step<const KC: usize, const PLAIN: bool>(
+    gt: &Gathered,
+    tr: &Traces<'_>,
+    sl: &mut Slot,
+    t: usize,
+    call: Call,
+) {
     let k = k_of::<KC>(gt);
     let g = sl.lo + t - 1;
     let base = sl.at[t - 1].t as usize;
-    if sl.far && t + AHEAD < sl.n {
+    if call.far && t + AHEAD < sl.n {
         let ahead = sl.at[t - 1 + AHEAD];
         prefetch_t::<KC>(gt, &gt.tab.t, ahead.t as usize);
-        if !sl.copied {
+        if PLAIN || !sl.copied {
             prefetch(&gt.tab.e, sl.at[t + AHEAD].e as usize, k);
         }
     }
@@ -407,7 +432,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
     if eager {
         prev.iter_mut().for_each(|v| *v *= inv);
     }
-    match tr.psi(g) {
+    match if PLAIN { None } else { tr.psi(g) } {
         None => vec_mat::<KC>(gt, base, k, prev, cur),
         Some((same, diff)) => {
             for (kk, &ak) in prev.iter().enumerate() {
@@ -424,7 +449,7 @@ fn fwd_step<const KC: usize>(gt: &Gathered, tr: &Traces<'_>, sl: &mut Slot, t: u
         }
     }
     let f = if eager { 1.0 } else { inv };
-    let em = em_row!(gt, sl, t, k);
+    let em = em_row!(gt, sl, t, k, PLAIN);
     let (mut c0, mut c1) = (0.0, 0.0);
     let mut j = 0;
     while j + 1 < k {
@@ -487,7 +512,7 @@ pub(crate) fn forward_one<const KC: usize>(
         if !sl.ok {
             break;
         }
-        fwd_step::<KC>(gt, tr, sl, t);
+        fwd_step::<KC, false>(gt, tr, sl, t, Call::of(gt));
     }
     fwd_finish::<KC>(gt, sl)
 }
@@ -511,30 +536,31 @@ fn bwd_start<const KC: usize>(gt: &Gathered, sl: &mut Slot, lane: &mut Lane) {
 // Index loops mirror the equations' subscripts (rows of T_x by k, entries by j).
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn bwd_step<const KC: usize>(
+fn bwd_step<const KC: usize, const PLAIN: bool>(
     gt: &Gathered,
     tr: &Traces<'_>,
     sl: &mut Slot,
     t: usize,
     lane: &mut Lane,
+    call: Call,
 ) {
     let k = k_of::<KC>(gt);
     let g = sl.lo + t;
     let here = sl.at[t];
     let base = here.t as usize;
-    if sl.far && t >= AHEAD {
+    if call.far && t >= AHEAD {
         let ahead = sl.at[t - AHEAD];
         // The rows of T_x were read by the forward pass moments ago: only the counts are
         // fetched.
         prefetch_t::<KC>(gt, &lane.u_t, ahead.t as usize);
-        if !lane.pi_from_t {
+        if !call.pi_from_t {
             prefetch(&lane.u_pi, ahead.e as usize, k);
         }
     }
     let mut w_arr = [0.0f64; KC];
     let w: &mut [f64] = kvec!(w_arr, sl.w, k);
     // e[t+1] / c[t+1], times beta_hat[t+1].
-    let em = em_row!(gt, sl, t + 1, k);
+    let em = em_row!(gt, sl, t + 1, k, PLAIN);
     let sc = sl.scale[t + 1];
     for j in 0..k {
         w[j] = (em[j] * sc) * sl.beta_next[j];
@@ -543,7 +569,7 @@ fn bwd_step<const KC: usize>(
     let beta: &mut [f64] = kvec!(b_arr, sl.beta, k);
     let at = &mut sl.alpha[t * k..(t + 1) * k];
     // xi[t, kk, j] = alpha_hat[t, kk] T(j | kk) psi(kk, j) e[t+1, j] beta_hat[t+1, j] / c[t+1]
-    let psi = tr.psi(g);
+    let psi = if PLAIN { None } else { tr.psi(g) };
     for kk in 0..k {
         let r0 = base + kk * gt.tab.sk;
         let row = row::<KC>(&gt.tab.t, r0, k);
@@ -578,7 +604,7 @@ fn bwd_step<const KC: usize>(
             *a += ak * vj;
         }
     }
-    if lane.pi_from_t {
+    if call.pi_from_t {
         for (av, &b) in at.iter_mut().zip(beta.iter()) {
             *av *= b;
         }
@@ -635,7 +661,9 @@ impl NextIndices {
     }
 }
 
-fn run_chunk<const KC: usize>(
+/// One chunk of traces; `PLAIN` when the call has neither labels nor change-points (the
+/// steps then skip both lookups).
+fn run_chunk<const KC: usize, const PLAIN: bool>(
     gt: &Gathered,
     tr: &Traces<'_>,
     ch: Chunk,
@@ -645,6 +673,7 @@ fn run_chunk<const KC: usize>(
     mut gamma: Option<&mut [f64]>,
 ) {
     let k = k_of::<KC>(gt);
+    let call = Call::of(gt);
     scr.slots.resize_with(GROUP, Slot::default);
     let mut first = ch.traces.0;
     while first < ch.traces.1 {
@@ -666,7 +695,7 @@ fn run_chunk<const KC: usize>(
             next.fetch(tr);
             for sl in slots.iter_mut() {
                 if sl.ok && t < sl.n {
-                    fwd_step::<KC>(gt, tr, sl, t);
+                    fwd_step::<KC, PLAIN>(gt, tr, sl, t, call);
                 }
             }
         }
@@ -682,7 +711,7 @@ fn run_chunk<const KC: usize>(
             for sl in slots.iter_mut() {
                 if sl.ok && r < sl.n {
                     let t = sl.n - 1 - r;
-                    bwd_step::<KC>(gt, tr, sl, t, lane);
+                    bwd_step::<KC, PLAIN>(gt, tr, sl, t, lane, call);
                 }
             }
         }
@@ -743,21 +772,27 @@ pub fn forward_backward(
     for (c, ((ch, lz), gm)) in chunks.iter().zip(lz_parts).zip(g_parts).enumerate() {
         work[c % n_lanes].push((*ch, lz, gm));
     }
-    let run: ChunkFn = match k {
-        2 => run_chunk::<2>,
-        3 => run_chunk::<3>,
-        4 => run_chunk::<4>,
-        5 => run_chunk::<5>,
-        6 => run_chunk::<6>,
-        8 => run_chunk::<8>,
-        _ => run_chunk::<0>,
+    let run: ChunkFn = match (k, traces.x.is_none() && traces.c.is_none()) {
+        (2, true) => run_chunk::<2, true>,
+        (3, true) => run_chunk::<3, true>,
+        (4, true) => run_chunk::<4, true>,
+        (5, true) => run_chunk::<5, true>,
+        (6, true) => run_chunk::<6, true>,
+        (8, true) => run_chunk::<8, true>,
+        (_, true) => run_chunk::<0, true>,
+        (2, false) => run_chunk::<2, false>,
+        (3, false) => run_chunk::<3, false>,
+        (4, false) => run_chunk::<4, false>,
+        (5, false) => run_chunk::<5, false>,
+        (6, false) => run_chunk::<6, false>,
+        (8, false) => run_chunk::<8, false>,
+        (_, false) => run_chunk::<0, false>,
     };
     let run_lane = |items: Vec<Item<'_>>| {
         let mut lane = Lane {
             u_b: vec![0.0; k],
             u_t: vec![0.0; gt.tab.t.len()],
             u_pi: vec![0.0; gt.tab.e.len()],
-            pi_from_t: dims.t_full(),
             bad_index: false,
         };
         let mut scr = Scratch::default();
@@ -802,7 +837,10 @@ fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
             *o += v;
         }
     }
-    let t_x = gt.scatter_t(&acc.u_t, acc.pi_from_t.then_some(&mut acc.u_pi[..]));
+    let t_x = gt.scatter_t(
+        &acc.u_t,
+        Call::of(gt).pi_from_t.then_some(&mut acc.u_pi[..]),
+    );
     Ok(ExpectedCounts {
         b_x: acc.u_b,
         t_x,
