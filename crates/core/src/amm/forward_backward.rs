@@ -245,6 +245,25 @@ fn row_mut<const KC: usize>(v: &mut [f64], at: usize, k: usize) -> &mut [f64] {
     unsafe { v.get_unchecked_mut(at..at + k) }
 }
 
+/// `v[i]` without a bounds check, for a slot's per-step buffers: every step index the
+/// kernels pass lies below the trace's length, which each of those buffers has at least
+/// (debug builds, and so `cargo test`, check it). The checks were a tenth of a step's
+/// instructions.
+#[inline(always)]
+fn get<T: Copy>(v: &[T], i: usize) -> T {
+    debug_assert!(i < v.len());
+    // SAFETY: `i < v.len()` for every caller (see above).
+    unsafe { *v.get_unchecked(i) }
+}
+
+/// `v[i] = x` without a bounds check (see [`get`]).
+#[inline(always)]
+fn set<T>(v: &mut [T], i: usize, x: T) {
+    debug_assert!(i < v.len());
+    // SAFETY: as in [`get`].
+    unsafe { *v.get_unchecked_mut(i) = x }
+}
+
 /// Make `buf` at least `len` long; its contents are left as they are (the kernels write every
 /// value they read), so reusing a buffer costs no zeroing.
 fn grow(buf: &mut Vec<f64>, len: usize) {
@@ -327,7 +346,7 @@ macro_rules! em_row {
         if !$plain && $sl.copied {
             row::<KC>(&$sl.emis, $t * $k, $k)
         } else {
-            row::<KC>(&$gt.tab.e, $sl.at[$t].e as usize, $k)
+            row::<KC>(&$gt.tab.e, get(&$sl.at, $t).e as usize, $k)
         }
     };
 }
@@ -415,23 +434,23 @@ fn fwd_step<const KC: usize, const PLAIN: bool>(
 ) {
     let k = k_of::<KC>(gt);
     let g = sl.lo + t - 1;
-    let base = sl.at[t - 1].t as usize;
+    let base = get(&sl.at, t - 1).t as usize;
     if call.far && t + AHEAD < sl.n {
-        let ahead = sl.at[t - 1 + AHEAD];
+        let ahead = get(&sl.at, t - 1 + AHEAD);
         prefetch_t::<KC>(gt, &gt.tab.t, ahead.t as usize);
         if PLAIN || !sl.copied {
-            prefetch(&gt.tab.e, sl.at[t + AHEAD].e as usize, k);
+            prefetch(&gt.tab.e, get(&sl.at, t + AHEAD).e as usize, k);
         }
     }
     let inv = sl.inv;
     let mut u_arr = [0.0f64; KC];
     let cur: &mut [f64] = kvec!(u_arr, sl.u, k);
-    let (done, rest) = sl.alpha.split_at_mut(t * k);
-    let prev = &mut done[(t - 1) * k..];
     let eager = sl.c < EAGER_BELOW;
     if eager {
+        let prev = row_mut::<KC>(&mut sl.alpha, (t - 1) * k, k);
         prev.iter_mut().for_each(|v| *v *= inv);
     }
+    let prev = row::<KC>(&sl.alpha, (t - 1) * k, k);
     match if PLAIN { None } else { tr.psi(g) } {
         None => vec_mat::<KC>(gt, base, k, prev, cur),
         Some((same, diff)) => {
@@ -463,11 +482,12 @@ fn fwd_step<const KC: usize, const PLAIN: bool>(
         cur[j] *= em[j] * f;
         c0 += cur[j];
     }
-    rest[..k].copy_from_slice(cur);
+    row_mut::<KC>(&mut sl.alpha, t * k, k).copy_from_slice(cur);
     if !eager {
+        let prev = row_mut::<KC>(&mut sl.alpha, (t - 1) * k, k);
         prev.iter_mut().for_each(|v| *v *= inv);
     }
-    sl.scale[t - 1] = inv;
+    set(&mut sl.scale, t - 1, inv);
     let c = c0 + c1;
     if c.is_nan() || c <= 0.0 {
         sl.ok = false;
@@ -546,10 +566,10 @@ fn bwd_step<const KC: usize, const PLAIN: bool>(
 ) {
     let k = k_of::<KC>(gt);
     let g = sl.lo + t;
-    let here = sl.at[t];
+    let here = get(&sl.at, t);
     let base = here.t as usize;
     if call.far && t >= AHEAD {
-        let ahead = sl.at[t - AHEAD];
+        let ahead = get(&sl.at, t - AHEAD);
         // The rows of T_x were read by the forward pass moments ago: only the counts are
         // fetched.
         prefetch_t::<KC>(gt, &lane.u_t, ahead.t as usize);
@@ -561,13 +581,14 @@ fn bwd_step<const KC: usize, const PLAIN: bool>(
     let w: &mut [f64] = kvec!(w_arr, sl.w, k);
     // e[t+1] / c[t+1], times beta_hat[t+1].
     let em = em_row!(gt, sl, t + 1, k, PLAIN);
-    let sc = sl.scale[t + 1];
+    let sc = get(&sl.scale, t + 1);
+    let next = row::<KC>(&sl.beta_next, 0, k);
     for j in 0..k {
-        w[j] = (em[j] * sc) * sl.beta_next[j];
+        w[j] = (em[j] * sc) * next[j];
     }
     let mut b_arr = [0.0f64; KC];
     let beta: &mut [f64] = kvec!(b_arr, sl.beta, k);
-    let at = &mut sl.alpha[t * k..(t + 1) * k];
+    let at = row_mut::<KC>(&mut sl.alpha, t * k, k);
     // xi[t, kk, j] = alpha_hat[t, kk] T(j | kk) psi(kk, j) e[t+1, j] beta_hat[t+1, j] / c[t+1]
     let psi = if PLAIN { None } else { tr.psi(g) };
     for kk in 0..k {
@@ -615,7 +636,7 @@ fn bwd_step<const KC: usize, const PLAIN: bool>(
             *u += *av;
         }
     }
-    sl.beta_next[..k].copy_from_slice(beta);
+    row_mut::<KC>(&mut sl.beta_next, 0, k).copy_from_slice(beta);
 }
 
 /// The index arrays of the next group of traces, fetched a few lines a step during this
