@@ -53,7 +53,9 @@
 //! kernels compiled without their lookups (`PLAIN`: no change-point factor, emission rows
 //! always from the table), which cut the step loop from about 515 to 435 instructions
 //! a step (paired: -0.5 to -1.5 ms on the full call, -1.2 to -2.9 ms on the stationary
-//! one). What remains is
+//! one); the slots' per-step buffers are read without bounds checks (to 378 a step;
+//! -1.2 ms); and where the CPU has AVX2 the kernels run a build for it, bitwise equal to the
+//! baseline one (-0.5 to -0.9 ms on the full call). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
@@ -684,14 +686,13 @@ impl NextIndices {
 
 /// One chunk of traces; `PLAIN` when the call has neither labels nor change-points (the
 /// steps then skip both lookups).
+#[inline(always)]
 fn run_chunk<const KC: usize, const PLAIN: bool>(
     gt: &Gathered,
     tr: &Traces<'_>,
-    ch: Chunk,
+    (ch, log_z, mut gamma): Item<'_>,
     scr: &mut Scratch,
     lane: &mut Lane,
-    log_z: &mut [f64],
-    mut gamma: Option<&mut [f64]>,
 ) {
     let k = k_of::<KC>(gt);
     let call = Call::of(gt);
@@ -756,19 +757,101 @@ fn run_chunk<const KC: usize, const PLAIN: bool>(
 /// One chunk's work: the chunk, its slice of `log_z` and its slice of `gamma` if asked.
 type Item<'a> = (Chunk, &'a mut [f64], Option<&'a mut [f64]>);
 
-type ChunkFn =
-    fn(&Gathered, &Traces<'_>, Chunk, &mut Scratch, &mut Lane, &mut [f64], Option<&mut [f64]>);
+type ChunkFn = fn(&Gathered, &Traces<'_>, Item<'_>, &mut Scratch, &mut Lane);
+
+/// The instance of a kernel family (`$f!(KC, PLAIN)`) for `K = $k`: a compile-time K for the
+/// small ones (their K-loops unroll), the general code for the rest.
+macro_rules! pick {
+    ($k:expr, $plain:expr, $f:ident) => {
+        if $plain {
+            pick!(@k $k, true, $f)
+        } else {
+            pick!(@k $k, false, $f)
+        }
+    };
+    (@k $k:expr, $p:literal, $f:ident) => {
+        match $k {
+            2 => $f!(2, $p),
+            3 => $f!(3, $p),
+            4 => $f!(4, $p),
+            5 => $f!(5, $p),
+            6 => $f!(6, $p),
+            8 => $f!(8, $p),
+            _ => $f!(0, $p),
+        }
+    };
+}
+
+/// [`run_chunk`] compiled for AVX2: the K-vectors of a step (K = 5 is four lanes and one)
+/// take half the instructions of the two-lane baseline. The same operations in the same
+/// order (Rust never fuses a product and a sum), so the results are bitwise those of the
+/// baseline code.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_chunk_avx2<const KC: usize, const PLAIN: bool>(
+    gt: &Gathered,
+    tr: &Traces<'_>,
+    item: Item<'_>,
+    scr: &mut Scratch,
+    lane: &mut Lane,
+) {
+    run_chunk::<KC, PLAIN>(gt, tr, item, scr, lane)
+}
+
+/// Whether this CPU runs the AVX2 kernels.
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// The kernel for `K` latent states, with or without labels and change-points; the AVX2
+/// build when `avx2` (which the CPU must have).
+fn chunk_fn(k: usize, plain: bool, avx2: bool) -> ChunkFn {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        macro_rules! avx2 {
+            ($kc:literal, $p:literal) => {
+                |gt, tr, item, scr, lane| {
+                    // SAFETY: the caller checked that the CPU has AVX2 (`has_avx2`).
+                    unsafe { run_chunk_avx2::<$kc, $p>(gt, tr, item, scr, lane) }
+                }
+            };
+        }
+        return pick!(k, plain, avx2);
+    }
+    macro_rules! base {
+        ($kc:literal, $p:literal) => {
+            run_chunk::<$kc, $p>
+        };
+    }
+    pick!(k, plain, base)
+}
 
 /// Forward-backward over every trace in one call (rayon over chunks of traces).
 ///
 /// `params` may be subnormalised tilde parameters and may contain `-inf`. Labels clamp their
 /// steps; known change-points multiply the transition `t -> t+1` by `psi(c_t | x_t, x_{t+1})`
-/// (Eq. 4.30). Results are bitwise identical for any thread count.
+/// (Eq. 4.30). Results are bitwise identical for any thread count, and with or without the
+/// AVX2 kernels.
 pub fn forward_backward(
     traces: &Traces<'_>,
     params: &LogParams<'_>,
     return_gamma: bool,
 ) -> Result<Smoothed> {
+    forward_backward_on(traces, params, return_gamma, has_avx2())
+}
+
+/// [`forward_backward`] with the kernels chosen: the AVX2 ones when `avx2` (only where the
+/// CPU has it) or the baseline ones.
+pub(crate) fn forward_backward_on(
+    traces: &Traces<'_>,
+    params: &LogParams<'_>,
+    return_gamma: bool,
+    avx2: bool,
+) -> Result<Smoothed> {
+    debug_assert!(!avx2 || has_avx2());
     let dims = params.check()?;
     // The ranges of `s` and `a` are checked as the kernel reads them (`steps_into`).
     traces.check_layout(&dims)?;
@@ -793,22 +876,7 @@ pub fn forward_backward(
     for (c, ((ch, lz), gm)) in chunks.iter().zip(lz_parts).zip(g_parts).enumerate() {
         work[c % n_lanes].push((*ch, lz, gm));
     }
-    let run: ChunkFn = match (k, traces.x.is_none() && traces.c.is_none()) {
-        (2, true) => run_chunk::<2, true>,
-        (3, true) => run_chunk::<3, true>,
-        (4, true) => run_chunk::<4, true>,
-        (5, true) => run_chunk::<5, true>,
-        (6, true) => run_chunk::<6, true>,
-        (8, true) => run_chunk::<8, true>,
-        (_, true) => run_chunk::<0, true>,
-        (2, false) => run_chunk::<2, false>,
-        (3, false) => run_chunk::<3, false>,
-        (4, false) => run_chunk::<4, false>,
-        (5, false) => run_chunk::<5, false>,
-        (6, false) => run_chunk::<6, false>,
-        (8, false) => run_chunk::<8, false>,
-        (_, false) => run_chunk::<0, false>,
-    };
+    let run = chunk_fn(k, traces.x.is_none() && traces.c.is_none(), avx2);
     let run_lane = |items: Vec<Item<'_>>| {
         let mut lane = Lane {
             u_b: vec![0.0; k],
@@ -817,8 +885,8 @@ pub fn forward_backward(
             bad_index: false,
         };
         let mut scr = Scratch::default();
-        for (ch, lz, gm) in items {
-            run(&gt, traces, ch, &mut scr, &mut lane, lz, gm);
+        for item in items {
+            run(&gt, traces, item, &mut scr, &mut lane);
         }
         lane
     };

@@ -49,17 +49,39 @@ pub(crate) struct At {
     pub ts: u32,
 }
 
-impl At {
-    /// The blocks of `(s, a)` in the whole tables, in storage order ([`Tables::new`]).
+/// Where the blocks of `(s, a)` are in the whole tables, in storage order ([`Tables::new`]):
+/// the sizes the offsets are computed from, taken once (block offsets fit in 32 bits, see
+/// [`Gathered::new`]).
+#[derive(Clone, Copy)]
+struct Whole {
+    a: u32,
+    k: u32,
+    /// Entries of one transition block.
+    t_len: u32,
+    /// Multipliers of `s` and `a` in [`Dims::t_block`] (0 on a collapsed axis).
+    ts: u32,
+    ta: u32,
+}
+
+impl Whole {
+    fn of(dims: Dims) -> Self {
+        Whole {
+            a: dims.a as u32,
+            k: dims.k as u32,
+            t_len: (dims.kx * dims.k) as u32,
+            ts: dims.t_block(1, 0) as u32,
+            ta: dims.t_block(0, 1) as u32,
+        }
+    }
+
     #[inline(always)]
-    fn whole(dims: Dims, s: usize, a: usize) -> At {
-        let eb = s * dims.a + a;
-        let tb = dims.t_block(s, a);
+    fn at(&self, s: u32, a: u32) -> At {
+        let (eb, tb) = (s * self.a + a, s * self.ts + a * self.ta);
         At {
-            e: (eb * dims.k) as u32,
-            es: eb as u32,
-            t: (tb * dims.kx * dims.k) as u32,
-            ts: tb as u32,
+            e: eb * self.k,
+            es: eb,
+            t: tb * self.t_len,
+            ts: tb,
         }
     }
 }
@@ -131,8 +153,9 @@ impl Gathered {
     fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
         let Dims { s, a, .. } = dims;
         let tab = Tables::new(p, dims);
+        let w = Whole::of(dims);
         for (eb, at) in at_of.iter_mut().enumerate() {
-            *at = At::whole(dims, eb / a, eb % a);
+            *at = w.at((eb / a) as u32, (eb % a) as u32);
         }
         Gathered {
             tab,
@@ -159,19 +182,22 @@ impl Gathered {
         let mut ok = true;
         if self.whole {
             // Storage order: the offsets are arithmetic. Looking them up in `at_of` (16
-            // bytes for each of the S A blocks) missed the caches the tables fill.
+            // bytes for each of the S A blocks) missed the caches the tables fill. The range
+            // check first, as a pass of its own that vectorises; then the offsets.
+            let w = Whole::of(dims);
+            let good = |v: &[i64], n: u64| v.iter().fold(true, |ok, &x| ok & ((x as u64) < n));
+            if good(s, ns) & good(a, na) {
+                out.extend(s.iter().zip(a).map(|(&si, &ai)| w.at(si as u32, ai as u32)));
+                return true;
+            }
+            // Some entry is out of range (negative ones wrap to huge unsigned values): its
+            // step gets block 0.
             out.extend(s.iter().zip(a).map(|(&si, &ai)| {
-                // Negative entries wrap to huge unsigned values.
-                let good = ((si as u64) < ns) & ((ai as u64) < na);
-                ok &= good;
-                let (si, ai) = if good {
-                    (si as usize, ai as usize)
-                } else {
-                    (0, 0)
-                };
-                At::whole(dims, si, ai)
+                let ok = ((si as u64) < ns) & ((ai as u64) < na);
+                let (si, ai) = if ok { (si as u32, ai as u32) } else { (0, 0) };
+                w.at(si, ai)
             }));
-            return ok;
+            return false;
         }
         out.extend(s.iter().zip(a).map(|(&si, &ai)| {
             let good = ((si as u64) < ns) & ((ai as u64) < na);

@@ -3,6 +3,7 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
+use super::forward_backward::{forward_backward_on, has_avx2};
 use super::gather::Gathered;
 use super::params::Span;
 use super::*;
@@ -311,6 +312,33 @@ fn results_do_not_depend_on_thread_count() {
     let (a, b) = (run(1), run(3));
     assert_eq!(a.0, b.0);
     assert_eq!(a.1, b.1);
+}
+
+#[test]
+fn avx2_and_baseline_kernels_agree_bitwise() {
+    if !has_avx2() {
+        eprintln!("this CPU has no AVX2: only the baseline kernels run here");
+        return;
+    }
+    // Each compiled K (2..6, 8), the general one (7), with and without labels and
+    // change-points (the two kernel families), on gathered and whole tables.
+    for (seed, k, lengths, aux) in [
+        (1, 2, vec![30; 40], 0.0),
+        (2, 5, vec![25; 300], 0.0),
+        (3, 5, vec![25; 300], 0.2),
+        (4, 7, vec![18; 60], 0.1),
+        (5, 3, vec![1, 2, 40], 0.3),
+        (6, 8, vec![12; 20], 0.0),
+    ] {
+        let m = model(seed, k, 4, 3, [k, 4, 3, k], 0.1);
+        let d = data(seed + 10, &m, &lengths, aux, aux);
+        let run = |avx2| forward_backward_on(&d.traces(), &m.params(), true, avx2).unwrap();
+        assert_eq!(
+            run(true),
+            run(false),
+            "K = {k}, labels and change-points {aux}"
+        );
+    }
 }
 
 #[test]
