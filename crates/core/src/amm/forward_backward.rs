@@ -60,7 +60,7 @@
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
 //! code (15 % fewer instructions, same time), second-level prefetch hints, longer prefetch
-//! distances, 2, 3 or 6 traces in lockstep (within the noise, or slower), offsets computed
+//! distances, 2, 3 or 6 traces in lockstep (then within the noise, or slower), offsets computed
 //! in the steps of the recursions instead of read from the index pass, and separate
 //! passes for the emission counts or the transition counts (the latter 2.5 ms slower: the
 //! counts' extra write and read cost more than the overlapped misses gain).
@@ -118,8 +118,11 @@ fn n_lanes(n_chunks: usize, n_steps: usize, k: usize, table_len: usize) -> usize
 
 /// Traces one thread runs in lockstep. Each trace's recursion is a chain of dependent
 /// arithmetic a few dozen cycles long per step; interleaving independent traces lets the core
-/// overlap one trace's waits with the others' work.
-const GROUP: usize = 4;
+/// overlap one trace's waits with the others' work. Four had been best; once a step took
+/// about 290 instructions (AVX2, no bounds checks, `PLAIN`), three were better (paired:
+/// -0.55 to -0.9 ms on the E-step benchmark's full call against four, -0.8 ms against
+/// two; eight were 4.9 ms slower).
+const GROUP: usize = 3;
 
 /// One trace's buffers and forward state, reused across traces (their contents never affect
 /// results).
