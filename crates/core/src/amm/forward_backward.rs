@@ -370,12 +370,27 @@ macro_rules! kvec {
     };
 }
 
-/// `cur += prev T` for the block at `base` (rows `sk` apart), in two interleaved sums so that
-/// the dependent additions of one step are half as many.
+/// `cur = prev T` for the block at `base` (rows `sk` apart), in two interleaved sums so that
+/// the dependent additions of one step are half as many. The first rows are assigned rather
+/// than added to zeros: the same values, since no product here is `-0` (every factor is at
+/// least 0), and an addition fewer an entry.
 #[inline(always)]
 fn vec_mat<const KC: usize>(gt: &Gathered, base: usize, k: usize, prev: &[f64], cur: &mut [f64]) {
     let row = |kk: usize| row::<KC>(&gt.tab.t, base + kk * gt.tab.sk, k);
-    let mut kk = 0;
+    let mut kk = if k >= 2 {
+        let (a0, a1) = (prev[0], prev[1]);
+        let (r0, r1) = (row(0), row(1));
+        for j in 0..k {
+            cur[j] = a0 * r0[j] + a1 * r1[j];
+        }
+        2
+    } else {
+        let a0 = prev[0];
+        for (c, &r) in cur.iter_mut().zip(row(0)) {
+            *c = a0 * r;
+        }
+        1
+    };
     while kk + 1 < k {
         let (a0, a1) = (prev[kk], prev[kk + 1]);
         let (r0, r1) = (row(kk), row(kk + 1));
@@ -390,6 +405,28 @@ fn vec_mat<const KC: usize>(gt: &Gathered, base: usize, k: usize, prev: &[f64], 
             *c += a0 * r;
         }
     }
+}
+
+/// `sum_j v[j]` (`k` entries) as two interleaved sums, of the even and the odd entries, added
+/// at the end: half the dependent additions. The first pair starts the sums instead of being
+/// added to zeros (the same value: no entry is `-0`).
+#[inline(always)]
+fn sum2<const KC: usize>(v: &[f64], k: usize) -> f64 {
+    let k = if KC > 0 { KC } else { k };
+    if k < 2 {
+        return if k == 1 { v[0] } else { 0.0 };
+    }
+    let (mut d0, mut d1) = (v[0], v[1]);
+    let mut j = 2;
+    while j + 1 < k {
+        d0 += v[j];
+        d1 += v[j + 1];
+        j += 2;
+    }
+    if j < k {
+        d0 += v[j];
+    }
+    d0 + d1
 }
 
 /// Below this scale the forward pass normalises a step before using it (see [`fwd_step`]),
@@ -474,26 +511,16 @@ fn fwd_step<const KC: usize, const PLAIN: bool>(
     }
     let f = if eager { 1.0 } else { inv };
     let em = em_row!(gt, sl, t, k, PLAIN);
-    let (mut c0, mut c1) = (0.0, 0.0);
-    let mut j = 0;
-    while j + 1 < k {
+    for j in 0..k {
         cur[j] *= em[j] * f;
-        cur[j + 1] *= em[j + 1] * f;
-        c0 += cur[j];
-        c1 += cur[j + 1];
-        j += 2;
     }
-    if j < k {
-        cur[j] *= em[j] * f;
-        c0 += cur[j];
-    }
+    let c = sum2::<KC>(cur, k);
     row_mut::<KC>(&mut sl.alpha, t * k, k).copy_from_slice(cur);
     if !eager {
         let prev = row_mut::<KC>(&mut sl.alpha, (t - 1) * k, k);
         prev.iter_mut().for_each(|v| *v *= inv);
     }
     set(&mut sl.scale, t - 1, inv);
-    let c = c0 + c1;
     if c.is_nan() || c <= 0.0 {
         sl.ok = false;
         return;
@@ -614,17 +641,7 @@ fn bwd_step<const KC: usize, const PLAIN: bool>(
                 }
             }
         }
-        let (mut d0, mut d1) = (0.0, 0.0);
-        let mut j = 0;
-        while j + 1 < k {
-            d0 += v[j];
-            d1 += v[j + 1];
-            j += 2;
-        }
-        if j < k {
-            d0 += v[j];
-        }
-        beta[kk] = d0 + d1;
+        beta[kk] = sum2::<KC>(v, k);
         let ak = at[kk];
         for (a, &vj) in row_mut::<KC>(&mut lane.u_t, r0, k).iter_mut().zip(v.iter()) {
             *a += ak * vj;
