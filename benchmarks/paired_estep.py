@@ -70,8 +70,13 @@ def main(argv: list[str]) -> int:
         for label, t_ in zip(("old", "new"), times):
             print(f"  {label}: median {np.median(t_):.2f} ms, p25 {np.percentile(t_, 25):.2f}, "
                   f"min {t_.min():.2f}")
-        diff = np.median(times[1] - times[0])
-        print(f"  paired difference (new - old), median: {diff:+.2f} ms")
+        d = times[1] - times[0]
+        # The median is robust to the host's bursts; the trimmed mean and its standard error
+        # say how far the difference stands out of the noise.
+        core = np.sort(d)[len(d) // 10: len(d) - len(d) // 10]
+        se = core.std(ddof=1) / np.sqrt(len(core)) if len(core) > 1 else float("nan")
+        print(f"  paired difference (new - old), median: {np.median(d):+.2f} ms; "
+              f"10 %-trimmed mean {core.mean():+.2f} +- {se:.2f} ms")
     return 0
 
 
