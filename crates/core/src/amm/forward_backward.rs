@@ -931,28 +931,24 @@ pub(crate) fn forward_backward_on(
 
 /// Sum the lanes in lane order and scatter the counts into the callers' layouts.
 fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
-    let mut it = lanes.into_iter();
-    let mut acc = it
-        .next()
+    let (first, rest) = lanes
+        .split_first()
         .ok_or_else(|| CoreError::Internal("forward-backward ran no lane".into()))?;
-    for lane in it {
-        for (o, v) in acc.u_b.iter_mut().zip(&lane.u_b) {
+    let (mut u_b, mut u_pi) = (first.u_b.clone(), first.u_pi.clone());
+    for lane in rest {
+        for (o, v) in u_b.iter_mut().zip(&lane.u_b) {
             *o += v;
         }
-        for (o, v) in acc.u_t.iter_mut().zip(&lane.u_t) {
-            *o += v;
-        }
-        for (o, v) in acc.u_pi.iter_mut().zip(&lane.u_pi) {
+        for (o, v) in u_pi.iter_mut().zip(&lane.u_pi) {
             *o += v;
         }
     }
-    let t_x = gt.scatter_t(
-        &acc.u_t,
-        Call::of(gt).pi_from_t.then_some(&mut acc.u_pi[..]),
-    );
+    let u_t: Vec<&[f64]> = lanes.iter().map(|l| &l.u_t[..]).collect();
+    let from_t = gt.tab.dims.t_full();
+    let t_x = gt.scatter_t(&u_t, from_t.then_some(&mut u_pi[..]));
     Ok(ExpectedCounts {
-        b_x: acc.u_b,
+        b_x: u_b,
         t_x,
-        pi: gt.scatter_e(&acc.u_pi),
+        pi: gt.scatter_e(&u_pi),
     })
 }

@@ -208,21 +208,30 @@ impl Gathered {
         ok
     }
 
-    /// Scatter transition counts in the layout of `tab.t` into the caller's `T_x` layout.
-    /// With `row_sums` (a `T_x` with a row per `(x, s, a)`, [`Dims::t_full`]), each row's
-    /// sum is also added to the emission counts of its `(s, a)` (layout of `tab.e`) in the
-    /// same pass: step `t` adds `xi[t, i, j]` to row `i` of the block of `(s_t, a_t)`, and
+    /// The transition counts of the lanes (each in the layout of `tab.t`) summed in lane
+    /// order and scattered into the caller's `T_x` layout, a block at a time (one pass over
+    /// the lanes). With `row_sums` (a `T_x` with a row per `(x, s, a)`, [`Dims::t_full`]),
+    /// each row's sum is also added to the emission counts of its `(s, a)` (layout of
+    /// `tab.e`): step `t` adds `xi[t, i, j]` to row `i` of the block of `(s_t, a_t)`, and
     /// `sum_j xi[t, i, j] = gamma[t, i]` (Eq. 4.17 against Eq. 4.24), so the emission counts
     /// of all steps but the traces' last ones need no accumulation of their own in the
     /// kernel.
-    pub fn scatter_t(&self, u_t: &[f64], mut row_sums: Option<&mut [f64]>) -> Vec<f64> {
+    pub fn scatter_t(&self, lanes: &[&[f64]], mut row_sums: Option<&mut [f64]>) -> Vec<f64> {
         let Dims { k, kx, sx, ax, .. } = self.tab.dims;
         debug_assert!(row_sums.is_none() || self.tab.dims.t_full());
         let (osk, oss, osa) = self.tab.orig;
         let mut out = vec![0.0; kx * sx * ax * k];
+        let mut blk = vec![0.0; kx * k];
         // With a row per (x, s, a), transition block c belongs to emission block c: both
         // are numbered in first-visit order of (s, a), or are in storage order.
-        for (c, (blk, &tb)) in u_t.chunks_exact(kx * k).zip(&self.t_src).enumerate() {
+        for (c, &tb) in self.t_src.iter().enumerate() {
+            let src = c * kx * k..(c + 1) * kx * k;
+            blk.copy_from_slice(&lanes[0][src.clone()]);
+            for lane in &lanes[1..] {
+                for (b, v) in blk.iter_mut().zip(&lane[src.clone()]) {
+                    *b += v;
+                }
+            }
             let (s2, a2) = (tb as usize / ax, tb as usize % ax);
             for (kk, row) in blk.chunks_exact(k).enumerate() {
                 if let Some(u) = row_sums.as_deref_mut() {
