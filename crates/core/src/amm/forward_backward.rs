@@ -323,9 +323,10 @@ fn fill_emissions<const KC: usize>(
         return shift;
     }
     grow(&mut sl.emis, n * k);
+    let far = Call::of(gt).far;
     for t in 0..n {
         let g = lo + t;
-        if Call::of(gt).far && t + FILL_AHEAD < n {
+        if far && t + FILL_AHEAD < n {
             prefetch(&gt.tab.e, sl.at[t + FILL_AHEAD].e as usize, k);
         }
         let at = sl.at[t];
@@ -560,11 +561,12 @@ pub(crate) fn forward_one<const KC: usize>(
     hi: usize,
 ) -> f64 {
     fwd_start::<KC>(gt, tr, sl, lo, hi);
+    let call = Call::of(gt);
     for t in 1..sl.n {
         if !sl.ok {
             break;
         }
-        fwd_step::<KC, false>(gt, tr, sl, t, Call::of(gt));
+        fwd_step::<KC, false>(gt, tr, sl, t, call);
     }
     fwd_finish::<KC>(gt, sl)
 }
@@ -944,8 +946,7 @@ fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
         }
     }
     let u_t: Vec<&[f64]> = lanes.iter().map(|l| &l.u_t[..]).collect();
-    let from_t = gt.tab.dims.t_full();
-    let t_x = gt.scatter_t(&u_t, from_t.then_some(&mut u_pi[..]));
+    let t_x = gt.scatter_t(&u_t, Call::of(gt).pi_from_t.then_some(&mut u_pi[..]));
     Ok(ExpectedCounts {
         b_x: u_b,
         t_x,

@@ -32,7 +32,8 @@ pub(crate) struct Gathered {
     e_src: Vec<u32>,
     /// [`Dims::t_block`] of each block of `tab.t`.
     t_src: Vec<u32>,
-    /// Where the blocks of each `s * A + a` are (meaningful for the visited ones).
+    /// Where the blocks of each `s * A + a` are (meaningful for the visited ones; empty with
+    /// the whole tables, whose offsets [`Whole`] computes).
     at_of: Vec<At>,
     /// Whether `tab` holds the whole tables in storage order (block `c` is block `c`).
     whole: bool,
@@ -102,9 +103,8 @@ impl Gathered {
                 ),
             ));
         }
-        let mut at_of = vec![At::default(); s * a];
         if full_len <= tr.n_steps() * k {
-            return Ok(Self::whole(p, dims, at_of));
+            return Ok(Self::whole(p, dims));
         }
         // Emission blocks in first-visit order; each brings its transition block. This reads
         // every index, so they are checked first (the whole-table path above leaves that to
@@ -130,8 +130,9 @@ impl Gathered {
         }
         let visited = (e_src.len() + t_src.len() * kx) * k;
         if visited as f64 >= DENSE_SHARE * full_len as f64 {
-            return Ok(Self::whole(p, dims, at_of));
+            return Ok(Self::whole(p, dims));
         }
+        let mut at_of = vec![At::default(); s * a];
         for (c, (&eb, &ct)) in e_src.iter().zip(&e_to_t).enumerate() {
             at_of[eb as usize] = At {
                 e: (c * k) as u32,
@@ -150,18 +151,12 @@ impl Gathered {
     }
 
     /// The whole tables, in storage order.
-    fn whole(p: &LogParams<'_>, dims: Dims, mut at_of: Vec<At>) -> Self {
-        let Dims { s, a, .. } = dims;
-        let tab = Tables::new(p, dims);
-        let w = Whole::of(dims);
-        for (eb, at) in at_of.iter_mut().enumerate() {
-            *at = w.at((eb / a) as u32, (eb % a) as u32);
-        }
+    fn whole(p: &LogParams<'_>, dims: Dims) -> Self {
         Gathered {
-            tab,
-            e_src: (0..(s * a) as u32).collect(),
+            tab: Tables::new(p, dims),
+            e_src: (0..(dims.s * dims.a) as u32).collect(),
             t_src: (0..dims.n_t_blocks() as u32).collect(),
-            at_of,
+            at_of: Vec::new(),
             whole: true,
         }
     }
@@ -181,9 +176,9 @@ impl Gathered {
         let (ns, na) = (dims.s as u64, dims.a as u64);
         let mut ok = true;
         if self.whole {
-            // Storage order: the offsets are arithmetic. Looking them up in `at_of` (16
-            // bytes for each of the S A blocks) missed the caches the tables fill. The range
-            // check first, as a pass of its own that vectorises; then the offsets.
+            // Storage order: the offsets are arithmetic. Looking them up (16 bytes for each
+            // of the S A blocks) missed the caches the tables fill. The range check first,
+            // as a pass of its own, so that the offsets of a trace in range need no clamp.
             let w = Whole::of(dims);
             let good = |v: &[i64], n: u64| v.iter().fold(true, |ok, &x| ok & ((x as u64) < n));
             if good(s, ns) & good(a, na) {
