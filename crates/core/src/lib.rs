@@ -10,6 +10,7 @@
 
 pub mod amm;
 pub mod error;
+mod par;
 pub mod planning;
 pub mod robot;
 pub mod sim;

@@ -55,7 +55,9 @@
 //! a step (paired: -0.5 to -1.5 ms on the full call, -1.2 to -2.9 ms on the stationary
 //! one); the slots' per-step buffers are read without bounds checks (to 378 a step;
 //! -1.2 ms); and where the CPU has AVX2 the kernels run a build for it, bitwise equal to the
-//! baseline one (-0.5 to -0.9 ms on the full call). What remains is
+//! baseline one (-0.5 to -0.9 ms on the full call). The calling thread runs lanes itself
+//! (`par::map_with_caller`) rather than handing them all to the pool and waiting: the tables it
+//! has just built stay in its caches (-0.2 to -0.45 ms). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
@@ -65,12 +67,11 @@
 //! passes for the emission counts or the transition counts (the latter 2.5 ms slower: the
 //! counts' extra write and read cost more than the overlapped misses gain).
 
-use rayon::prelude::*;
-
 use super::chunks::{partition, split_steps, split_traces, Chunk};
 use super::gather::{At, Gathered};
 use super::params::{LogParams, Traces};
 use crate::error::{CoreError, Result};
+use crate::par::map_with_caller;
 
 /// Expected sufficient statistics, summed over all traces.
 #[derive(Debug, Clone, PartialEq)]
@@ -912,12 +913,8 @@ pub(crate) fn forward_backward_on(
         }
         lane
     };
-    // One lane of work runs here: handing it to the pool costs more than it saves.
-    let lanes: Vec<Lane> = if n_lanes == 1 {
-        work.into_iter().map(run_lane).collect()
-    } else {
-        work.into_par_iter().map(run_lane).collect()
-    };
+    // The caller runs lanes too (all of them on one thread): the tables are in its caches.
+    let lanes: Vec<Lane> = map_with_caller(work, run_lane);
     if lanes.iter().any(|l| l.bad_index) {
         traces.check_indices(&dims)?;
         return Err(CoreError::Internal(
