@@ -79,9 +79,9 @@ mod tests {
             for n in [0, 1, 3, 40] {
                 let want: Vec<usize> = (0..n).map(|i| i * i).collect();
                 assert_eq!(pool.install(|| squares(n)), want);
-                // From a thread outside the pool too.
+                // From a thread outside any pool, as a Python thread calls (the global pool).
                 assert_eq!(
-                    thread::scope(|s| s.spawn(|| pool.install(|| squares(n))).join().unwrap()),
+                    thread::scope(|s| s.spawn(|| squares(n)).join().unwrap()),
                     want
                 );
             }
@@ -99,5 +99,24 @@ mod tests {
             (thread::current().id(), ids)
         });
         assert_eq!(ran_on, vec![caller; 4]);
+    }
+
+    #[test]
+    fn a_panicking_item_reaches_the_caller_on_any_pool() {
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let got = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| {
+                    map_with_caller((0..8).collect(), |i: usize| {
+                        assert!(i != 5, "item 5");
+                        i
+                    })
+                })
+            }));
+            assert!(got.is_err());
+        }
     }
 }
