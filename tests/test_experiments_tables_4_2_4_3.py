@@ -186,6 +186,15 @@ def test_table_4_3_holds_beta_at_the_gem_mean_and_table_4_2_learns_it():
     assert not np.allclose(fit.beta_, gem_mean(1.0, 3))  # beta* moves off the GEM mean
 
 
+def test_uniform_beta_is_held_at_one_over_k_plus_one():
+    cfg = npx.Config(table="table-4.3", n_trials=1, max_iter=3, truncation=3, beta="uniform")
+    trial = npx.make_trial(cfg, table_4_3.DOMAIN, 0)
+    fit = trial.learner().fit(trial.train.without_labels(), trial.domain.T_s)
+    np.testing.assert_array_equal(fit.beta_, np.full(4, 0.25))  # K = 3 slots and the rest
+    res = table_4_3.run(n_trials=1, columns=["Unsup"], max_iter=2, truncation=3, beta="uniform")
+    assert res.config.beta == "uniform"
+
+
 def test_bad_beta_choice_names_the_argument():
     for bad in ("mean", None, 0.5, np.full(5, 0.2)):  # an array is the learner's beta, not this
         with pytest.raises(InvalidConfigError, match="beta"):

@@ -83,8 +83,9 @@ _NP_OPTS = dict(
                              "Algorithm 4.1 has none)."),
     no_switch_bound=typer.Option(0.99, help="Global input: T_x(x|x,s,a) >= this on its rows."),
     beta=typer.Option(None, help="Stick weights of every iAMM column: 'learned' (the point "
-                      "estimate beta* of Algorithm 4.1; Table 4.2's default) or 'prior-mean' "
-                      "(held at the GEM mean; Table 4.3's default, see docs/nonparametric.md)."),
+                      "estimate beta* of Algorithm 4.1; Table 4.2's default), 'prior-mean' "
+                      "(held at the GEM mean; Table 4.3's default) or 'uniform' (held at "
+                      "1/(K+1), as pyhsmm's batch mean-field; see docs/nonparametric.md)."),
     columns=typer.Option("", help="Comma-separated column names (default: all five)."),
     seed=typer.Option(0, help="Master seed; the same seed gives the same table."),
     quiet=typer.Option(False, "--quiet", help="No progress bar."),

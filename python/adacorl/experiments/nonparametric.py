@@ -55,7 +55,7 @@ AMM_COLUMNS = ("Unsup", "Semi-Sup", "Hybrid Unsup", "Hybrid Semi-Sup")
 UNCAPPED = 10**9
 """The learner's iteration bound for ``Config.max_iter=None``: VI stops on ``tol`` alone."""
 
-BETAS = ("learned", "prior-mean")
+BETAS = ("learned", "prior-mean", "uniform")
 """How the iAMM columns treat the stick weights ``beta``: ``"learned"``, the point estimate
 ``beta*`` of thesis Sec. 4.3.2 (Algorithm 4.1 as published; Table 4.2's default), or
 ``"prior-mean"``, ``beta`` held at its GEM(gamma) mean ``E[beta]``
@@ -67,7 +67,22 @@ with one or two states. With the global input on every slot (``T_x(x|x,s,a) >= 0
 a slot), the constrained rows pull every ``beta*_x`` alike and ``beta*`` goes uniform, so
 the hybrid columns keep all five slots. Either way the auxiliary inputs cannot show
 (benchmarks/RESULTS.md, Table 4.3). Line World has 15 rows a slot, all visited, and keeps
-the thesis's orderings with ``beta*``."""
+the thesis's orderings with ``beta*``. ``"uniform"`` holds ``beta`` at ``1 / (K + 1)`` for
+every slot and the rest: where pyhsmm's direct-assignment truncation of the HDP-HMM
+(Johnson and Willsky 2014), the library the thesis's learners extend (Sec. 4.9.1), starts
+``beta``, and where its batch mean-field updates leave it (only its stochastic updates move
+``beta``). Unvisited ``T_x`` rows then favour no slot; on Highway it changes the figures
+little (benchmarks/RESULTS.md, Table 4.3)."""
+
+
+def held_beta(beta: str, gamma: float, truncation: int) -> np.ndarray | None:
+    """The learner's fixed ``beta`` (shape ``(truncation + 1,)``) for a :data:`BETAS` choice,
+    or None for ``"learned"``."""
+    if beta == "prior-mean":
+        return gem_mean(gamma, truncation)
+    if beta == "uniform":
+        return np.full(truncation + 1, 1.0 / (truncation + 1))
+    return None
 
 
 @dataclass(frozen=True)
@@ -169,7 +184,7 @@ class Trial:
 
     def learner(self, **overrides: Any) -> AMMLearner:
         c = self.config
-        beta = gem_mean(c.gamma, c.truncation) if c.beta == "prior-mean" else None
+        beta = held_beta(c.beta, c.gamma, c.truncation)
         kw = dict(truncation=c.truncation, alpha=c.alpha, gamma=c.gamma, rho=c.rho, kappa=c.kappa,
                   beta=beta, merge_moves=c.merge_moves,
                   max_iter=UNCAPPED if c.max_iter is None else c.max_iter, tol=c.tol,
