@@ -9,6 +9,7 @@
 //! * [`sim`]: the world: a task stepped with a simulated human and a planning robot.
 
 pub mod amm;
+mod bigbuf;
 pub mod error;
 mod par;
 pub mod planning;

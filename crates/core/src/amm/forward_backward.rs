@@ -57,7 +57,10 @@
 //! -1.2 ms); and where the CPU has AVX2 the kernels run a build for it, bitwise equal to the
 //! baseline one (-0.5 to -0.9 ms on the full call). The calling thread runs lanes itself
 //! (`par::map_with_caller`) rather than handing them all to the pool and waiting: the tables it
-//! has just built stay in its caches (-0.2 to -0.45 ms). What remains is
+//! has just built stay in its caches (-0.2 to -0.45 ms). The tables and the lanes' counts
+//! live on 2 MiB pages kept in a pool across calls (`bigbuf`): on 4 KiB pages the call's
+//! time depended on where a process's pages happened to lie (8.8-14.8 ms against 6.4-10.9
+//! on huge pages, twelve pairs of processes, the huge-page one faster in each). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised
 //! `exp` (a polynomial of the needed degree costs the C library's instruction count), AVX2
@@ -70,6 +73,7 @@
 use super::chunks::{partition, split_steps, split_traces, Chunk};
 use super::gather::{At, Gathered};
 use super::params::{LogParams, Traces};
+use crate::bigbuf::BigBuf;
 use crate::error::{CoreError, Result};
 use crate::par::map_with_caller;
 
@@ -99,8 +103,8 @@ pub struct Smoothed {
 /// of [`Gathered::t`] and [`Gathered::e`].
 struct Lane {
     u_b: Vec<f64>,
-    u_t: Vec<f64>,
-    u_pi: Vec<f64>,
+    u_t: BigBuf,
+    u_pi: BigBuf,
     /// Whether a trace of the lane held an `s` or `a` out of range (the call then fails).
     bad_index: bool,
 }
@@ -903,8 +907,8 @@ pub(crate) fn forward_backward_on(
     let run_lane = |items: Vec<Item<'_>>| {
         let mut lane = Lane {
             u_b: vec![0.0; k],
-            u_t: vec![0.0; gt.tab.t.len()],
-            u_pi: vec![0.0; gt.tab.e.len()],
+            u_t: BigBuf::zeroed(gt.tab.t.len()),
+            u_pi: BigBuf::zeroed(gt.tab.e.len()),
             bad_index: false,
         };
         let mut scr = Scratch::default();
@@ -933,7 +937,7 @@ fn reduce(gt: &Gathered, lanes: Vec<Lane>) -> Result<ExpectedCounts> {
     let (first, rest) = lanes
         .split_first()
         .ok_or_else(|| CoreError::Internal("forward-backward ran no lane".into()))?;
-    let (mut u_b, mut u_pi) = (first.u_b.clone(), first.u_pi.clone());
+    let (mut u_b, mut u_pi) = (first.u_b.clone(), first.u_pi.to_vec());
     for lane in rest {
         for (o, v) in u_b.iter_mut().zip(&lane.u_b) {
             *o += v;

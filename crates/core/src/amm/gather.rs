@@ -12,6 +12,7 @@
 
 use super::params::{initial_table, Dims, LogParams, Span, Tables, Traces};
 use super::vexp::exp_in_place;
+use crate::bigbuf::BigBuf;
 use crate::error::{CoreError, Result};
 
 /// Marks a block no step has visited yet.
@@ -262,7 +263,7 @@ impl Gathered {
 fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -> Tables {
     let Dims { k, s, a, kx, .. } = dims;
     let (b, shift_b) = initial_table(p.log_b_x);
-    let mut e = Vec::with_capacity(e_src.len() * k);
+    let mut e = BigBuf::with_capacity(e_src.len() * k);
     let mut shift_e = Vec::with_capacity(e_src.len());
     let mut span_e = Span::EMPTY;
     for &eb in e_src {
@@ -276,7 +277,7 @@ fn compact_tables(p: &LogParams<'_>, dims: Dims, e_src: &[u32], t_src: &[u32]) -
         span_e = span_e.merge(&m);
     }
     let (osk, oss, osa) = dims.t_strides();
-    let mut t = Vec::with_capacity(t_src.len() * kx * k);
+    let mut t = BigBuf::with_capacity(t_src.len() * kx * k);
     let mut shift_t = Vec::with_capacity(t_src.len());
     let mut span_t = Span::EMPTY;
     for &tb in t_src {

@@ -7,6 +7,7 @@
 //! constant (Eq. 4.10, 4.12), which the caller adds to the log normaliser itself.
 
 use super::vexp::exp_in_place;
+use crate::bigbuf::BigBuf;
 use crate::error::{CoreError, Result};
 
 /// A set of traces stored flat: trace `i` is steps `offsets[i]..offsets[i+1]`.
@@ -419,11 +420,11 @@ pub(crate) struct Tables {
     pub b: Vec<f64>,
     pub shift_b: f64,
     /// Emissions transposed: `e[(s * A + a) * K + j] = pi[j, s, a] / max_j pi[j, s, a]`.
-    pub e: Vec<f64>,
+    pub e: BigBuf,
     pub shift_e: Vec<f64>,
     /// `T_x` block-major, `t[(blk * Kx + k) * K + j]` with `blk` = [`Dims::t_block`], each
     /// block divided by its maximum: the `Kx x K` rows of one step share a few cache lines.
-    pub t: Vec<f64>,
+    pub t: BigBuf,
     pub shift_t: Vec<f64>,
     /// The one shift of every emission block and of every transition block, when both
     /// tables have one: the kernels then sum a trace's shifts without looking them up.
@@ -457,7 +458,7 @@ impl Tables {
         let flat_t = Span::of(p.log_t_x).shift();
         let (b, mb) = initial_table(p.log_b_x);
         // Both tables are written in order (no zeroing first).
-        let mut e = Vec::with_capacity(s * a * k);
+        let mut e = BigBuf::with_capacity(s * a * k);
         let mut shift_e = Vec::with_capacity(s * a);
         for si in 0..s {
             for ai in 0..a {
@@ -471,7 +472,7 @@ impl Tables {
         let (sk, ss, sa) = orig;
         let nblk = dims.n_t_blocks();
         let mut shift_t = Vec::with_capacity(nblk);
-        let mut t = Vec::with_capacity(p.log_t_x.len());
+        let mut t = BigBuf::with_capacity(p.log_t_x.len());
         for blk in 0..nblk {
             let (s2, a2) = (blk / dims.ax, blk % dims.ax);
             let src = |kk: usize| {
