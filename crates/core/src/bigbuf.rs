@@ -2,9 +2,10 @@
 //!
 //! Why: the E-step reads its tables (`T_x` and its counts, 1 MiB each at the benchmark's
 //! size) at random. On 4 KiB pages the call's time depended on where a process's pages
-//! happened to lie: eight processes of the same build took 8.5-13.5 ms a call (median 11.7),
-//! and the same eight with glibc's allocator asked for huge pages
-//! (`GLIBC_TUNABLES=glibc.malloc.hugetlb=1`) 6.3-10.7 ms (median 8.1). A 2 MiB page is
+//! happened to lie, for the life of the process: twelve 1-thread processes took 8.6-14.8 ms
+//! a call (median 10.7), and twelve of this build 6.4-10.6 ms (median 6.7), faster in every
+//! pair (benchmarks/RESULTS.md, E-step; glibc's `GLIBC_TUNABLES=glibc.malloc.hugetlb=1` on
+//! the old build showed the same, median 8.1 against 11.7 ms). A 2 MiB page is
 //! contiguous, so a table's lines spread evenly over the cache's sets, and a few TLB
 //! entries cover every table. The pool keeps the blocks mapped between calls, so their
 //! pages are faulted in once, not once a call.
