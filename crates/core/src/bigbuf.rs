@@ -45,30 +45,35 @@ impl BigBuf {
     /// An empty buffer with room for `cap` values. Its spare room holds old values of the
     /// pool (never uninitialised memory); `push` and `extend` overwrite it.
     pub fn with_capacity(cap: usize) -> Self {
-        if cap.saturating_mul(8) >= HUGE_FROM {
-            if let Some((ptr, cap)) = pool_take(cap) {
-                return BigBuf {
-                    ptr,
-                    len: 0,
-                    cap,
-                    pooled: true,
-                };
-            }
-        }
-        Self::from(Vec::with_capacity(cap))
+        Self::pooled(cap).unwrap_or_else(|| Self::from(Vec::with_capacity(cap)))
     }
 
     /// `len` zeros.
     pub fn zeroed(len: usize) -> Self {
-        let mut b = Self::with_capacity(len);
-        if b.pooled {
-            // SAFETY: the block holds `cap >= len` initialised values.
-            unsafe { std::ptr::write_bytes(b.ptr.as_ptr(), 0, len) };
-            b.len = len;
-            b
-        } else {
-            Self::from(vec![0.0; len])
+        match Self::pooled(len) {
+            Some(mut b) => {
+                // SAFETY: the block holds `cap >= len` initialised values.
+                unsafe { std::ptr::write_bytes(b.ptr.as_ptr(), 0, len) };
+                b.len = len;
+                b
+            }
+            None => Self::from(vec![0.0; len]),
         }
+    }
+
+    /// An empty pool block of at least `cap` values, when `cap` values are worth one and the
+    /// system has one to give.
+    fn pooled(cap: usize) -> Option<Self> {
+        if cap.saturating_mul(8) < HUGE_FROM {
+            return None;
+        }
+        let (ptr, cap) = pool_take(cap)?;
+        Some(BigBuf {
+            ptr,
+            len: 0,
+            cap,
+            pooled: true,
+        })
     }
 
     pub fn push(&mut self, v: f64) {

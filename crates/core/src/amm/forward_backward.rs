@@ -59,7 +59,7 @@
 //! (`par::map_with_caller`) rather than handing them all to the pool and waiting: the tables it
 //! has just built stay in its caches (-0.2 to -0.45 ms). The tables and the lanes' counts
 //! live on 2 MiB pages kept in a pool across calls (`bigbuf`): on 4 KiB pages the call's
-//! time depended on where a process's pages happened to lie (8.8-14.8 ms against 6.4-10.9
+//! time depended on where a process's pages happened to lie (8.6-14.8 ms against 6.4-10.6
 //! on huge pages, twelve pairs of processes, the huge-page one faster in each). What remains is
 //! bound by the cache misses on the randomly visited blocks: the tables (2.5 MiB at K = 5,
 //! S = 50, A = 100) outgrow the 2 MiB second-level cache. Tried without gain: a vectorised

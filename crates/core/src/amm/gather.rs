@@ -234,9 +234,7 @@ impl Gathered {
                     u[c * k + kk] += row.iter().sum::<f64>();
                 }
                 let base = kk * osk + s2 * oss + a2 * osa;
-                for (o, &v) in out[base..base + k].iter_mut().zip(row) {
-                    *o = v;
-                }
+                out[base..base + k].copy_from_slice(row);
             }
         }
         out
