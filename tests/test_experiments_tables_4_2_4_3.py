@@ -209,3 +209,40 @@ def test_cli_beta_option_overrides_the_table_default(tmp_path):
                                    "--quiet", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "table-4.3.json").read_text())["config"]["beta"] == "learned"
+
+
+def test_learner_is_told_p_c_learner_while_the_indicators_keep_p_c():
+    def changepoints(**kw):
+        cfg = npx.Config(table="table-4.3", n_trials=1, p_c=0.8, **kw)
+        return npx.make_trial(cfg, table_4_3.DOMAIN, 0).with_changepoints()
+
+    told = changepoints()
+    assert told.p_c == 0.8
+    trusted = changepoints(p_c_learner=1.0)
+    assert trusted.p_c == 1.0
+    assert np.array_equal(told.c, trusted.c)  # the same noisy indicators, only the trust differs
+    trial = npx.make_trial(npx.Config(table="table-4.3", n_trials=1, p_c=1.0), table_4_3.DOMAIN, 0)
+    exact = trial.with_changepoints()
+    for i in trial.changepoint_traces:  # p_c = 1: each indicator is 1[x_{t+1} = x_t]
+        lo, hi = trial.train.offsets[i], trial.train.offsets[i + 1]
+        x = trial.train.x[lo:hi]
+        assert np.array_equal(exact.c[lo:hi - 1], (x[1:] == x[:-1]).astype(np.int64))
+    assert np.sum(told.c[told.c >= 0] != exact.c[exact.c >= 0]) > 0  # 0.8 flips some
+
+
+def test_bad_p_c_names_the_argument():
+    for name, bad in (("p_c", 0.5), ("p_c", 1.2), ("p_c_learner", 0.3), ("p_c_learner", True),
+                      ("p_c_learner", "high")):
+        with pytest.raises(InvalidConfigError, match=f"{name}: must be a number in"):
+            npx.Config(table="table-4.3", **{name: bad})
+    res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--p-c-learner", "0.4", "--quiet"])
+    assert res.exit_code == 2 and "p_c_learner" in res.output
+
+
+def test_cli_p_c_options_reach_the_config(tmp_path):
+    res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--n-trials", "1", "--max-iter", "2",
+                                   "--truncation", "3", "--columns", "Semi-Sup", "--p-c", "0.95",
+                                   "--p-c-learner", "1", "--quiet", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    cfg = json.loads((tmp_path / "table-4.3.json").read_text())["config"]
+    assert cfg["p_c"] == 0.95 and cfg["p_c_learner"] == 1.0

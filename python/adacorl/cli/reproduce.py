@@ -50,8 +50,8 @@ def reproduce_table_4_4(
 def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_iter: int | None,
                              tol: float, n_init: int, alpha: float, gamma: float, rho: float,
                              kappa: float, merge_moves: bool, no_switch_bound: float,
-                             beta: str | None, columns: str, seed: int, out: Path,
-                             quiet: bool) -> None:
+                             beta: str | None, p_c: float, p_c_learner: float | None,
+                             columns: str, seed: int, out: Path, quiet: bool) -> None:
     import importlib
 
     mod = importlib.import_module(f"adacorl.experiments.{module}")
@@ -61,7 +61,7 @@ def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_it
         columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
         truncation=truncation, max_iter=max_iter, tol=tol, n_init=n_init, alpha=alpha,
         gamma=gamma, rho=rho, kappa=kappa, merge_moves=merge_moves,
-        no_switch_bound=no_switch_bound, **extra,
+        no_switch_bound=no_switch_bound, p_c=p_c, p_c_learner=p_c_learner, **extra,
     ), out)
 
 
@@ -86,6 +86,10 @@ _NP_OPTS = dict(
                       "estimate beta* of Algorithm 4.1; Table 4.2's default), 'prior-mean' "
                       "(held at the GEM mean; Table 4.3's default) or 'uniform' (held at "
                       "1/(K+1), as pyhsmm's batch mean-field; see docs/nonparametric.md)."),
+    p_c=typer.Option(0.9, help="How often a change-point indicator of the Semi-Sup columns is "
+                     "right (the thesis: 0.9); in (0.5, 1]."),
+    p_c_learner=typer.Option(None, help="The change-points' confidence the learner is told "
+                             "(Eq. 4.30; default: --p-c, as the thesis); in (0.5, 1]."),
     columns=typer.Option("", help="Comma-separated column names (default: all five)."),
     seed=typer.Option(0, help="Master seed; the same seed gives the same table."),
     quiet=typer.Option(False, "--quiet", help="No progress bar."),
@@ -104,14 +108,15 @@ def _nonparametric_command(name: str, module: str, doc: str):
         gamma: float = _NP_OPTS["gamma"], rho: float = _NP_OPTS["rho"],
         kappa: float = _NP_OPTS["kappa"], merge_moves: bool = _NP_OPTS["merge_moves"],
         no_switch_bound: float = _NP_OPTS["no_switch_bound"],
-        beta: Optional[str] = _NP_OPTS["beta"], columns: str = _NP_OPTS["columns"],
-        seed: int = _NP_OPTS["seed"],
+        beta: Optional[str] = _NP_OPTS["beta"], p_c: float = _NP_OPTS["p_c"],
+        p_c_learner: Optional[float] = _NP_OPTS["p_c_learner"],
+        columns: str = _NP_OPTS["columns"], seed: int = _NP_OPTS["seed"],
         out: Path = typer.Option(Path(f"results/{name}"), help="Output folder (JSON + CSV)."),
         quiet: bool = _NP_OPTS["quiet"],
     ) -> None:
         _reproduce_nonparametric(module, n_trials, truncation, max_iter, tol, n_init, alpha,
-                                 gamma, rho, kappa, merge_moves, no_switch_bound, beta, columns,
-                                 seed, out, quiet)
+                                 gamma, rho, kappa, merge_moves, no_switch_bound, beta, p_c,
+                                 p_c_learner, columns, seed, out, quiet)
 
     command.__name__ = command.__qualname__ = f"reproduce_{module}"
     command.__doc__ = doc

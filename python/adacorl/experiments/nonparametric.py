@@ -97,7 +97,10 @@ class Config:
     (the thesis's termination condition, Sec. 4.9.1), an int caps the iterations;
     ``cvi_solver`` picks how the hybrid columns solve their constraints (see
     :meth:`Trial.constraints`); ``beta`` is how every iAMM column treats the stick weights
-    (see :data:`BETAS`)."""
+    (see :data:`BETAS`); ``p_c`` is how often a change-point indicator is right and
+    ``p_c_learner`` the confidence the Semi-Sup learners are told (``None``: ``p_c``, as the
+    thesis; set apart, they show how much the change-points' worth rests on the learner's
+    trust in them)."""
 
     table: str
     n_trials: int = 25
@@ -105,6 +108,7 @@ class Config:
     n_test: int = 5
     n_changepoint_traces: int = 2
     p_c: float = 0.9
+    p_c_learner: float | None = None
     truncation: int = 5
     alpha: float = 1.0
     gamma: float = 1.0
@@ -137,8 +141,13 @@ class Config:
                 f"n_changepoint_traces: {self.n_changepoint_traces} traces asked for but "
                 f"n_train = {self.n_train}"
             )
-        if not 0.5 < float(self.p_c) <= 1.0:
-            raise InvalidConfigError(f"p_c: must lie in (0.5, 1], got {self.p_c!r}")
+        for name in ("p_c", "p_c_learner"):
+            value = getattr(self, name)
+            if value is None and name == "p_c_learner":
+                continue
+            if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating))
+                    or not 0.5 < float(value) <= 1.0):
+                raise InvalidConfigError(f"{name}: must be a number in (0.5, 1], got {value!r}")
         if not 0.0 < float(self.no_switch_bound) < 1.0:
             raise InvalidConfigError(
                 f"no_switch_bound: must lie in (0, 1), got {self.no_switch_bound!r}"
@@ -193,9 +202,16 @@ class Trial:
         return AMMLearner(**kw)
 
     def with_changepoints(self) -> Trajectories:
-        return self.train.changepoints_from_labels(
-            self.changepoint_traces, self.config.p_c, random_state=self.changepoint_seed
+        """The training traces without labels, change-points on ``changepoint_traces``: each
+        indicator right with probability ``p_c``; the learner is told ``p_c_learner``
+        (``None``: ``p_c``, the thesis's setup) as the confidence of Eq. 4.30."""
+        c = self.config
+        data = self.train.changepoints_from_labels(
+            self.changepoint_traces, c.p_c, random_state=self.changepoint_seed
         ).without_labels()
+        if c.p_c_learner is not None:
+            data = data.with_changepoints(data.c, c.p_c_learner)
+        return data
 
     def constraints(self) -> ConstraintSet | SelfTransitionSolver:
         """The global input for a hybrid learner: C4 constraints (``cvi_solver="slsqp"``: the
