@@ -116,6 +116,17 @@ def test_svi_streams_from_parquet_like_from_memory(tmp_path):
     np.testing.assert_allclose(small.model_.pi.sum(-1), 1.0)
 
 
+def test_svi_max_iter_caps_the_steps_and_none_leaves_the_epochs():
+    lw = LineWorld()
+    data = lw.generate(6, seed=4).without_labels()
+    kw = dict(n_latent=2, batch_size=2, n_epochs=2, random_state=0)
+    assert StochasticAMMLearner(**kw).fit(data, lw.T_s).n_iter_ == 2 * 3
+    capped = StochasticAMMLearner(**kw, max_iter=4).fit(data, lw.T_s)
+    assert capped.n_iter_ == 4 and capped.max_iter == 4  # the option is left as given
+    with pytest.raises(InvalidConfigError, match="^max_iter: "):
+        AMMLearner(n_latent=2, max_iter=None).fit(data, lw.T_s)  # batch VI needs a cap
+
+
 def test_step_sizes_are_robbins_monro():
     nu = step_sizes((0.0, 0.6), 10000)
     assert nu[0] == 1.0 and np.all(np.diff(nu) < 0)
@@ -141,6 +152,7 @@ def test_bad_iamm_config_names_the_argument(kw, name):
     (dict(batch_size=0), "batch_size"), (dict(learning_rate=(1.0, 0.4)), "learning_rate"),
     (dict(learning_rate=(-1.0, 0.7)), "learning_rate"), (dict(learning_rate=1.5), "learning_rate"),
     (dict(n_epochs=0), "n_epochs"), (dict(truncation=0, n_latent=None), "truncation"),
+    (dict(max_iter=0), "max_iter"), (dict(max_iter=2.5), "max_iter"),
 ])
 def test_bad_svi_config_names_the_argument(kw, name):
     lw = LineWorld()

@@ -196,15 +196,15 @@ class StochasticAMMLearner(AMMLearner):
 
     # ------------------------------------------------------------------ step 1: setup
     def _check_config(self) -> int:
-        max_iter = self.max_iter
-        try:  # max_iter=None means "no cap beyond the epochs" here, not a VI iteration count
-            self.max_iter = 1 if max_iter is None else max_iter
-            K = super()._check_config()
-        finally:
-            self.max_iter = max_iter
+        K = super()._check_config()
         _check_learning_rate(self.learning_rate)
         positive_int("n_epochs", self.n_epochs)
         return K
+
+    def _check_max_iter(self) -> None:
+        """SVI: ``max_iter`` caps the minibatch steps; ``None`` leaves only ``n_epochs``."""
+        if self.max_iter is not None:
+            positive_int("max_iter", self.max_iter)
 
     def fit(self, data: Trajectories | str | Path, T_s: np.ndarray) -> "StochasticAMMLearner":
         """Learn from ``data`` (:class:`Trajectories` or a Parquet path) given ``T_s``."""

@@ -176,7 +176,7 @@ class AMMLearner(BaseLearner):
     # ------------------------------------------------------------------ step 1: setup
     def _check_config(self) -> int:
         K = check_latent(self.n_latent, self.truncation, self.gamma, self.alpha)
-        positive_int("max_iter", self.max_iter)
+        self._check_max_iter()
         positive_float("tol", self.tol, allow_zero=True)
         positive_int("n_init", self.n_init)
         positive_int("gibbs_iter", self.gibbs_iter)
@@ -195,6 +195,10 @@ class AMMLearner(BaseLearner):
         check_kappa(self.kappa, self.tx_depends_on)
         check_constraints(self.constraints)
         return K
+
+    def _check_max_iter(self) -> None:
+        """Batch VI: ``max_iter`` caps the iterations of every start (an int >= 1)."""
+        positive_int("max_iter", self.max_iter)
 
     def _setup(self, data: Any, T_s: Any, n_states: Any, n_actions: Any) -> FitSetup:
         setup = super()._setup(data, T_s, n_states, n_actions)
