@@ -275,7 +275,8 @@ def _hybrid_semi(trial: Trial):
 COLUMNS: list[Column] = [
     Column("MaxEnt", _maxent, "MaxEnt IRL on the (s, a) traces"),
     Column("Unsup", _unsup, "iAMM, traces only"),
-    Column("Semi-Sup", _semi, "iAMM + noisy change-points on 2 traces (p_c = 0.9)"),
+    Column("Semi-Sup", _semi, "iAMM + noisy change-points on 2 traces (right with probability "
+           "p_c, the thesis: 0.9)"),
     Column("Hybrid Unsup", _hybrid_unsup, "iAMM + global input (CVI)"),
     Column("Hybrid Semi-Sup", _hybrid_semi, "iAMM + change-points + global input"),
 ]
