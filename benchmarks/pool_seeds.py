@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import importlib
 from pathlib import Path
 
 import numpy as np
+
+from adacorl.experiments.nonparametric import Config
 
 
 METRICS = ("hamming_train", "hamming_test", "wkl_T_x", "wkl_pi", "wkl_b_x")
@@ -45,10 +48,18 @@ def paired_differences(records, baseline: str = BASELINE) -> dict[str, dict[str,
 
 
 def _seeds(text: str) -> list[int]:
-    if "-" in text:
-        lo, hi = text.split("-")
-        return list(range(int(lo), int(hi) + 1))
-    return [int(s) for s in text.split(",")]
+    """``'0-3'`` or ``'0,2,5'`` as a list of seeds (argparse type: a bad value is its error)."""
+    try:
+        if "-" in text:
+            lo, hi = text.split("-")
+            seeds = list(range(int(lo), int(hi) + 1))
+        else:
+            seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected '0-3' or '0,2,5', got {text!r}")
+    return seeds
 
 
 def run(table: str, seeds, columns, n_trials: int, config: dict, out: Path | None):
@@ -65,21 +76,27 @@ def run(table: str, seeds, columns, n_trials: int, config: dict, out: Path | Non
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table", default="table-4.3", choices=("table-4.2", "table-4.3"))
-    ap.add_argument("--seeds", default="0-3", help="'0-3' or '0,2,5'")
+    ap.add_argument("--seeds", type=_seeds, default="0-3", help="'0-3' or '0,2,5'")
     ap.add_argument("--n-trials", type=int, default=25)
     ap.add_argument("--columns", default="Unsup,Semi-Sup,Hybrid Unsup,Hybrid Semi-Sup")
     ap.add_argument("--config", action="append", default=[],
                     help="a Config field, NAME=VALUE (Python literal), repeatable")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
+    fields = {f.name for f in dataclasses.fields(Config)} - {"table", "n_trials", "seed"}
     config = {}
     for item in args.config:
-        name, _, value = item.partition("=")
-        config[name.strip()] = ast.literal_eval(value.strip())
+        name, _, value = (part.strip() for part in item.partition("="))
+        if name not in fields:
+            ap.error(f"--config: {name!r} is not a Config field ({', '.join(sorted(fields))})")
+        try:
+            config[name] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            ap.error(f"--config: {name}={value!r} is not a Python literal (strings need quotes)")
     columns = [c.strip() for c in args.columns.split(",") if c.strip()]
     if BASELINE not in columns:
         columns = [BASELINE] + columns
-    records = run(args.table, _seeds(args.seeds), columns, args.n_trials, config, args.out)
+    records = run(args.table, args.seeds, columns, args.n_trials, config, args.out)
     diffs = paired_differences(records)
     print(f"\n{args.table}, seeds {args.seeds}, config {config or 'defaults'}: "
           f"difference from {BASELINE}, mean +- s.e. over trials")

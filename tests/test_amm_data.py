@@ -52,7 +52,7 @@ def test_changepoints_length_differs_from_transitions():
         Trajectories.from_lists(s=[[0, 1]], a=[[0, 0]], c=[[1, 0]], p_c=0.9)
 
 
-@pytest.mark.parametrize("p_c", [0.5, 0.2, 1.2, float("nan")])
+@pytest.mark.parametrize("p_c", [0.5, 0.2, 1.2, float("nan"), True, "sure", [0.9]])
 def test_p_c_outside_half_open_interval(p_c):
     with pytest.raises(InvalidConfigError, match=r"^p_c: "):
         Trajectories.from_lists(s=[[0, 1]], a=[[0, 0]], c=[[1]], p_c=p_c)

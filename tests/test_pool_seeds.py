@@ -43,3 +43,15 @@ def test_a_small_run_pools_every_seed(pool, capsys):
     out = capsys.readouterr().out
     assert "seed 0: 2 fits" in out and "seed 1: 2 fits" in out
     assert "| hamming_train |" in out and "Semi-Sup" in out
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["--config", "p_cc=1.0"], "'p_cc' is not a Config field"),
+    (["--config", "beta=prior-mean"], "is not a Python literal"),
+    (["--seeds", "0-x"], "expected '0-3' or '0,2,5'"),
+    (["--seeds", "3-1"], "expected '0-3' or '0,2,5'"),
+])
+def test_bad_arguments_are_named(pool, capsys, argv, says):
+    with pytest.raises(SystemExit) as exc:
+        pool.main(argv)
+    assert exc.value.code == 2 and says in capsys.readouterr().err

@@ -153,6 +153,22 @@ def open_probability(name: str, value: Any) -> float:
     return v
 
 
+def changepoint_confidence(name: str, value: Any) -> float:
+    """Return a change-point confidence ``p_c`` (Eq. 4.30) as a float in ``(0.5, 1]``: at 0.5
+    an indicator says nothing, below it would say the opposite. A bool is refused, not read
+    as 0 or 1."""
+    try:
+        if isinstance(value, (bool, np.bool_)):
+            raise TypeError
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not 0.5 < v <= 1.0:
+        raise InvalidConfigError(f"{name}: must be a number in (0.5, 1] (the change-points' "
+                                 f"confidence), got {value!r}")
+    return v
+
+
 def positive_array(name: str, value: Any, shape: tuple[int, ...],
                    error: type[Exception] = InvalidConfigError, *,
                    within: tuple[float, float] | None = None) -> np.ndarray:

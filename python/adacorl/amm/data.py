@@ -21,7 +21,7 @@ import numpy as np
 from .._io import atomic_write, atomic_write_text
 from .._readers import (existing_file, int_values, list_column, read_csv, read_parquet,
                         require_columns, scalar_column, short)
-from .._validate import index_array
+from .._validate import changepoint_confidence, index_array
 from ..errors import AdacorlError, InvalidConfigError, InvalidDataError
 
 __all__ = ["Trace", "Trajectories", "read_traces"]
@@ -62,15 +62,7 @@ def _per_trace(name: str, value) -> list:
 
 
 def _check_p_c(p_c: float | None) -> float | None:
-    if p_c is None:
-        return None
-    try:
-        v = float(p_c)
-    except (TypeError, ValueError):
-        raise InvalidConfigError(f"p_c: expected a number in (0.5, 1], got {p_c!r}") from None
-    if not (0.5 < v <= 1.0):
-        raise InvalidConfigError(f"p_c: change-point confidence must lie in (0.5, 1], got {p_c!r}")
-    return v
+    return None if p_c is None else changepoint_confidence("p_c", p_c)
 
 
 class Trajectories:

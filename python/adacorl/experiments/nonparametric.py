@@ -32,7 +32,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._validate import flag, positive_float, positive_int
+from .._validate import changepoint_confidence, flag, positive_float, positive_int
 from ..amm.constraints import ConstraintSet
 from ..amm.cvi import SelfTransitionSolver, self_transition_constraints
 from ..amm.data import Trajectories
@@ -141,13 +141,9 @@ class Config:
                 f"n_changepoint_traces: {self.n_changepoint_traces} traces asked for but "
                 f"n_train = {self.n_train}"
             )
-        for name in ("p_c", "p_c_learner"):
-            value = getattr(self, name)
-            if value is None and name == "p_c_learner":
-                continue
-            if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating))
-                    or not 0.5 < float(value) <= 1.0):
-                raise InvalidConfigError(f"{name}: must be a number in (0.5, 1], got {value!r}")
+        changepoint_confidence("p_c", self.p_c)
+        if self.p_c_learner is not None:
+            changepoint_confidence("p_c_learner", self.p_c_learner)
         if not 0.0 < float(self.no_switch_bound) < 1.0:
             raise InvalidConfigError(
                 f"no_switch_bound: must lie in (0, 1), got {self.no_switch_bound!r}"
