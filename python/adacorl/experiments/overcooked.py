@@ -351,12 +351,16 @@ class OvercookedResult:
         print_table(self.rich_table(), console, min_width=100)
 
     def figure(self):
-        """Grouped bars per layout: test log-likelihood (top) and filtered Hamming (bottom),
-        error bars the spread over label draws."""
+        """Per layout, one point per learner with the spread over label draws as error bars:
+        test log-likelihood (top; negative, so points on a free axis rather than bars hanging
+        from a cut one) and filtered Hamming (bottom). Each learner keeps its colour from its
+        name (:func:`adacorl.viz.colors.series_color`) whichever columns have values."""
         from ..viz import plots  # noqa: F401  (selects the Agg backend)
+        from ..viz.colors import series_colors
         import matplotlib.pyplot as plt
 
         c = self.config
+        colors = series_colors(c.columns)
         fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         x = np.arange(len(c.layouts))
         width = 0.8 / len(c.columns)
@@ -369,15 +373,12 @@ class OvercookedResult:
                     continue
                 m = [np.nan if v is None else v for v in m]
                 s = [0.0 if v is None else v for v in s]
-                ax.bar(x + (j - (len(c.columns) - 1) / 2) * width, m, width, yerr=s,
-                       label=col, capsize=2)
+                ax.errorbar(x + (j - (len(c.columns) - 1) / 2) * width, m, yerr=s, fmt="o",
+                            color=colors[col], label=col, capsize=3, markersize=5,
+                            gid=f"series:{col}")
             ax.set_ylabel(label)
             ax.grid(axis="y", alpha=0.3)
-        lo = np.nanmin([self.summary[l][col]["loglik"]["mean"] or np.nan
-                        for l in c.layouts for col in c.columns])
-        hi = np.nanmax([self.summary[l][col]["loglik"]["mean"] or np.nan
-                        for l in c.layouts for col in c.columns])
-        axes[0].set_ylim(lo - 0.05 * (hi - lo + 1e-9) - 0.02, hi + 0.05 * (hi - lo + 1e-9) + 0.02)
+        axes[1].set_ylim(bottom=0)
         axes[0].legend(fontsize=8, ncol=len(c.columns))
         axes[1].set_xticks(x, c.layouts, rotation=15, fontsize=8)
         axes[0].set_title("AMM learners on the Overcooked-AI human-human games (test split)")

@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 
 from ..amm.model import AgentMarkovModel  # noqa: E402
 from ..errors import InvalidDataError, InvalidModelError  # noqa: E402
+from .colors import series_colors  # noqa: E402
 
 __all__ = ["to_svg", "elbo_figure", "parameter_figure", "belief_figure", "reward_figure"]
 
@@ -35,12 +36,14 @@ def elbo_figure(elbo: Sequence[float] | Mapping[str, Sequence[float]], *, title:
     """The evidence lower bound per iteration (one curve, or one per named fit)."""
     curves = dict(elbo) if isinstance(elbo, Mapping) else {"fit": elbo}
     fig, ax = plt.subplots(figsize=(6, 3.2))
+    colors = series_colors(curves)
     for name, values in curves.items():
         v = np.asarray(values, dtype=np.float64)
         if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
             raise InvalidDataError(f"elbo[{name!r}]: expected a non-empty 1-D finite sequence, "
                                    f"got shape {v.shape}")
-        ax.plot(np.arange(1, v.size + 1), v, marker="." if v.size < 60 else None, label=name)
+        ax.plot(np.arange(1, v.size + 1), v, marker="." if v.size < 60 else None, label=name,
+                color=colors[str(name)])
     ax.set_xlabel("iteration")
     ax.set_ylabel("ELBO (nats)")
     ax.set_title(title)
@@ -146,11 +149,17 @@ def reward_figure(rewards: Mapping[str, Sequence[float]], *, ylabel: str = "rewa
             raise InvalidDataError(f"rewards[{n!r}]: expected a non-empty 1-D finite sequence")
         data.append(v)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.2))
-    ax.boxplot(data, showmeans=True)
+    colors = series_colors(names)
+    box = ax.boxplot(data, showmeans=True, patch_artist=True)
+    for patch, n in zip(box["boxes"], names):
+        patch.set_facecolor(colors[str(n)])
+        patch.set_alpha(0.35)
+        patch.set_gid(f"series:{n}")
     ax.set_xticks(range(1, len(names) + 1), names)
     rng = np.random.default_rng(0)  # jitter only; fixed so reports are reproducible
-    for i, v in enumerate(data, start=1):
-        ax.scatter(i + rng.uniform(-0.12, 0.12, v.size), v, s=8, alpha=0.5, color="k")
+    for i, (n, v) in enumerate(zip(names, data), start=1):
+        ax.scatter(i + rng.uniform(-0.12, 0.12, v.size), v, s=8, alpha=0.7,
+                   color=colors[str(n)], label=str(n))
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
     return fig
