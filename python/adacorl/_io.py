@@ -112,3 +112,13 @@ def atomic_write_json(path: str | os.PathLike, obj: Any, *, name: str = "path") 
     """``obj`` as indented JSON (serialised first: a value JSON cannot hold raises before
     anything is written)."""
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n", name=name)
+
+
+def append_log_line(path: str | os.PathLike, line: str) -> Path:
+    """Append ``line`` with a time stamp to the text file ``path``, rewriting it atomically
+    (a run folder's ``log.txt``)."""
+    import time
+
+    p = Path(path)
+    old = p.read_text(encoding="utf-8") if p.exists() else ""
+    return atomic_write_text(p, f"{old}{time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")

@@ -20,7 +20,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._io import atomic_write_json, atomic_write_text, check_output_dir
+from .._io import append_log_line, atomic_write_json, atomic_write_text, check_output_dir
 from .._readers import read_json
 from ..errors import InvalidConfigError, InvalidDataError
 
@@ -171,11 +171,45 @@ def print_table(table: Any, console: Any = None, min_width: int = 100) -> None:
     console.print(table)
 
 
+# Files a run writes before (or besides) any result: a folder holding only these never
+# produced anything, so another configuration may take it over.
+_BOOKKEEPING = frozenset({"config.json", "log.txt", "report.html"})
+
+
+def config_differences(old: dict[str, Any], new: dict[str, Any], *, limit: int = 4) -> str:
+    """What differs between two configurations, as ``key: old -> new`` (first ``limit``)."""
+    def short(v: Any) -> str:
+        text = json.dumps(v, sort_keys=True)
+        return text if len(text) <= 40 else text[:37] + "..."
+
+    keys = sorted(set(old) | set(new))
+    diffs = []
+    for k in keys:
+        a, b = old.get(k, "<absent>"), new.get(k, "<absent>")
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):  # e.g. the inputs' digests
+            inner = config_differences(a, b, limit=limit)
+            diffs.append(f"{k}.{inner}" if inner.count(":") == 1 else f"{k} ({inner})")
+        else:
+            diffs.append(f"{k}: {short(a)} before, {short(b)} now")
+    more = f" and {len(diffs) - limit} more" if len(diffs) > limit else ""
+    return "; ".join(diffs[:limit]) + more
+
+
+def _has_results(out: Path) -> bool:
+    return any(p.name not in _BOOKKEEPING for p in out.iterdir())
+
+
 def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str, Any], *,
                     ignore: Sequence[str] = ("workers",)) -> Path:
     """Check the run folder ``out`` before any work and write its ``config.json`` (a new
     run) or check it against ``identity`` (a resumed one: the same settings but those in
-    ``ignore``, by default ``workers``)."""
+    ``ignore``, by default ``workers``).
+
+    A folder of another configuration is refused with what differs, unless the run there
+    never produced a result (it failed before its first one: only ``config.json`` and
+    ``log.txt``); such a folder is taken over, with a line in ``log.txt``."""
     out = check_output_dir(out, "out")
     cfg_path = out / "config.json"
     if cfg_path.exists():
@@ -185,10 +219,16 @@ def open_run_folder(out: str | Path, identity: dict[str, Any], config: dict[str,
                                    "configuration; use a new folder or delete it")
         for k in ignore:
             old.pop(k, None)
-        if old != json.loads(json.dumps(identity)):
-            raise InvalidConfigError(
-                f"out: {str(out)!r} holds a run with another configuration; use a new folder "
-                "or delete it")
+        new = json.loads(json.dumps(identity))
+        if old != new:
+            diff = config_differences(old, new)
+            if _has_results(out):
+                raise InvalidConfigError(
+                    f"out: {str(out)!r} holds a run with another configuration ({diff}); "
+                    "use a new folder or delete it")
+            append_log_line(out / "log.txt", f"restarted: the earlier run here produced no result; "
+                           f"configuration changed ({diff})")
+            atomic_write_json(cfg_path, config)
     else:
         atomic_write_json(cfg_path, config)
     return out

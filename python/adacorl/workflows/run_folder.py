@@ -10,11 +10,10 @@ another configuration is refused.
 from __future__ import annotations
 
 import hashlib
-import time
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_text
+from .._io import append_log_line
 from ..errors import InvalidConfigError
 
 __all__ = ["file_digest", "open_run", "log"]
@@ -43,7 +42,4 @@ def open_run(out: str | Path, config: dict[str, Any], *, ignore: tuple[str, ...]
 
 def log(out: Path, line: str) -> None:
     """Append ``line`` (with a time stamp) to ``out/log.txt``, rewriting it atomically."""
-    path = out / "log.txt"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-    atomic_write_text(path, f"{old}{stamp} {line}\n")
+    append_log_line(out / "log.txt", line)
