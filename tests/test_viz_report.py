@@ -117,15 +117,21 @@ def test_bad_inputs_name_the_argument(kitchen_run, call, err, match):
         call(human, recs[0])
 
 
-def test_episode_frames_rejects_a_task_without_a_kitchen(kitchen_run):
+def test_a_task_without_a_kitchen_is_replayed_state_by_state(kitchen_run):
     import dataclasses
 
     k, _, recs = kitchen_run
     spec = dict(k.task.spec)
     spec["robot"] = {"states": ["idle"]}  # no joint grid: nothing to draw an arm from
     task = dataclasses.replace(k.task, spec=spec)
-    with pytest.raises(InvalidModelError, match="joint_grid"):
-        episode_frames(task, recs[0])
+    frames = episode_frames(task, recs[0])
+    assert frames["layout"]["kind"] == "states"
+    rec = recs[0]
+    for t, f in enumerate(frames["frames"]):  # every state by name, as the record has it
+        assert f["human_state"] == task.human.states[int(rec.human[t])]
+        assert f["robot_state"] == task.robot.states[int(rec.robot[t])]
+        assert "arm" not in f and "human" not in f
+    assert layout_of(k.task)["kind"] == "kitchen"
     with pytest.raises(InvalidModelError, match="task"):
         layout_of("kitchen")
 

@@ -14,7 +14,47 @@
     return e;
   }
 
+  // A task without a kitchen layout: each step's states by name, the current one marked.
+  function StateView(root, data) {
+    const stage = root.querySelector(".replay-stage");
+    const table = document.createElement("table");
+    table.className = "state-replay";
+    table.innerHTML = "<thead><tr><th>t</th><th>time (s)</th><th>human state</th>" +
+      "<th>robot state</th><th>environment</th><th>human action</th><th>robot action</th>" +
+      "<th>reward</th></tr></thead>";
+    const body = document.createElement("tbody");
+    const rows = data.frames.map((f) => {
+      const tr = document.createElement("tr");
+      const cells = [f.t, f.time_s, f.human_state, f.robot_state, f.env,
+        f.human_action || "-", (f.robot_action || "-") + (f.stop ? " (safety stop)" : ""),
+        f.reward === undefined ? "" : f.reward];
+      for (const v of cells) {
+        const td = document.createElement("td");
+        td.textContent = String(v);
+        tr.appendChild(td);
+      }
+      body.appendChild(tr);
+      return tr;
+    });
+    table.appendChild(body);
+    const wrap = document.createElement("div");
+    wrap.className = "state-replay-wrap";
+    wrap.appendChild(table);
+    stage.appendChild(wrap);
+    let current = null;
+    return function (f) {
+      if (current) current.classList.remove("current");
+      current = rows[f.t];
+      current.classList.add("current");
+      wrap.scrollTop = Math.max(0, current.offsetTop - wrap.clientHeight / 2);
+    };
+  }
+
   function Replay(root, data) {
+    if (data.layout.kind === "states") {
+      Controls(root, data, StateView(root, data));
+      return;
+    }
     const L = data.layout, cell = 72, pad = 12, tableH = 120;
     const W = L.cols * cell + 2 * pad, H = tableH + L.rows * cell + 2 * pad;
     const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, width: W, height: H, class: "kitchen" });
@@ -55,26 +95,8 @@
     const human = el("circle", { r: cell * 0.3, class: "human" }, svg);
     const bubble = el("text", { class: "bubble" }, svg);
 
-    const info = root.querySelector(".replay-info");
-    const bars = root.querySelector(".replay-belief");
-    const slider = root.querySelector(".replay-slider");
-    slider.max = data.frames.length - 1;
-    const rows = data.latent_names.map((n, k) => {
-      const row = document.createElement("div");
-      row.className = "belief-row";
-      row.innerHTML = `<span class="belief-name"></span>` +
-        `<span class="belief-track"><span class="belief-bar"></span></span>` +
-        `<span class="belief-value"></span>`;
-      row.querySelector(".belief-name").textContent = n;
-      row.querySelector(".belief-bar").style.background = COLORS[k % COLORS.length];
-      bars.appendChild(row);
-      return row;
-    });
-
-    let t = 0, timer = null;
-    function show(i) {
-      t = Math.max(0, Math.min(data.frames.length - 1, i));
-      const f = data.frames[t], q = f.arm;
+    Controls(root, data, function (f) {
+      const q = f.arm;
       const x = armX(q), y = armY(q);
       arm.setAttribute("x2", x); arm.setAttribute("y2", y);
       hand.setAttribute("cx", x); hand.setAttribute("cy", y);
@@ -96,8 +118,37 @@
       if (f.said) words.push("human: " + f.said);
       bubble.textContent = words.join("  ·  ");
       bubble.setAttribute("x", pad); bubble.setAttribute("y", H - 2);
-      info.textContent = `t = ${f.t} (${f.time_s} s)  ·  human ${f.human_action || "-"}` +
-        `  ·  robot ${f.robot_action || "-"}${stopped ? " (safety stop)" : ""}` +
+    });
+  }
+
+  // Step, play / pause and the belief bars, shared by both views. The clock is task time:
+  // a frame lasts data.dt seconds (the task's time step) divided by the chosen speed.
+  function Controls(root, data, draw) {
+    const info = root.querySelector(".replay-info");
+    const bars = root.querySelector(".replay-belief");
+    const slider = root.querySelector(".replay-slider");
+    const button = root.querySelector(".play");
+    slider.max = data.frames.length - 1;
+    const rows = data.latent_names.map((n, k) => {
+      const row = document.createElement("div");
+      row.className = "belief-row";
+      row.innerHTML = `<span class="belief-name"></span>` +
+        `<span class="belief-track"><span class="belief-bar"></span></span>` +
+        `<span class="belief-value"></span>`;
+      row.querySelector(".belief-name").textContent = n;
+      row.querySelector(".belief-bar").style.background = COLORS[k % COLORS.length];
+      bars.appendChild(row);
+      return row;
+    });
+
+    let t = 0, timer = null;
+    function show(i) {
+      t = Math.max(0, Math.min(data.frames.length - 1, i));
+      const f = data.frames[t];
+      draw(f);
+      const where = f.human_state === undefined ? "" : `  ·  human at ${f.human_state}`;
+      info.textContent = `t = ${f.t} (${f.time_s} s)${where}  ·  human ${f.human_action || "-"}` +
+        `  ·  robot ${f.robot_action || "-"}${f.stop ? " (safety stop)" : ""}` +
         `  ·  progress ${f.env}  ·  reward so far ${f.total_reward}` +
         `  ·  true intent ${data.latent_names[f.latent] || "-"}`;
       f.belief.forEach((p, k) => {
@@ -108,17 +159,29 @@
       slider.value = t;
       root.dataset.t = String(t);
     }
+    function stopPlaying() {
+      if (timer) clearTimeout(timer);
+      timer = null;
+      root.dataset.playing = "false";
+      button.textContent = "\u25b6 play";
+    }
+    function tick() {
+      if (t >= data.frames.length - 1) { stopPlaying(); return; }
+      show(t + 1);
+      const speed = Number(root.querySelector(".replay-speed").value || 1);
+      timer = setTimeout(tick, 1000 * data.dt / speed);
+    }
     function play() {
-      if (timer) { clearInterval(timer); timer = null; root.dataset.playing = "false"; return; }
+      if (timer) { stopPlaying(); return; }
+      if (t >= data.frames.length - 1) show(0);  // at the end: play again from the start
       root.dataset.playing = "true";
-      timer = setInterval(() => {
-        if (t >= data.frames.length - 1) { play(); return; }
-        show(t + 1);
-      }, 1000 * data.dt / Number(root.querySelector(".replay-speed").value || 1));
+      button.textContent = "\u275a\u275a pause";
+      const speed = Number(root.querySelector(".replay-speed").value || 1);
+      timer = setTimeout(tick, 1000 * data.dt / speed);
     }
     root.querySelector(".step-back").addEventListener("click", () => show(t - 1));
     root.querySelector(".step-forward").addEventListener("click", () => show(t + 1));
-    root.querySelector(".play").addEventListener("click", play);
+    button.addEventListener("click", play);
     slider.addEventListener("input", () => show(Number(slider.value)));
     show(0);
   }

@@ -1,11 +1,13 @@
-"""Episode replays: what the report's kitchen animation draws, step by step.
+"""Episode replays: what the report's animation draws, step by step.
 
-:func:`episode_frames` turns an episode of a kitchen-like task (a human on a grid of
-landmarks, a robot arm on a joint-angle grid with macro actions; :mod:`adacorl.task`'s
-``human_grid`` and ``robot_joint_grid`` sections) into plain JSON-able data: the layout once,
-then one frame per state with the human's cell, the arm's joints, the environment's
-progress, both actions, the safety stop, the robot's belief over the human's intent and what
-either of them said. The browser side (``replay.js``) only draws it.
+:func:`episode_frames` turns an episode into plain JSON-able data: the layout once, then one
+frame per state with each agent's state by name, the environment's progress, both actions,
+the safety stop, the robot's belief over the human's intent and what either of them said.
+A kitchen-like task (a human on a grid of landmarks, a robot arm on a joint-angle grid with
+macro actions; :mod:`adacorl.task`'s ``human_grid`` and ``robot_joint_grid`` sections) is
+drawn as the kitchen; any other task (its own explicit states) is replayed state by state:
+the layout is ``{"kind": "states"}`` and the page shows the states by name step by step.
+The browser side (``replay.js``) only draws it.
 """
 
 from __future__ import annotations
@@ -24,22 +26,26 @@ _CELL = re.compile(r"^r(\d+)c(\d+)$")
 _JOINTS = re.compile(r"^q(\d+(?:\.\d+)*)$")
 
 
-def layout_of(task: Task) -> dict:
-    """The drawable layout of ``task``: grid size, landmarks, arm joints and named poses.
+def _is_kitchen(task: Task) -> bool:
+    spec = task.spec
+    return (spec.get("human", {}).get("grid") is not None
+            and spec.get("robot", {}).get("joint_grid") is not None)
 
-    Raises ``InvalidModelError`` for a task without a ``grid`` human section and a
-    ``joint_grid`` robot section (there is nothing to draw a kitchen from)."""
+
+def layout_of(task: Task) -> dict:
+    """The drawable layout of ``task``: for a kitchen-like task (module docs) its grid size,
+    landmarks, arm joints and named poses (``"kind": "kitchen"``); for any other task
+    ``{"kind": "states", ...}`` with the agents' names, replayed state by state."""
     if not isinstance(task, Task):
         raise InvalidModelError(f"task: expected an adacorl.task.Task, got {type(task).__name__}")
+    if not _is_kitchen(task):
+        return {"kind": "states", "task": task.name,
+                "factors": ["human", "robot", "environment"]}
     spec = task.spec
-    grid = spec.get("human", {}).get("grid")
-    arm = spec.get("robot", {}).get("joint_grid")
-    if grid is None or arm is None:
-        raise InvalidModelError(f"task: {task.name!r} needs a human 'grid' and a robot "
-                                "'joint_grid' section to be replayed")
+    grid, arm = spec["human"]["grid"], spec["robot"]["joint_grid"]
     landmarks = [{"name": n, "r": int(rc[0]), "c": int(rc[1])}
                  for n, rc in grid.get("landmarks", {}).items()]
-    return {"rows": int(grid["rows"]), "cols": int(grid["cols"]),
+    return {"kind": "kitchen", "rows": int(grid["rows"]), "cols": int(grid["cols"]),
             "blocked": [list(map(int, b)) for b in grid.get("blocked", [])],
             "landmarks": landmarks, "joints": [int(j) for j in arm["joints"]],
             "poses": {n: [int(v) for v in p] for n, p in arm.get("poses", {}).items()},
@@ -73,6 +79,11 @@ def _arm_joints(task: Task, layout: dict) -> list[list[int]]:
     return out
 
 
+def _name(names: Sequence[str], i) -> str:
+    i = int(i)
+    return names[i] if 0 <= i < len(names) else str(i)
+
+
 def _col(record, name: str, n: int) -> np.ndarray:
     a = np.asarray(getattr(record, name))
     if a.shape[0] != n:
@@ -91,7 +102,8 @@ def episode_frames(task: Task, record, *, latent_names: Sequence[str] | None = N
     not one of the task's is shown as a message. ``dt`` is the step's duration in seconds.
     """
     layout = layout_of(task)
-    cells, joints = _human_cells(task), _arm_joints(task, layout)
+    kitchen = layout["kind"] == "kitchen"
+    cells, joints = (_human_cells(task), _arm_joints(task, layout)) if kitchen else (None, None)
     acts_r = list(robot_actions) if robot_actions is not None else list(task.robot.actions)
     task_acts = set(task.robot.actions)
     n = int(np.asarray(record.reward).shape[0])
@@ -113,11 +125,14 @@ def episode_frames(task: Task, record, *, latent_names: Sequence[str] | None = N
     for t in range(n + 1):
         f: dict[str, Any] = {
             "t": t, "time_s": round(t * dt, 3),
-            "human": cells[int(human[t])], "arm": joints[int(robot[t])],
-            "env": env_names[int(env[t])] if int(env[t]) < len(env_names) else str(int(env[t])),
+            "human_state": _name(task.human.states, human[t]),
+            "robot_state": _name(task.robot.states, robot[t]),
+            "env": _name(env_names, env[t]),
             "belief": [round(float(p), 4) for p in belief[t]],
             "latent": int(latent[t]), "total_reward": round(total, 3),
         }
+        if kitchen:
+            f.update(human=cells[int(human[t])], arm=joints[int(robot[t])])
         if t < n:
             a = acts_r[int(ar[t])]
             total += float(reward[t])
