@@ -39,6 +39,29 @@ def test_eq_6_1_by_hand():
     assert message_cost(c, "ask", 5) == pytest.approx(-2.0 * 2.0)
 
 
+def test_compiled_cost_is_eq_6_1_at_the_steps_since_the_previous_message():
+    # Through the joint POMDP's rewards: say "ask", wait j - 1 steps, ask again; the second
+    # ask costs Eq. 6.1 at t = j (h = 10, the thesis's defaults: one step after, -11.44).
+    k = SharedWorkspace.small(joints=(4, 3, 1), n_cups=2, pour_steps=2, refill_steps=1)
+    cm = k.compile_comm(k.hand_crafted(), k.comm_spec(cost=CostModel()))
+    m, K = cm.pomdp, cm.human.n_latent
+    ask, wait = cm.message_action("ask"), cm.task.robot_wait
+    s0 = ExactBelief(m, seed=0).observed * K
+    assert m.reward(s0, ask) - m.reward(s0, wait) == pytest.approx(-1.0)  # none before
+    expected = {1: -15.0 ** 0.9, 2: -15.0 ** 0.8, 5: -15.0 ** 0.5, 9: -15.0 ** 0.1,
+                10: -1.0, 14: -1.0}
+    assert expected[1] == pytest.approx(-11.44, abs=5e-3)
+    for j, cost in expected.items():
+        nxt, p = m.transitions(s0, ask)
+        s = int(nxt[np.argmax(p)])
+        for _ in range(j - 1):
+            nxt, p = m.transitions(s, wait)
+            s = int(nxt[np.argmax(p)])
+        assert _rc(cm, s) == ("ask", min(j - 1, cm.h))
+        got = m.reward(s, ask) - m.reward(s, wait)
+        assert got == pytest.approx(cost, abs=1e-9), j
+
+
 def _state(cm, h, r, e_base, slot, t, x):
     e = e_base * cm.n_comm + cm.slots.index(slot) * (cm.h + 1) + t
     return cm.task.core.join(h, r, e) * cm.human.n_latent + x
@@ -66,9 +89,9 @@ def test_rows_sum_to_one_and_messages_follow_the_spec(tiny):
             a = cm.message_action(msg.name)
             nxt, p = m.transitions(s, a)
             assert {_rc(cm, int(n)) for n in nxt} == {(msg.name, 0)}
-            # The message costs Eq. 6.1 at the time since the last one (the arm waits).
+            # The message costs Eq. 6.1 at the steps since the last one, t + 1 (the arm waits).
             assert m.reward(s, a) - m.reward(s, wait) == pytest.approx(
-                message_cost(cm.spec.cost, msg.kind, t), abs=1e-9)
+                message_cost(cm.spec.cost, msg.kind, t + 1), abs=1e-9)
         nxt, _ = m.transitions(s, wait)
         for n in nxt:
             slot2, t2 = _rc(cm, int(n))

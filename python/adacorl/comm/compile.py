@@ -261,9 +261,12 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
         for r_c in range(NC):
             slot, t = divmod(r_c, h + 1)
             src = e * NC + r_c
-            for i, m in enumerate(msgs):          # a message t steps after the last one
+            # State t counts the steps since the last message as of this step's start; a
+            # message said now comes t + 1 steps after it (Eq. 6.1's t_RC: one step after
+            # costs -rho_a rho_b^(1 - 1/h), and from h steps on -rho_a).
+            for i, m in enumerate(msgs):
                 tgt = rc(2 + i, 0)
-                prog[src, tgt::NC] += message_cost(cost, m.kind, t)
+                prog[src, tgt::NC] += message_cost(cost, m.kind, t + 1)
             if slot >= 2 and isinstance(msgs[slot - 2], Inform):
                 prog[src, rc(0, t + 1)::NC] += cost.commitment_reward
                 prog[src, rc(1, t + 1)::NC] += cost.commitment_penalty
