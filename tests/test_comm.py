@@ -13,7 +13,7 @@ import pytest
 
 from adacorl import _core
 from adacorl.comm import Ask, Command, CommSpec, CostModel, Inform, Responses, message_cost
-from adacorl.comm.compile import BROKEN, NONE
+from adacorl.comm.compile import NONE
 from adacorl.comm.policies import _choose
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
 from adacorl.errors import InvalidModelError
@@ -57,13 +57,13 @@ def test_compiled_cost_is_eq_6_1_at_the_steps_since_the_previous_message():
         for _ in range(j - 1):
             nxt, p = m.transitions(s, wait)
             s = int(nxt[np.argmax(p)])
-        assert _rc(cm, s) == ("ask", min(j - 1, cm.h))
+        assert _rc(cm, s) == ("ask", min(j, cm.h), NONE)
         got = m.reward(s, ask) - m.reward(s, wait)
         assert got == pytest.approx(cost, abs=1e-9), j
 
 
-def _state(cm, h, r, e_base, slot, t, x):
-    e = e_base * cm.n_comm + cm.slots.index(slot) * (cm.h + 1) + t
+def _state(cm, h, r, e_base, slot, t, x, intent=NONE):
+    e = e_base * cm.n_comm + cm.comm_index(slot, t, intent)
     return cm.task.core.join(h, r, e) * cm.human.n_latent + x
 
 
@@ -84,18 +84,21 @@ def test_rows_sum_to_one_and_messages_follow_the_spec(tiny):
         for a in range(m.num_actions):
             nxt, p = m.transitions(s, a)
             assert p.sum() == pytest.approx(1.0, abs=1e-12)
-        slot, t = _rc(cm, s)
+        slot, t, ri = _rc(cm, s)
         for i, msg in enumerate(cm.spec.messages):
             a = cm.message_action(msg.name)
             nxt, p = m.transitions(s, a)
-            assert {_rc(cm, int(n)) for n in nxt} == {(msg.name, 0)}
-            # The message costs Eq. 6.1 at the steps since the last one, t + 1 (the arm waits).
+            ri2 = msg.name if msg.kind == "inform" else ri
+            assert {_rc(cm, int(n)) for n in nxt} == {(msg.name, 1, ri2)}
+            # The message costs Eq. 6.1 at the steps since the last one (the arm waits);
+            # announcing another intent breaks the outstanding one.
+            extra = cm.spec.cost.commitment_penalty if ri not in (NONE, ri2) else 0.0
             assert m.reward(s, a) - m.reward(s, wait) == pytest.approx(
-                message_cost(cm.spec.cost, msg.kind, t + 1), abs=1e-9)
+                message_cost(cm.spec.cost, msg.kind, t) + extra, abs=1e-9)
         nxt, _ = m.transitions(s, wait)
         for n in nxt:
-            slot2, t2 = _rc(cm, int(n))
-            assert t2 == min(t + 1, H) and slot2 == slot  # waiting ages the message
+            # waiting ages the message and keeps the commitment
+            assert _rc(cm, int(n)) == (slot, min(t + 1, H), ri)
 
 
 def test_an_inform_is_kept_or_broken_by_the_pours(tiny):
@@ -107,16 +110,52 @@ def test_an_inform_is_kept_or_broken_by_the_pours(tiny):
     other = [r for r, n in enumerate(task.robot.states) if n.startswith("pour_cup2@")][-1]
     e0 = k.task.environment.state_index["-|pitcher=1"]
     far = k.task.human.state_index["r2c3"]
-    keep = _state(cm, far, last, e0, "inform_cup1", 1, 0)
+    keep = _state(cm, far, last, e0, "inform_cup1", 1, 0, "inform_cup1")
     nxt, p = m.transitions(keep, use)
-    assert {_rc(cm, int(n))[0] for n in nxt} == {NONE}
+    assert {_rc(cm, int(n))[2] for n in nxt} == {NONE}
     cost = cm.spec.cost
     # Kept: the cup's reward and the commitment reward (beside -1 a step).
     assert m.reward(keep, use) == pytest.approx(-1.0 + k.cup_reward + cost.commitment_reward)
-    broken = _state(cm, far, other, e0, "inform_cup1", 1, 0)
+    broken = _state(cm, far, other, e0, "inform_cup1", 1, 0, "inform_cup1")
     nxt, _ = m.transitions(broken, use)
-    assert {_rc(cm, int(n))[0] for n in nxt} == {BROKEN}
+    assert {_rc(cm, int(n))[2] for n in nxt} == {NONE}
     assert m.reward(broken, use) == pytest.approx(-1.0 + k.cup_reward + cost.commitment_penalty)
+    # A pour from an empty pitcher fills nothing and keeps the commitment outstanding.
+    empty = k.task.environment.state_index["-|pitcher=0"]
+    dry = _state(cm, far, last, empty, "inform_cup1", 1, 0, "inform_cup1")
+    nxt, _ = m.transitions(dry, use)
+    assert {_rc(cm, int(n))[2] for n in nxt} == {"inform_cup1"}
+    assert m.reward(dry, use) == pytest.approx(-1.0)
+
+
+def test_the_communication_state_holds_s_ri_and_its_context_oracle(tiny):
+    # Sec. 6.6.2: s_RC = (latest, t_RC, s_RI). Its size, and every state's human context
+    # against a rule written out here: a command while fresh (t < h), else the outstanding
+    # announcement, else none.
+    k, cm = tiny
+    informs = [m.name for m in cm.spec.messages if m.kind == "inform"]
+    assert cm.slots == (NONE,) + tuple(cm.spec.names())
+    assert cm.intents_ri == (NONE,) + tuple(informs)
+    assert cm.n_comm == (1 + len(cm.spec.messages)) * H * (1 + len(informs))
+    assert cm.task.sizes[2] == k.task.sizes[2] * cm.n_comm
+    C = cm.n_contexts
+    seen = set()
+    for e in range(cm.task.sizes[2]):
+        latest, t, ri = cm.comm_state(e)
+        assert e % cm.n_comm == cm.comm_index(latest, t, ri)
+        seen.add((latest, t, ri))
+        kind = dict((m.name, m.kind) for m in cm.spec.messages).get(latest)
+        if kind == "command" and t < H:
+            want = f"command:{latest}"
+        elif ri != NONE:
+            want = f"inform:{ri}"
+        else:
+            want = NONE
+        assert {int(c) % C for c in cm.g[e, :, 0]} == {cm.contexts.index(want)}
+    assert len(seen) == cm.n_comm
+    # From the start: nothing said, t at h (a first message costs rho_a), no commitment.
+    b = ExactBelief(cm.pomdp, seed=0)
+    assert _rc(cm, b.observed * cm.human.n_latent) == (NONE, H, NONE)
 
 
 def test_compliance_changes_the_next_intent_as_specified(tiny):
@@ -209,7 +248,7 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     rules = k.comm_rules(cm, threshold=0.6)
     task = cm.task
     e_empty = k.task.environment.state_index["-|pitcher=1"]
-    e = e_empty * cm.n_comm + cm.slots.index(NONE) * (cm.h + 1) + cm.h
+    e = e_empty * cm.n_comm + cm.comm_index(NONE, cm.h)
     far_cell = k.task.human.state_index["r2c3"]
     pantry = int(k.human.station_states[0])
     home = task.robot.state_index["q2.0.0"]
@@ -241,7 +280,7 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     r3 = k3.comm_rules(cm3)
     at_cup3 = [r for r, n in enumerate(cm3.task.robot.states) if n.startswith("pour_cup3@")][0]
     e3 = (k3.task.environment.state_index["-|pitcher=1"] * cm3.n_comm
-          + cm3.slots.index(NONE) * (cm3.h + 1) + cm3.h)
+          + cm3.comm_index(NONE, cm3.h))
     assert _choose(r3, cm3, _world((pantry, at_cup3, e3)), fetching, -99, set(), 6) == \
         "command_cook_ketchup"
     # Not at the pantry: no command (the inform comes first instead).

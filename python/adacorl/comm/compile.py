@@ -4,16 +4,21 @@
 model learned without communication (step 2a), the developer's communication spec (cost,
 compliance, responses; step 2b):
 
-* **the communication state** ``s_RC`` (Sec. 6.6.2): the latest message (or none), the
-  steps since it (0..``h_RC``) and whether an announced intent was kept or broken. It rides
-  in the task's progress factor, ``s_E' = (s_E, s_RC)``: its dynamics ``T_pc`` react to the
-  robot's events like progress does (a message is an action of the robot whose arm holds
-  still and which raises the event ``said_<message>``; an inform is resolved by the
-  events of the pours);
+* **the communication state** ``s_RC = (latest, t_RC, s_RI)`` (Sec. 6.6.2): the latest
+  message (or none), the steps since it ``t_RC`` (1 right after it, capped at ``h_RC``: a
+  message ``h_RC`` or more steps after the last one, or the first, costs ``rho_a``) and the
+  robot's communicated intent ``s_RI`` (none, or the inform whose announced subgoal is still
+  outstanding). It rides in the task's progress factor, ``s_E' = (s_E, s_RC)``: its dynamics
+  ``T_pc`` react to the robot's events like progress does (a message is an action of the
+  robot whose arm holds still and which raises the event ``said_<message>``; ``s_RI`` is
+  resolved by the events of the robot's subgoals: kept when the announced one happens,
+  broken when another announced-able one happens first or a different intent is announced);
 * **the reward** (Eq. 6.5-6.7): the task's, plus Eq. 6.1 for each message and the
   commitment reward or penalty of an inform, as rewards of ``s_E'`` transitions;
 * **the human** over ``s_A = g(s, s_RC) = (s_H, context)`` with the context the message in
-  effect (Sec. 6.7.1): the interim ``pi`` and ``T_x`` where no message acts, the compliance
+  effect (Sec. 6.7.1): a command while fresh (``t_RC < h_RC``), else the outstanding
+  inform ``s_RI`` (its influence is temporally extended until the robot keeps or breaks it),
+  else none: the interim ``pi`` and ``T_x`` where no message acts, the compliance
   tables where one does (Sec. 6.7.2);
 * **the observation** of ``x_H`` (Sec. 6.8): what the human says after each step.
 
@@ -36,9 +41,9 @@ from ..task.factor import NONE_EVENT, Factor
 from ..task.model import Task
 from .spec import Ask, Command, CommSpec, Inform, Override, check_grounding, message_cost
 
-__all__ = ["CommModel", "compile_comm", "NONE", "BROKEN"]
+__all__ = ["CommModel", "compile_comm", "NONE"]
 
-NONE, BROKEN = "none", "broken"
+NONE = "none"
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,14 +64,22 @@ class CommModel:
     g: np.ndarray
     slots: tuple[str, ...]
     contexts: tuple[str, ...]
+    intents_ri: tuple[str, ...] = (NONE,)
 
     @property
     def h(self) -> int:
         return self.spec.cost.h
 
     @property
+    def n_t(self) -> int:
+        """Values of ``t_RC``: 1..h (at least two, so that a message's transition, to
+        ``t_RC = 1``, is never also a silent one)."""
+        return max(self.h, 2)
+
+    @property
     def n_comm(self) -> int:
-        return len(self.slots) * (self.h + 1)
+        """``|S_RC| = (1 + messages) * n_t * (1 + informs)``."""
+        return len(self.slots) * self.n_t * len(self.intents_ri)
 
     @property
     def n_contexts(self) -> int:
@@ -83,16 +96,28 @@ class CommModel:
     def is_message(self, action: int) -> bool:
         return action >= self.base.n_actions[1]
 
-    def comm_state(self, env_state: int) -> tuple[str, int]:
-        """``(latest message or 'none'/'broken', steps since it)`` of an extended progress
-        state."""
+    def comm_index(self, latest: str, t: int, intent: str = NONE) -> int:
+        """The index of ``s_RC = (latest, t_RC, s_RI)`` (names; ``t`` is capped)."""
+        return _rc_index(self.slots.index(latest), t, self.intents_ri.index(intent), self.n_t,
+                         len(self.intents_ri))
+
+    def comm_state(self, env_state: int) -> tuple[str, int, str]:
+        """``(latest message or 'none', steps since it, communicated intent or 'none')`` of
+        an extended progress state."""
         rc = env_state % self.n_comm
-        return self.slots[rc // (self.h + 1)], rc % (self.h + 1)
+        nri = len(self.intents_ri)
+        st, ri = divmod(rc, nri)
+        slot, t = divmod(st, self.n_t)
+        return self.slots[slot], t + 1, self.intents_ri[ri]
 
     def base_observed(self, observed: int) -> int:
         """The task state without the communication state."""
         h, r, e = self.task.split(observed)
         return self.base.core.join(h, r, e // self.n_comm)
+
+
+def _rc_index(slot: int, t: int, ri: int, n_t: int, n_ri: int) -> int:
+    return (slot * n_t + min(max(t, 1), n_t) - 1) * n_ri + ri
 
 
 def _effects(spec: CommSpec, interim: AgentMarkovModel, base: Task, intents, human_groups):
@@ -193,11 +218,15 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
     h = cost.h
     msgs = spec.messages
     M = len(msgs)
-    slots = (NONE, BROKEN) + tuple(m.name for m in msgs)
-    NC = len(slots) * (h + 1)
+    slots = (NONE,) + tuple(m.name for m in msgs)
+    informs = [i for i, m in enumerate(msgs) if isinstance(m, Inform)]
+    intents_ri = (NONE,) + tuple(msgs[i].name for i in informs)
+    ri_of_msg = {i: 1 + j for j, i in enumerate(informs)}
+    n_t, n_ri = max(h, 2), len(intents_ri)
+    NC = len(slots) * n_t * n_ri
 
-    def rc(slot: int, t: int) -> int:
-        return slot * (h + 1) + min(t, h)
+    def rc(slot: int, t: int, ri: int) -> int:
+        return _rc_index(slot, t, ri, n_t, n_ri)
 
     # --- robot: messages hold the arm (the wait rows) and raise said_<message> ---------
     rb = task.robot
@@ -212,68 +241,86 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
                                       for i in range(M)], axis=2)
     robot = Factor("robot", rb.states, rb.actions + tuple(m.name for m in msgs), nxt, prob, ev,
                    events, dict(rb.groups))
-    # --- progress: (s_E, s_RC) --------------------------------------------------------
+    # --- progress: (s_E, s_RC) and the communication rewards --------------------------
     env = task.environment
     EH = len(task.human.events)
     ER2 = ER + M
-    fulfil = {rb.event_index[m.event]: i for i, m in enumerate(msgs) if isinstance(m, Inform)}
+    # The robot events that resolve a commitment: inform i's own event keeps it; another
+    # inform's event (another announced-able subgoal done first) breaks it.
+    resolves = {rb.event_index[msgs[i].event]: ri_of_msg[i] for i in informs}
     n_rows = SE * NC
+    shape_cols = EH * ER2
     rows_next: list[list[tuple[int, float]]] = []
+    extra: dict[tuple[int, int], float] = {}   # (s_E' -> s_E'') communication reward
+
+    def add(src: int, tgt: int, r: float) -> None:
+        old = extra.setdefault((src, tgt), r)
+        if old != r:  # one transition, two meanings: the progress reward cannot hold both
+            raise InvalidModelError(f"spec: the communication rewards of one progress "
+                                    f"transition disagree ({old} vs {r}); use a task whose "
+                                    f"subgoal events change its progress")
+
     for e in range(SE):
         for r_c in range(NC):
-            slot, t = divmod(r_c, h + 1)
+            st, ri = divmod(r_c, n_ri)
+            slot, t0 = divmod(st, n_t)
+            t = t0 + 1
+            src = e * NC + r_c
             for eh in range(EH):
                 for er in range(ER2):
                     base_er = 0 if er >= ER else er
                     col = eh * ER + base_er
                     outs = [(int(env.next[0, e, col, j]), float(env.prob[0, e, col, j]))
                             for j in range(env.prob.shape[3]) if env.prob[0, e, col, j] > 0]
-                    if er >= ER:                          # message er - ER is said
-                        rc2 = rc(2 + er - ER, 0)
-                    else:
-                        rc2 = rc(slot, t + 1)
-                        name = slots[slot]
-                        mi = slots.index(name) - 2
-                        if mi >= 0 and isinstance(msgs[mi], Inform) and er in fulfil:
-                            rc2 = rc(0 if fulfil[er] == mi else 1, t + 1)
-                    rows_next.append([(e2 * NC + rc2, p) for e2, p in outs])
+                    row = []
+                    for e2, p in outs:
+                        r, ri2 = 0.0, ri
+                        if er >= ER:                      # message i = er - ER is said now
+                            i = er - ER
+                            r += message_cost(cost, msgs[i].kind, t)  # Eq. 6.1 at t_RC = t
+                            if i in ri_of_msg:
+                                ri2 = ri_of_msg[i]
+                                if ri not in (0, ri2):        # announcing another breaks it
+                                    r += cost.commitment_penalty
+                            rc2 = rc(1 + i, 1, ri2)
+                        else:
+                            # A subgoal resolves the commitment when it changes the progress
+                            # (a pour from an empty pitcher keeps nothing).
+                            if ri and er in resolves and e2 != e:
+                                r += (cost.commitment_reward if resolves[er] == ri
+                                      else cost.commitment_penalty)
+                                ri2 = 0
+                            rc2 = rc(slot, t + 1, ri2)
+                        row.append((e2 * NC + rc2, p))
+                        add(src, e2 * NC + rc2, r)
+                    rows_next.append(row)
     width = max(len(r) for r in rows_next)
-    shape = (1, n_rows, EH * ER2, width)
+    shape = (1, n_rows, shape_cols, width)
     e_next = np.zeros(shape, dtype=np.uint32)
     e_prob = np.zeros(shape)
     for i, row in enumerate(rows_next):
-        s_, a_ = divmod(i, EH * ER2)
+        s_, a_ = divmod(i, shape_cols)
         for j, (n2, p) in enumerate(row):
             e_next[0, s_, a_, j] = n2
             e_prob[0, s_, a_, j] = p
-    names = tuple(f"{env.states[e]}|{slots[s]}@{t}" for e in range(SE) for s in range(len(slots))
-                  for t in range(h + 1))
+    names = tuple(f"{env.states[e]}|{slots[s]}@{t + 1}/{intents_ri[ri]}" for e in range(SE)
+                  for s in range(len(slots)) for t in range(n_t) for ri in range(n_ri))
     pair_names = tuple(f"({a}, {b})" for a in task.human.events for b in events)
     env2 = Factor("environment", names, pair_names, e_next, e_prob,
                   np.zeros(shape, dtype=np.uint32), (NONE_EVENT,))
     terminal = np.repeat(task.terminal, NC)
-    # --- rewards ----------------------------------------------------------------------
+    # --- rewards (Eq. 6.5-6.7: the task's plus R_c as rewards of s_E' transitions) -----
     rw = task.rewards
     r_env = np.repeat(rw["env"], NC)
     r_robot = np.concatenate([rw["robot"], np.zeros((SR, M))], axis=1)
     prog = np.kron(rw["progress"], np.ones((NC, NC)))
-    for e in range(SE):
-        for r_c in range(NC):
-            slot, t = divmod(r_c, h + 1)
-            src = e * NC + r_c
-            # State t counts the steps since the last message as of this step's start; a
-            # message said now comes t + 1 steps after it (Eq. 6.1's t_RC: one step after
-            # costs -rho_a rho_b^(1 - 1/h), and from h steps on -rho_a).
-            for i, m in enumerate(msgs):
-                tgt = rc(2 + i, 0)
-                prog[src, tgt::NC] += message_cost(cost, m.kind, t + 1)
-            if slot >= 2 and isinstance(msgs[slot - 2], Inform):
-                prog[src, rc(0, t + 1)::NC] += cost.commitment_reward
-                prog[src, rc(1, t + 1)::NC] += cost.commitment_penalty
+    if extra:
+        idx = np.array(list(extra.keys()), dtype=np.int64)
+        prog[idx[:, 0], idx[:, 1]] += np.fromiter(extra.values(), dtype=np.float64)
     rewards = dict(env=r_env, proximity=rw["proximity"], human=rw["human"], robot=r_robot,
                    progress=prog)
     b_e = np.zeros(SE * NC)
-    b_e[np.flatnonzero(task.initial[2]) * NC + rc(0, h)] = task.initial[2][task.initial[2] > 0]
+    b_e[np.flatnonzero(task.initial[2]) * NC + rc(0, h, 0)] = task.initial[2][task.initial[2] > 0]
     ext = Task(f"{task.name}+comm", task.human, robot, env2, task.robot_context, terminal,
                rewards, task.safety, (task.initial[0], task.initial[1], b_e), task.discount,
                task.horizon, task.robot_wait)
@@ -287,22 +334,24 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
     for c in range(Cn):
         T_s[c::Cn, :, c::Cn] = TH
     human = AgentMarkovModel(interim.b_x, T_aug, T_s, pi_aug)
-    ctx_of_slot = {}
-    for s_i, name in enumerate(slots):
-        ctx_of_slot[s_i] = 0
-        if s_i >= 2:
-            m = msgs[s_i - 2]
-            key = f"{m.kind}:{m.name}"
-            if key in contexts:
-                ctx_of_slot[s_i] = contexts.index(key)
+
+    def ctx(i: int) -> int:
+        m = msgs[i]
+        key = f"{m.kind}:{m.name}"
+        return contexts.index(key) if key in contexts else 0
+
     g = np.zeros((SE * NC, SH, 1), dtype=np.uint32)
-    for e2 in range(SE * NC):
-        slot, t = divmod(e2 % NC, h + 1)
-        c = ctx_of_slot[slot]
-        if slot >= 2 and isinstance(msgs[slot - 2], Command) and t >= h:
-            c = 0  # a command is followed while it is fresh
-        g[e2, :, 0] = np.arange(SH) * Cn + c
+    for r_c in range(NC):
+        st, ri = divmod(r_c, n_ri)
+        slot, t0 = divmod(st, n_t)
+        c = 0
+        if slot >= 1 and isinstance(msgs[slot - 1], Command) and t0 + 1 < h:
+            c = ctx(slot - 1)              # a command is followed while it is fresh
+        elif ri:
+            c = ctx(informs[ri - 1])       # the outstanding announcement
+        g[r_c::NC, :, 0] = np.arange(SH) * Cn + c
     asks = [False] * AR + [isinstance(m, Ask) for m in msgs]
     r = spec.responses
     pomdp = RobotPomdp(ext, human, g, responses=(asks, r.p_r, r.p_t, r.p_a))
-    return CommModel(spec, task, ext, interim, human, pomdp, g, slots, tuple(contexts))
+    return CommModel(spec, task, ext, interim, human, pomdp, g, slots, tuple(contexts),
+                     intents_ri)
