@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.deps-stamp
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(HOME)/.cargo/bin:$(PATH)
 
-.PHONY: all install build browser demo test test-rust test-python lint bench fuzz clean
+.PHONY: all install build browser postgres demo test test-rust test-python lint bench fuzz clean
 
 all: build
 
@@ -18,7 +18,7 @@ $(PY):
 # installed once per change of either.
 $(STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet -c constraints.txt maturin
-	$(PY) tools/install_deps.py test envs dask data
+	$(PY) tools/install_deps.py test envs dask data study
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -46,7 +46,14 @@ browser:
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
 	  { echo "the report's browser test needs Chromium: install the system package 'chromium'"; exit 1; }
 
-test-python: build browser
+# The study's PostgreSQL test starts a server of the system's PostgreSQL (initdb, pg_ctl).
+postgres:
+	@command -v pg_ctl >/dev/null 2>&1 || ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1 || \
+	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; } || \
+	  { echo "the study's PostgreSQL test needs PostgreSQL: install the system package 'postgresql'"; exit 1; }
+
+test-python: build browser postgres
 	$(PY) -m pytest
 
 test: build lint test-rust test-python

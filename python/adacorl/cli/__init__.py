@@ -115,6 +115,7 @@ from . import evaluate as _evaluate  # noqa: E402,F401  (registers the commands)
 from . import learn as _learn  # noqa: E402,F401
 from . import reproduce as _reproduce  # noqa: E402,F401
 from . import simulate as _simulate  # noqa: E402,F401
+from . import study as _study  # noqa: E402,F401
 
 def main() -> None:  # entry point of the `adacorl` script
     app()
