@@ -67,7 +67,7 @@ steps = sa.Table(
     "steps", meta,
     sa.Column("id", sa.Integer, primary_key=True),
     sa.Column("episode_id", sa.Integer, sa.ForeignKey("episodes.id"), nullable=False),
-    sa.Column("t", sa.Integer, nullable=False),
+    sa.Column("step", sa.Integer, nullable=False),  # t (Row.t is taken)
     sa.Column("human", sa.Integer, nullable=False),
     sa.Column("robot", sa.Integer, nullable=False),
     sa.Column("env", sa.Integer, nullable=False),
@@ -88,7 +88,7 @@ steps = sa.Table(
     sa.Column("shown_at", sa.Float, nullable=False),
     sa.Column("received_at", sa.Float, nullable=False),
     sa.Column("committed_at", sa.Float, nullable=False),
-    sa.UniqueConstraint("episode_id", "t"))
+    sa.UniqueConstraint("episode_id", "step"))
 responses = sa.Table(
     "responses", meta,
     sa.Column("id", sa.Integer, primary_key=True),
@@ -261,10 +261,10 @@ class Database:
 
     def steps_of(self, episode_id: int) -> list:
         return self.run(lambda c: list(c.execute(sa.select(steps).where(
-            steps.c.episode_id == episode_id).order_by(steps.c.t))))
+            steps.c.episode_id == episode_id).order_by(steps.c.step))))
 
     def add_step(self, row: dict) -> None:
-        """One step, committed (unique per episode and t)."""
+        """One step, committed (unique per episode and step)."""
         row = dict(row, committed_at=now())
         self.run(lambda c: c.execute(steps.insert().values(**row)))
 

@@ -46,7 +46,7 @@ def episode_rows(db: Database, study: Study) -> list[dict]:
     for ep in db.table("episodes"):
         if ep.ended_at is None or ep.session_id not in names:
             continue
-        st = sorted(steps_by.get(ep.id, []), key=lambda s: s.t)
+        st = sorted(steps_by.get(ep.id, []), key=lambda s: s.step)
         msgs = sum(1 for s in st if s.message)
         kitchen = kitchen_of(study)
         reward = float(sum(s.reward for s in st))
@@ -90,7 +90,7 @@ def export(db: Database, study: Study, out: str | Path) -> dict:
         steps_by.setdefault(s.episode_id, []).append(s)
     records, s_list, a_list = [], [], []
     for ep in db.table("episodes"):
-        st = sorted(steps_by.get(ep.id, []), key=lambda s: s.t)
+        st = sorted(steps_by.get(ep.id, []), key=lambda s: s.step)
         if not st:
             continue
         robot = robot_for(study, study.condition(ep.condition))

@@ -230,7 +230,7 @@ class StudyServer:
             h, r, e = out["before"]
             h2, r2, e2 = out["state"]
             await self._db(self.db.add_step, {
-                "episode_id": g.episode_id, "t": out["t"], "human": h, "robot": r, "env": e,
+                "episode_id": g.episode_id, "step": out["t"], "human": h, "robot": r, "env": e,
                 "human_action": out["human_action"], "robot_action": out["planned"],
                 "executed": out["executed"], "stopped": out["stopped"], "said": out["said"],
                 "message": out["message"], "reward": out["reward"],

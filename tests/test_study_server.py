@@ -1,0 +1,213 @@
+"""The study server over its websocket (in process): a whole session committed, resuming
+after a reconnect and after a new server on the same database, hostile messages refused
+without effect, capacity, the admin secret, export loadable by `adacorl learn`."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from adacorl.study import load_study
+from adacorl.study.db import open_database
+from adacorl.study.server import build
+
+from _study_helpers import LIKERT, answer, play, tiny_toml
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    return load_study(tiny_toml(tmp_path_factory.mktemp("st") / "s.toml"))
+
+
+def _client(study, db, **kw):
+    app, server = build(study, str(db), admin_secret="sesame", **kw)
+    return TestClient(app), server
+
+
+def _join(c) -> str:
+    r = c.get("/join", follow_redirects=False)
+    assert r.status_code == 303
+    return r.headers["location"].rsplit("/", 1)[1]
+
+
+def _counts(db):
+    return {t: len(db.table(t)) for t in ("sessions", "episodes", "steps", "responses")}
+
+
+def test_whole_session_is_committed_and_exported(study, tmp_path):
+    from adacorl.amm.data import read_traces
+    from adacorl.sim import load_records
+    from adacorl.study.export import export
+
+    c, server = _client(study, tmp_path / "db.sqlite")
+    token = _join(c)
+    assert len(token) >= 32
+    with c.websocket_connect(f"/ws/{token}") as ws:
+        seen = play(ws)
+    assert seen[-1]["kind"] == "done"
+    db = server.db
+    sess = db.session(token)
+    assert sess.status == "done" and sess.finished_at is not None
+    eps = db.table("episodes")
+    assert [e.repetition for e in eps] == [-1, 0, 0] and all(e.ended_at for e in eps)
+    for e in eps:  # steps 0..n-1 once each, chained state to state
+        st = db.steps_of(e.id)
+        assert [s.step for s in st] == list(range(len(st)))
+        assert len(st) == (2 if e.repetition < 0 else 4) or st[-1].terminal
+        init = json.loads(e.initial_json)
+        prev = tuple(init)
+        for s in st:
+            assert (s.human, s.robot, s.env) == prev
+            prev = (s.next_human, s.next_robot, s.next_env)
+            assert s.shown_at <= s.received_at <= s.committed_at
+    resp = db.table("responses")
+    likert = [r for r in resp if r.kind == "likert"]
+    assert len(likert) == 18 and {r.condition for r in likert} == {"Silent", "Hand-crafted"}
+    assert {r.item: json.loads(r.value) for r in likert if r.condition == "Silent"} == LIKERT
+    paths = export(db, study, tmp_path / "out")
+    recs = load_records(paths["episodes"])
+    assert [r.steps for r in recs] == [len(db.steps_of(e.id)) for e in eps]
+    assert recs[1].meta["condition"] == eps[1].condition
+    tr = read_traces(paths["traces"])
+    assert tr.n_traces == 3 and tr.s.size == sum(r.steps for r in recs)
+    # `adacorl learn` fits the human model from the study's traces.
+    from typer.testing import CliRunner
+
+    from adacorl.cli import app
+
+    res = CliRunner().invoke(app, ["learn", paths["traces"], "--latent", "2", "--quiet",
+                                   "-o", str(tmp_path / "learn")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "learn" / "model.npz").is_file()
+
+
+def _to_episode(ws) -> dict:
+    ws.send_text(json.dumps({"type": "hello", "stage": 0}))
+    while True:
+        msg = json.loads(ws.receive_text())
+        if msg["type"] == "state":
+            return msg
+        reply = answer(msg)
+        if reply is not None:
+            ws.send_text(json.dumps(reply))
+
+
+def _move(ws, state, action="up") -> dict:
+    ws.send_text(json.dumps({"type": "move", "stage": state["stage"], "t": state["t"],
+                             "action": action, "said": None}))
+    return json.loads(ws.receive_text())
+
+
+def test_reconnect_and_new_server_resume_the_same_step(study, tmp_path):
+    db_path = tmp_path / "db.sqlite"
+    c, server = _client(study, db_path)
+    token = _join(c)
+    with c.websocket_connect(f"/ws/{token}") as ws:
+        s0 = _to_episode(ws)
+        s1 = _move(ws, s0)
+        assert s1["t"] == s0["t"] + 1
+    with c.websocket_connect(f"/ws/{token}") as ws:  # a reload: same step
+        s1b = _to_episode(ws)
+        assert (s1b["stage"], s1b["t"], s1b["human"]) == (s1["stage"], s1["t"], s1["human"])
+    # A new server (a restart) on the same database resumes from what was committed.
+    c2, server2 = _client(study, db_path)
+    with c2.websocket_connect(f"/ws/{token}") as ws:
+        s1c = _to_episode(ws)
+        assert (s1c["stage"], s1c["t"], s1c["human"], s1c["arm"]) == \
+            (s1["stage"], s1["t"], s1["human"], s1["arm"])
+        s2 = _move(ws, s1c)
+        assert s2["type"] in ("state", "stage")
+    ep = server2.db.table("episodes")[0]
+    assert [s.step for s in server2.db.steps_of(ep.id)] == [0, 1]
+
+
+HOSTILE = [
+    ("{not json", "malformed JSON"),
+    ("x" * 100_000, "oversized message"),
+    ("[1, 2]", "not an object"),
+    (json.dumps({"type": "move", "stage": 2, "t": 0, "action": "fly", "said": None}),
+     "bad action"),
+    (json.dumps({"type": "move", "stage": 2, "t": 0, "action": "up", "said": None,
+                 "token": "someone-else"}), "unknown field"),
+    (json.dumps({"type": "move", "stage": 2, "t": 0, "action": "up", "said": NaN_})
+     if (NaN_ := float("nan")) else "", "bad number"),
+    (json.dumps({"type": "likert", "stage": 2, "answers": LIKERT}), "out-of-order likert"),
+    (json.dumps({"type": "consent", "stage": 0, "agree": True}), "replayed stage"),
+    (json.dumps({"type": "move", "stage": 2, "t": 0, "action": "up", "said": 99}), "bad said"),
+]
+
+
+def test_hostile_messages_are_refused_without_effect(study, tmp_path):
+    c, server = _client(study, tmp_path / "db.sqlite")
+    token, other = _join(c), _join(c)
+    with c.websocket_connect(f"/ws/{token}") as ws:
+        s0 = _to_episode(ws)
+        s1 = _move(ws, s0)
+        before = _counts(server.db)
+        stage_before = server.db.session(token).stage
+        hostile = HOSTILE + [
+            (json.dumps({"type": "move", "stage": s1["stage"], "t": 0, "action": "up",
+                         "said": None}), "replayed step"),
+            (json.dumps({"type": "move", "stage": s1["stage"], "t": 7, "action": "up",
+                         "said": None}), "out-of-order step")]
+        for text, reason in hostile:
+            ws.send_text(text)
+            msg = json.loads(ws.receive_text())
+            assert msg == {"type": "refused", "reason": reason}, text[:80]
+        ws.send_bytes(b"\x00" * 10)
+        assert json.loads(ws.receive_text())["type"] == "refused"
+        assert _counts(server.db) == before
+        assert server.db.session(token).stage == stage_before
+        s2 = _move(ws, s1)  # the game goes on at the right step (here its last)
+        assert s2["type"] == "stage" and s2["stage"] == s1["stage"] + 1
+        ep = server.db.table("episodes")[0]
+        assert [s.step for s in server.db.steps_of(ep.id)] == [0, 1]
+    # Another participant's session was never touched; the refusals were logged without
+    # their content.
+    assert server.db.session(other).stage == 0
+    ev = server.db.table("events")
+    assert len(ev) == len(hostile) + 1 and all(e.kind == "refused" for e in ev)
+    assert not any("someone-else" in e.detail or "x" * 50 in e.detail for e in ev)
+
+
+def test_unknown_token_admin_secret_and_capacity(study, tmp_path):
+    c, server = _client(study, tmp_path / "db.sqlite", capacity=1)
+    assert c.get("/s/not-a-token").status_code == 404
+    from starlette.websockets import WebSocketDisconnect
+
+    with pytest.raises(WebSocketDisconnect):
+        with c.websocket_connect("/ws/not-a-token") as ws:
+            ws.receive_text()
+    assert c.get("/admin").status_code == 403
+    assert c.get("/admin?key=wrong").status_code == 403
+    _join(c)
+    full = c.get("/join", follow_redirects=False)
+    assert full.status_code == 503 and "come back later" in full.text.lower()
+    ok = c.get("/admin?key=sesame")
+    assert ok.status_code == 200 and "capacity 1" in ok.text
+
+
+def test_least_filled_cell_ignores_abandoned_sessions(study, tmp_path):
+    db = open_database(str(tmp_path / "db.sqlite"))
+    sid = db.study_id(study.name, study.digest)
+    db.new_session(sid, "a" * 32, 0, ["Silent", "Hand-crafted"])
+    assert db.cell_counts(sid, 2, 3600) == [1, 0]
+    old = time.time() - 7200
+    db.run(lambda conn: conn.execute(
+        __import__("adacorl.study.db", fromlist=["sessions"]).sessions.update().values(
+            last_seen=old)))
+    assert db.cell_counts(sid, 2, 3600) == [0, 0]  # abandoned: its cell is free again
+
+
+def test_a_changed_study_is_refused_on_the_same_database(study, tmp_path):
+    from dataclasses import replace
+
+    from adacorl.errors import InvalidConfigError
+
+    db = open_database(str(tmp_path / "db.sqlite"))
+    db.study_id(study.name, study.digest)
+    with pytest.raises(InvalidConfigError, match="other settings"):
+        db.study_id(study.name, replace(study, _digest="different").digest)
