@@ -150,8 +150,10 @@ class Layout:
 def layout_of(study: Study) -> Layout:
     k = kitchen_of(study)
     h = k.human
-    names = list(k.intents) if study.task == "shared_workspace" else list(
-        __import__("adacorl.domains.handover", fromlist=["HANDOVER_INTENTS"]).HANDOVER_INTENTS)
+    if study.task == "shared_workspace":
+        from ..domains.kitchen import STATION_NAMES as names
+    else:
+        from ..domains.handover import HANDOVER_INTENTS as names
     marks = [{"number": i + 1, "name": n.replace("_", " "), "row": int(rc[0]),
               "col": int(rc[1])} for i, (n, rc) in enumerate(zip(names, h.stations))]
     cups = getattr(k, "n_cups", 0)

@@ -187,12 +187,13 @@
     for (const lm of L.landmarks) {
       const cx = x0 + (lm.col + 0.5) * cell, cy = top + (lm.row + 0.5) * cell;
       g.fillStyle = "#e8f5e9"; g.fillRect(x0 + lm.col * cell + 2, top + lm.row * cell + 2, cell - 4, cell - 4);
-      g.fillStyle = "#2e7d32"; g.font = "bold 20px sans-serif"; g.fillText(String(lm.number), cx - 6, cy - 4);
-      g.font = "11px sans-serif"; g.fillText(lm.name, cx - cell / 2 + 6, cy + 16);
+      const lx = x0 + lm.col * cell + 8, ly = top + lm.row * cell + 24;
+      g.fillStyle = "#2e7d32"; g.font = "bold 20px sans-serif"; g.fillText(String(lm.number), lx, ly);
+      g.font = "11px sans-serif"; g.fillText(lm.name, lx, top + (lm.row + 1) * cell - 8);
     }
     const [hr, hc] = m.human;
     g.fillStyle = "#1565c0"; g.beginPath();
-    g.arc(x0 + (hc + 0.5) * cell, top + (hr + 0.5) * cell, cell * 0.22, 0, 2 * Math.PI); g.fill();
+    g.arc(x0 + (hc + 0.6) * cell, top + (hr + 0.5) * cell, cell * 0.2, 0, 2 * Math.PI); g.fill();
     // The arm: yaw sweeps the table, reach brings it toward the person, low is red.
     const ax = x0 + m.arm.yaw * cell * L.cols, ay = 30 + m.arm.reach * 90;
     g.strokeStyle = m.arm.height < 0.34 && m.arm.reach > 0.5 ? "#c62828" : "#616161";
