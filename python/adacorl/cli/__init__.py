@@ -111,6 +111,7 @@ def _report(run, out: Path) -> None:
     Console().print(f"{result.seconds:.1f} s; results written to {out}/")
 
 
+from . import active as _active  # noqa: E402,F401
 from . import evaluate as _evaluate  # noqa: E402,F401  (registers the commands)
 from . import learn as _learn  # noqa: E402,F401
 from . import reproduce as _reproduce  # noqa: E402,F401

@@ -203,6 +203,10 @@ def report_run(run_dir: str | Path, out: str | Path | None = None, *,
     report.heading("Configuration").table(
         [{"option": k, "value": v} for k, v in sorted(config.items())])
     _summary_tables(report, run, skip={"config.json", "fit.json"})
+    if config.get("experiment") == "active-learning":
+        from .active_curves import add_to_report
+
+        add_to_report(report, run)
     task, _ = _task_of(run, config)
 
     fits = {p.stem: _read_json(p) for p in [run / "fit.json", *sorted((run / "models").glob(

@@ -53,6 +53,7 @@ class FitSetup:
     rng: np.random.Generator
     solver: RowSolver | None = None
     tx_depends_on: tuple[str, ...] = ("x", "s", "a")
+    start: Any = None  # a DirichletPosterior to start from (fit(..., init=...)), or None
 
     @property
     def n_states(self) -> int:
@@ -103,8 +104,11 @@ class BaseLearner(ABC):
         """Validate the options; return ``K``."""
 
     # ------------------------------------------------------------------ the fit template
+    _supports_start = False  # True where _infer can start from fit(..., init=posterior)
+
     def fit(self, data: Trajectories, T_s: np.ndarray | None = None, *,
-            n_states: int | None = None, n_actions: int | None = None) -> "BaseLearner":
+            n_states: int | None = None, n_actions: int | None = None,
+            init: Any = None) -> "BaseLearner":
         """Learn from ``data`` given the known-state dynamics ``T_s (S, A, S)``.
 
         ``T_s`` may be left out (it cannot change what is learned: it multiplies every latent
@@ -112,8 +116,16 @@ class BaseLearner(ABC):
         ``n_actions``, which must cover ``data``, ``model_.T_s`` is a uniform placeholder and
         the reported ELBOs / log-likelihoods leave out the constant ``T_s`` term
         (``T_s_given_`` is False).
+
+        ``init``: a :class:`~adacorl.amm.posterior.DirichletPosterior` of this model's shapes
+        to start the inference from instead of the ``init`` option (a warm start: refit after
+        adding labels from the last fit's ``posterior_``; one start, whatever ``n_init``).
         """
+        if init is not None and not self._supports_start:
+            raise InvalidConfigError(f"init: {type(self).__name__} cannot start from a "
+                                     "posterior; leave init out")
         setup = self._setup(data, T_s, n_states, n_actions)
+        setup.start = init
         result = self._infer(setup)
         self._set_fitted(setup, result)
         return self
@@ -132,6 +144,19 @@ class BaseLearner(ABC):
     @abstractmethod
     def _set_fitted(self, setup: FitSetup, result: Any) -> None:
         """Store the variant's fitted attributes."""
+
+    # ------------------------------------------------------------------ active learning
+    def suggest(self, traces: Trajectories, budget: int = 1, unit: str = "trace",
+                acquisition: str = "entropy", **options: Any):
+        """Which ``budget`` unlabelled traces (``unit="trace"``) or segments
+        (``"segment"``) of ``traces`` to label next, ranked by ``acquisition``
+        (``"entropy"``, ``"eig"``, ``"density"`` or ``"random"``) under the fitted
+        posterior: an :class:`adacorl.amm.active.Suggestion`. ``options``: those of
+        :func:`adacorl.amm.active.suggest` (``segment_length``, ``n_samples``,
+        ``diversity``, ``beta``, ``candidates``, ``random_state``)."""
+        from ..active import suggest
+
+        return suggest(self, traces, budget, unit, acquisition, **options)
 
     # ------------------------------------------------------------------ using the fit
     def _check_fitted(self) -> None:

@@ -170,6 +170,8 @@ class AMMLearner(BaseLearner):
         self.verbose = verbose
         self.callback = callback
 
+    _supports_start = True
+
     def __repr__(self) -> str:
         return f"AMMLearner(n_latent={self.n_latent!r}, init={self.init!r}, n_init={self.n_init!r})"
 
@@ -229,6 +231,8 @@ class AMMLearner(BaseLearner):
         best: VIRun | None = None
         best_run = 0
         n_runs = self.n_init if plan.needs_inference else 1  # supervised: one exact answer
+        if setup.start is not None:  # a warm start is one start
+            n_runs = 1
         short = self.init_iter if n_runs > 1 and self.init_iter is not None else None
         for run in range(n_runs):
             family = self._family(setup)
@@ -236,7 +240,8 @@ class AMMLearner(BaseLearner):
             if solver is not None and plan.needs_inference:
                 # CVI: start from the feasible posterior closest to the initial one (Eq. 4.34
                 # with e = lambda0), so every recorded ELBO is that of a feasible posterior
-                lam0 = global_update(family.prior, {n: getattr(lam0, n) - p
+                # (a warm start from a constrained fit may sit below the prior: clipped)
+                lam0 = global_update(family.prior, {n: np.maximum(getattr(lam0, n) - p, 0.0)
                                                     for n, p in family.prior.items()}, solver)
             result = self._run_vi(plan, VIRun(lam0, [], False, family), solver, log_ts, run,
                                   short)
@@ -256,6 +261,8 @@ class AMMLearner(BaseLearner):
                  setup: FitSetup) -> DirichletPosterior:
         if not plan.needs_inference:
             return prior
+        if setup.start is not None:
+            return _check_start(setup.start, prior)
         rng = setup.rng
         if self.init == "kmeans":
             return kmeans_posterior(prior, setup.data, rng)
@@ -340,6 +347,18 @@ class AMMLearner(BaseLearner):
 
 
 _TAILS = (None, "infer", "trim")
+
+
+def _check_start(start, prior: DirichletPosterior) -> DirichletPosterior:
+    """``fit(..., init=start)``: a posterior of the prior's shapes."""
+    if not isinstance(start, DirichletPosterior):
+        raise InvalidConfigError(f"init: expected a DirichletPosterior (e.g. a fitted "
+                                 f"learner's posterior_), got {type(start).__name__}")
+    for name, lam in prior.items():
+        got = getattr(start, name).shape
+        if got != lam.shape:
+            raise InvalidConfigError(f"init: {name} has shape {got}, this fit needs {lam.shape}")
+    return start
 
 
 def _handle_tail(data: Trajectories, how: str | None) -> tuple[Trajectories, str | None, int]:
