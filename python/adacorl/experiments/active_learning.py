@@ -5,9 +5,10 @@ For each domain, unit (trace or segment), acquisition and seed, a labelling loop
 1. ``n_start`` randomly chosen training traces are labelled (the same ones for every
    acquisition of a seed), the AMM is fitted;
 2. each round, ``learner.suggest(train, budget, unit, acquisition)`` picks the next
-   ``batch`` units (traces) or ``segment_batch`` segments of ``segment_length`` steps, an
-   oracle reveals their true labels and the learner is refitted, warm-started from the last
-   fit (``fit(..., init=posterior_)``);
+   ``batch`` traces, or ``segments_per_round`` segments of ``L`` steps with ``L`` the mean
+   training trace length over ``segments_per_round`` (so a round labels about one trace's
+   worth of steps in either unit); an oracle reveals their true labels and the learner is
+   refitted, warm-started from the last fit (``fit(..., init=posterior_)``);
 3. after every fit: wKL(T_x) (Eq. 4.37) against the reference model, and the Hamming
    distance of the decoded training traces and of the test traces (Munkres matching of the
    training traces, Sec. 4.9.1), against the number of labelled traces and labelled steps.
@@ -29,8 +30,9 @@ Dask (``scheduler``), like the other tables.
 
 Goal of the issue: within 10 % of the fully supervised figure with >= 50 % fewer labels
 than random. :func:`labels_to_reach` gives, per curve, the first number of labelled traces
-(steps) whose mean over seeds is within 10 % of ``Sup``'s mean (``value <= 1.1 * sup``),
-or None within the budget.
+(steps) whose mean over seeds is within 10 % of ``Sup``'s mean (``value <= 1.1 * sup``);
+a curve that does not get there within its rounds is given the labels of ``Sup`` itself
+(every training step), where it gets there by definition, and is marked ``"all"``.
 """
 
 from __future__ import annotations
@@ -52,7 +54,8 @@ from ..amm.active import ACQUISITIONS, UNITS
 from ..errors import InvalidConfigError
 from ._common import cached_json, clean, open_run_folder
 
-__all__ = ["DOMAINS", "Config", "run", "run_job", "summarise", "labels_to_reach", "GOAL"]
+__all__ = ["DOMAINS", "CRITERIA", "Config", "run", "run_job", "summarise", "labels_to_reach",
+           "GOAL", "print_summary"]
 
 DOMAINS = ("sandwich", "highway", "overcooked")
 GOAL = ("within 10 % of the fully supervised figure with >= 50 % fewer labels than random")
@@ -63,8 +66,9 @@ _METRICS = ("wkl_T_x", "hamming_train", "hamming_test")
 class Config:
     """Everything that fixes a run (``config.json``). Per domain: training / test traces
     (``n_train``, ``n_test``: dicts by domain; Overcooked takes the first traces of its
-    train / test split of ``layout``). Loop: ``n_start`` labelled traces first, ``rounds``
-    rounds of ``batch`` traces or ``segment_batch`` segments of ``segment_length`` steps.
+    train / test split of ``layout``, at most ``max_steps`` steps each). Loop: ``n_start``
+    labelled traces first, ``rounds`` rounds of ``batch`` traces or ``segments_per_round``
+    segments (module doc).
     Learner: ``max_iter`` / ``tol`` (VI), ``n_samples`` (EIG draws), ``diversity``."""
 
     domains: tuple[str, ...] = DOMAINS
@@ -72,17 +76,16 @@ class Config:
     acquisitions: tuple[str, ...] = ("random", "entropy", "eig", "density")
     n_seeds: int = 10
     seed: int = 0
-    n_train: tuple[tuple[str, int], ...] = (("sandwich", 12), ("highway", 20),
-                                            ("overcooked", 12))
+    n_train: tuple[tuple[str, int], ...] = (("sandwich", 10), ("highway", 10),
+                                            ("overcooked", 10))
     n_test: tuple[tuple[str, int], ...] = (("sandwich", 8), ("highway", 10),
-                                           ("overcooked", 8))
+                                           ("overcooked", 6))
     layout: str = "cramped_room"
     max_steps: int | None = 400
     n_start: int = 1
-    rounds: int = 5
+    rounds: int = 8
     batch: int = 1
-    segment_length: int = 20
-    segment_batch: int = 5
+    segments_per_round: int = 10
     max_iter: int = 100
     tol: float = 1e-5
     n_samples: int = 32
@@ -105,8 +108,8 @@ class Config:
             for k, v in d.items():
                 positive_int(f"{name}[{k}]", v)
             object.__setattr__(self, name, tuple(sorted(d.items())))
-        for name in ("n_seeds", "n_start", "rounds", "batch", "segment_length",
-                     "segment_batch", "max_iter", "n_samples"):
+        for name in ("n_seeds", "n_start", "rounds", "batch", "segments_per_round",
+                     "max_iter", "n_samples"):
             positive_int(name, getattr(self, name))
         positive_int("seed", self.seed, minimum=0)
         if self.max_steps is not None:
@@ -255,10 +258,17 @@ def run_job(config: Config, domain: str, unit: str, acquisition: str, seed: int,
         learner = _learner(problem, config, learner_seed)
         _fit(learner, data, problem)
         points = [_point(learner, data, problem, ref)]
-        budget = config.batch if unit == "trace" else config.segment_batch
+        budget = config.batch if unit == "trace" else config.segments_per_round
+        seg_len = max(1, int(round(problem.train.lengths.mean() / config.segments_per_round)))
+        rec["segment_length"] = seg_len
         for r in range(config.rounds):
-            sug = learner.suggest(data, budget=budget, unit=unit, acquisition=acquisition,
-                                  segment_length=config.segment_length,
+            from ..amm.active.units import make_units
+
+            pool = int(np.sum(~make_units(data, unit, seg_len).labelled))
+            if pool == 0:
+                break
+            sug = learner.suggest(data, budget=min(budget, pool), unit=unit,
+                                  acquisition=acquisition, segment_length=seg_len,
                                   n_samples=config.n_samples, diversity=config.diversity,
                                   random_state=[config.seed, 13, seed, r])
             data = sug.label(data, problem.train.x)
@@ -293,12 +303,25 @@ def labels_to_reach(xs: list[float], ys: list[float], target: float) -> float | 
     return None
 
 
+CRITERIA = ("rel", "gap")
+"""How "within 10 % of the fully supervised figure" is read: ``rel`` -- ``value <= 1.1 *
+sup`` (unreachable where ``sup`` is 0: Overcooked's wKL against its own Sup fit, training
+Hamming); ``gap`` -- the gap to Sup closed to a tenth of where the curves start,
+``value <= sup + 0.1 * (start - sup)`` (``start``: the first fit, ``n_start`` labelled
+traces, the same for every acquisition of a seed)."""
+
+
 def summarise(config: Config, records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Mean curves over seeds, the Sup figures, and labels-to-reach against the goal."""
+    """Mean curves over seeds, the Sup figures, and labels-to-reach against the goal for each
+    of :data:`CRITERIA` (a curve that never gets there gets Sup's labels, marked)."""
     out: dict[str, Any] = {}
     for domain in config.domains:
         sup = [r for r in records if r["domain"] == domain and r["acquisition"] == "Sup"]
+        if not sup:
+            continue
         sup_mean = {k: float(np.mean([r["points"][0][k] for r in sup])) for k in _METRICS}
+        total = {"trace": float(np.mean([r["points"][0]["n_traces"] for r in sup])),
+                 "segment": float(np.mean([r["points"][0]["n_steps"] for r in sup]))}
         d: dict[str, Any] = {"sup": sup_mean, "units": {}}
         for unit in config.units:
             u: dict[str, Any] = {}
@@ -308,25 +331,31 @@ def summarise(config: Config, records: list[dict[str, Any]]) -> dict[str, Any]:
                       (domain, unit, acq)]
                 if not rs:
                     continue
-                pts = np.array([[[p[k] for k in (x_key, *_METRICS)] for p in r["points"]]
+                n_pts = min(len(r["points"]) for r in rs)
+                pts = np.array([[[p[k] for k in (x_key, *_METRICS)] for p in r["points"][:n_pts]]
                                 for r in rs], dtype=np.float64)  # (seeds, points, 1 + metrics)
-                mean, sd = pts.mean(axis=0), pts.std(axis=0, ddof=1) if len(rs) > 1 else \
-                    np.zeros(pts.shape[1:])
+                mean = pts.mean(axis=0)
+                sd = pts.std(axis=0, ddof=1) if len(rs) > 1 else np.zeros(pts.shape[1:])
                 curve = {"x": mean[:, 0].tolist()}
-                reach = {}
                 for m, key in enumerate(_METRICS):
                     curve[key] = mean[:, m + 1].tolist()
                     curve[key + "_sd"] = sd[:, m + 1].tolist()
-                    reach[key] = labels_to_reach(curve["x"], curve[key], 1.1 * sup_mean[key])
-                u[acq] = {"curve": curve, "labels_to_reach": reach, "n_seeds": len(rs)}
+                u[acq] = {"curve": curve, "n_seeds": len(rs)}
+            starts = {k: float(np.mean([v["curve"][k][0] for v in u.values()])) for k in _METRICS}
             for acq, v in u.items():
-                goal = {}
-                for key in _METRICS:
-                    mine = v["labels_to_reach"][key]
-                    rand = u.get("random", {}).get("labels_to_reach", {}).get(key)
-                    goal[key] = (None if mine is None or rand is None or acq == "random"
-                                 else bool(mine <= 0.5 * rand))
-                v["goal_met"] = goal
+                v["labels_to_reach"], v["reached"] = {}, {}
+                for crit in CRITERIA:
+                    for key in _METRICS:
+                        s0, target = starts[key], sup_mean[key]
+                        target = 1.1 * target if crit == "rel" else target + 0.1 * (s0 - target)
+                        r = labels_to_reach(v["curve"]["x"], v["curve"][key], target)
+                        v["reached"][f"{crit}:{key}"] = r is not None
+                        v["labels_to_reach"][f"{crit}:{key}"] = total[unit] if r is None else r
+            for acq, v in u.items():
+                rand = u.get("random")
+                v["goal_met"] = {k: (None if rand is None or acq == "random" else
+                                     bool(r <= 0.5 * rand["labels_to_reach"][k]))
+                                 for k, r in v["labels_to_reach"].items()}
             d["units"][unit] = u
         out[domain] = d
     return out
@@ -422,7 +451,9 @@ def _curves_csv(summary: dict[str, Any]) -> str:
 
 
 def print_summary(result: dict[str, Any], console=None) -> None:
-    """A rich table per domain and unit: labels to reach 10 % of Sup, per acquisition."""
+    """A rich table per domain and unit: final figures and the labels each acquisition needs
+    to come within 10 % of Sup (each criterion of :data:`CRITERIA`; "all": not within the
+    rounds; "goal": >= 50 % fewer labels than random)."""
     from rich.table import Table
 
     from ._common import print_table
@@ -435,15 +466,16 @@ def print_summary(result: dict[str, Any], console=None) -> None:
                             + ")")
             t.add_column("acquisition")
             for k in _METRICS:
-                t.add_column(f"{k} final", justify="right")
-                t.add_column(f"{k} reach", justify="right")
+                t.add_column(f"{k} last", justify="right")
+            keys = [f"{c}:{k}" for c in CRITERIA for k in _METRICS]
+            for k in keys:
+                t.add_column(k, justify="right")
             for acq, v in u.items():
-                row = [acq]
-                for k in _METRICS:
-                    row.append(f"{v['curve'][k][-1]:.3f}")
+                row = [acq] + [f"{v['curve'][k][-1]:.3f}" for k in _METRICS]
+                for k in keys:
                     r = v["labels_to_reach"][k]
                     g = v["goal_met"][k]
-                    row.append(("-" if r is None else f"{r:g}") +
-                               ("" if g is None else (" (goal)" if g else "")))
+                    row.append((f"{r:g}" if v["reached"][k] else "all") +
+                               (" goal" if g else ""))
                 t.add_row(*row)
-            print_table(t, console)
+            print_table(t, console, min_width=160)

@@ -65,9 +65,9 @@ def add_to_report(report, run) -> None:
                 row = {"domain": domain, "unit": unit, "acquisition": acq,
                        "seeds": v["n_seeds"]}
                 for k, r in v["labels_to_reach"].items():
-                    row[f"{k}: labels to 10 % of Sup"] = "-" if r is None else r
+                    row[f"{k} (labels to 10 % of Sup)"] = r if v["reached"][k] else "all"
                     g = v["goal_met"][k]
-                    row[f"{k}: goal"] = "" if g is None else ("met" if g else "not met")
+                    row[f"{k} goal"] = "" if g is None else ("met" if g else "not met")
                 rows.append(row)
     report.table(rows)
     report.text(f"goal: {result.get('goal', '')}; commit {result.get('commit')}, machine "
