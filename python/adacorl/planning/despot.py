@@ -100,7 +100,7 @@ class DespotConfig:
         """The keyword arguments of the Rust planner.
 
         Each rule is checked once: the Rust core checks every number it receives (ranges,
-        budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot.rs``)
+        budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot/config.rs``)
         and the binding every type and every bound (``crates/py/src/planning.rs``: one
         parser for ``upper_bound``, one for ``default_policy``), each error naming the
         option as ``name: ...``. Python converts only what Rust never sees:

@@ -16,7 +16,7 @@
 //! RockSample(7, 8) about one in fifteen is ever expanded), and storing every leaf's
 //! scenarios wrote about 120 MB a 0.3 s decision, copied on the search's one coordinating
 //! thread; a leaf keeps their number, and the search simulates them again from its parent's
-//! when it expands the leaf (`Search::scenarios` in `despot.rs`).
+//! when it expands the leaf (`Search::scenarios` in `despot/nodes.rs`).
 
 use super::pomdp::{Obs, State};
 
