@@ -117,7 +117,7 @@ def test_unknown_commands_and_options_are_one_line(args, needles):
 def test_demo_errors_are_one_line(monkeypatch):
     import adacorl.demo
 
-    def bad():
+    def bad(*a):
         raise InvalidDataError("traces.parquet: column 's' is missing\n(columns: ['q'])")
 
     monkeypatch.setattr(adacorl.demo, "run_demo", bad)
@@ -138,7 +138,7 @@ def test_demo_os_error_is_one_line_exit_1(monkeypatch):
 def test_ctrl_c_exits_130_without_a_traceback(monkeypatch):
     import adacorl.demo
 
-    def interrupted():
+    def interrupted(*a):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(adacorl.demo, "run_demo", interrupted)
@@ -167,3 +167,17 @@ def test_a_good_run_still_writes_its_results(tmp_path):
     assert res.stderr == ""
     assert sorted(p.name for p in out.iterdir()) == ["table-4.4.csv", "table-4.4.json",
                                                      "trials.csv"]
+
+
+def test_ctrl_c_says_a_rerun_resumes(monkeypatch, tmp_path):
+    import importlib
+
+    wl = importlib.import_module("adacorl.workflows.learn")
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(wl, "learn", interrupted)
+    res = _run(["learn", str(tmp_path / "t.csv"), "-K", "2", "-o", str(tmp_path / "r")])
+    assert res.exit_code == 130 and "Traceback" not in res.output
+    assert "run the same command again to resume" in res.output

@@ -79,3 +79,8 @@ def test_one_plot_never_shares_a_colour_and_names_are_stable():
     assert len(set(cols.values())) == len(names)
     assert series_color("series 3") == series_color("series 3")
     assert series_colors(["Unsup", "x"])["Unsup"] == series_color("Unsup")
+
+
+def test_a_slug_is_the_same_series_as_its_name():
+    assert series_color("hand_crafted") == series_color("Hand-crafted")
+    assert series_color("hybrid_a") == series_color("Hybrid-A") != series_color("Hybrid-B")

@@ -151,7 +151,8 @@ def test_an_evaluate_folder_shows_its_summary_and_figure(tmp_path):
     (tmp_path / "overcooked.json").write_text(json.dumps({"summary": summary}))
     (tmp_path / "overcooked.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg"/>')
     page = report_run(tmp_path).read_text()
-    assert "<td>cramped_room</td><td>Hybrid</td><td>-1.2 ± 0.01</td>" in page
+    assert ('<td class="text">cramped_room</td><td class="text">Hybrid</td><td>-1.2 ± 0.01'
+            '</td>') in page
     assert "Figure (overcooked)" in page
 
 
@@ -166,3 +167,19 @@ def test_a_damaged_part_is_a_note_and_the_page_renders(tmp_path):
 def test_a_folder_that_is_no_run_is_named(tmp_path):
     res = RUN.invoke(app, ["report", str(tmp_path)])
     assert res.exit_code == 2 and "run_dir" in res.output and "no config.json" in res.output
+
+
+def test_the_demo_leaves_a_run_folder_with_its_report(tmp_path, monkeypatch):
+    import adacorl.demo
+
+    monkeypatch.setattr(adacorl.demo, "DEMO", dict(n_train=4, n_labelled=1, episodes=1,
+                                                   budget=0.02, seed=0))
+    res = RUN.invoke(app, ["demo", "-o", str(tmp_path / "demo")])
+    assert res.exit_code == 0, res.output
+    run = tmp_path / "demo"
+    assert "report.html" in res.output and (run / "report.html").exists()
+    page = (run / "report.html").read_text()
+    assert page.count('id="replay-') == 2 and "Hybrid (learned)" in page
+    assert "-1 a step until every cup is full" in page  # the reward it ran with
+    again = report_run(run).read_text()  # `adacorl report` on it gives the same page
+    assert again == page

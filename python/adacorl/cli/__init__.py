@@ -5,7 +5,10 @@ Every command checks its options and its output folder before any work. A bad op
 input (an :class:`~adacorl.errors.AdacorlError`, or an option typer cannot parse) is one
 line on stderr, ``error: <message naming the option and the value>``, and exit status 2;
 an operating-system error (a full disk, say) is one line and exit status 1; Ctrl-C exits
-with 130. No traceback is shown for any of them.
+with 130, saying that a rerun of the same command resumes (for the commands with a run
+folder). An input nested too deeply for Python (``RecursionError``) or too large for memory
+(``MemoryError``) that a check missed is one line and exit status 2 as well. No traceback
+is shown for any of them.
 """
 
 from __future__ import annotations
@@ -38,8 +41,23 @@ def _given(exc: Exception, args: Sequence[str] | None) -> str:
     return ""
 
 
+# Commands whose run folder keeps what finished, so that the same command resumes.
+_RESUMABLE = ("learn", "simulate", "reproduce", "evaluate")
+
+
 class _Cli(TyperGroup):
     """The top-level group: turns errors into one line on stderr (module doc)."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            words = getattr(self, "_words", [])
+            again = (" run the same command again to resume: what finished is kept in its "
+                     "run folder") if words and words[0] in _RESUMABLE else ""
+            print(f"interrupted (Ctrl-C);{again}" if again else "interrupted (Ctrl-C)",
+                  file=sys.stderr, flush=True)
+            sys.exit(130)
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
              complete_var: str | None = None, standalone_mode: bool = True,
@@ -51,6 +69,7 @@ class _Cli(TyperGroup):
 
         from ..errors import AdacorlError
 
+        self._words = [str(w) for w in (sys.argv[1:] if args is None else args)]
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click_exc.NoArgsIsHelpError as exc:  # `adacorl` alone: the help, as usual
@@ -65,6 +84,10 @@ class _Cli(TyperGroup):
             _fail("aborted", 1)
         except OSError as exc:
             _fail(str(exc), 1)
+        except RecursionError:
+            _fail("the input is nested too deeply to be read", 2)
+        except MemoryError:
+            _fail("the input is too large to be held in memory", 2)
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -91,11 +114,14 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 @app.command()
-def demo() -> None:
-    """Run adacorl's most complete pipeline on its built-in default data."""
+def demo(out: Path = typer.Option(Path("runs/demo"), "--out", "-o",
+                                  help="Run folder (its report: OUT/report.html).")) -> None:
+    """Run adacorl's most complete pipeline on its built-in default data.
+
+    Writes a run folder with its report (about 30 s on two cores)."""
     from ..demo import run_demo
 
-    run_demo()
+    run_demo(out)
 
 
 def _report(run, out: Path) -> None:

@@ -165,6 +165,12 @@ class Handover(KitchenTask):
                      counter_gain={"handovers": self.handover_reward}))
         return b.spec
 
+    def reward_description(self) -> str:
+        """The planner's reward in words, with this task's numbers (for the tables' notes)."""
+        return (f"{self.step_reward:+g} a step until {self.handovers} handovers, "
+                f"{self.near_reward:+g} a step within the safety radius, "
+                f"{self.handover_reward:+g} a handover")
+
     # ------------------------------------------------------------------ data
     def train_traces(self, n_traces: int, seed: int = 0) -> Trajectories:
         """Traces of people who always pair cabinets 1 and 3 with stove 1 and cabinet 2

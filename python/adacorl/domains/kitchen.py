@@ -297,6 +297,12 @@ class SharedWorkspace(KitchenTask):
                      flag_set={c: self.cup_reward for c in cups}))
         return b.spec
 
+    def reward_description(self) -> str:
+        """The planner's reward in words, with this task's numbers (for the tables' notes)."""
+        return (f"{self.step_reward:+g} a step until every cup is full, {self.near_reward:+g} a "
+                f"step within the safety radius, {self.cup_reward:+g} a cup filled; the team "
+                f"reward (the thesis's measure) drops the cup term")
+
     def team_reward(self, record) -> float:
         """The thesis's measure: -1 a step until done, -10 a step within the safety radius
         (the cup reward is the planner's, not the team's)."""

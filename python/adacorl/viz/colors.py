@@ -28,15 +28,30 @@ _KNOWN = {
     "MaxEnt": PALETTE[6], "MaxEnt IRL": PALETTE[6],
     "Hand-crafted": PALETTE[7], "Supervised": PALETTE[0], "Hybrid-A": PALETTE[3],
     "Hybrid-B": PALETTE[4],
-    "silent": PALETTE[7], "hand-crafted": PALETTE[8], "pomdp": PALETTE[9],
+    "silent": PALETTE[8], "hand-crafted": PALETTE[7], "pomdp": PALETTE[9],
 }
 
 
+def _norm(name: str) -> str:
+    # "Hand-crafted", "hand_crafted" and "hand crafted" are one series (run folders name
+    # their approaches' sub-folders by slugs).
+    return "".join(ch for ch in str(name).lower() if ch.isalnum())
+
+
+_BY_NORM = {_norm(k): v for k, v in reversed(list(_KNOWN.items()))}
+
+
+def _known(name: str) -> str | None:
+    return _KNOWN.get(str(name)) or _BY_NORM.get(_norm(name))
+
+
 def series_color(name: str) -> str:
-    """The colour (``#rrggbb``) of the series ``name`` (module docs)."""
+    """The colour (``#rrggbb``) of the series ``name`` (module docs); case, spaces, ``-``
+    and ``_`` do not matter (``hand_crafted`` is ``Hand-crafted``)."""
     key = str(name)
-    if key in _KNOWN:
-        return _KNOWN[key]
+    known = _known(key)
+    if known is not None:
+        return known
     digest = hashlib.sha256(key.encode("utf-8")).digest()
     return _EXTRA[digest[0] % len(_EXTRA)]
 
@@ -48,7 +63,7 @@ def series_colors(names: Iterable[str]) -> dict[str, str]:
     out: dict[str, str] = {}
     for n in map(str, names):
         c = series_color(n)
-        if n not in _KNOWN and c in out.values():
+        if _known(n) is None and c in out.values():
             pool = _EXTRA + PALETTE
             start = pool.index(c)
             for i in range(1, len(pool) + 1):

@@ -13,6 +13,8 @@ from typing import Mapping, Sequence
 import matplotlib
 
 matplotlib.use("Agg")
+# SVG element ids from the content, not a random salt: the same run gives the same page.
+matplotlib.rcParams["svg.hashsalt"] = "adacorl"
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import json
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -20,6 +21,9 @@ from .._io import atomic_write_text
 from ..errors import InvalidConfigError, InvalidDataError
 
 __all__ = ["Report", "report_run"]
+
+
+_NUMBERISH = re.compile(r"^[-+]?(\d|\.\d|inf|nan|$)")
 
 
 def _asset(name: str) -> str:
@@ -64,8 +68,12 @@ class Report:
             return "" if v is None else str(v)
 
         head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(cell(r.get(c)))}</td>" for c in cols)
-                       + "</tr>" for r in rows)
+        def td(v: Any) -> str:
+            text = cell(v)
+            cls = "" if _NUMBERISH.match(text) else ' class="text"'  # words read left-aligned
+            return f"<td{cls}>{html.escape(text)}</td>"
+
+        body = "".join("<tr>" + "".join(td(r.get(c)) for c in cols) + "</tr>" for r in rows)
         cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
         self._parts.append(f'<div class="table-wrap"><table class="results">{cap}<tr>{head}</tr>'
                            f'{body}</table></div>')
@@ -140,7 +148,8 @@ def _task_of(run: Path, config: dict):
         from ..experiments.closed_loop import Config
 
         keep = {k: v for k, v in config.items() if k in Config.__dataclass_fields__}
-        keep["approaches"] = tuple(keep.get("approaches", ()))
+        if "approaches" in keep:
+            keep["approaches"] = tuple(keep["approaches"])
         dom = Config(**keep).domain_object()
         return dom.task, dom
     return None, None
@@ -236,17 +245,10 @@ def _result_table(data: dict, key: str) -> list[dict]:
     return rows
 
 
-def _notes(report: Report, data: dict) -> None:
+def _notes(data: dict):
     from ..experiments._notes import TableNotes
 
-    notes = TableNotes.from_dict(data.get("notes"))
-    if notes is None:
-        return
-    for line in notes.lines()[: 3 if notes.thesis else 2]:
-        report.text(line, note=True)
-    if notes.columns:
-        report.table([{"column": k, "holds": v} for k, v in notes.columns.items()],
-                     caption="columns")
+    return TableNotes.from_dict(data.get("notes"))
 
 
 def _summary_tables(report: Report, run: Path, skip: Iterable[str]) -> None:
@@ -262,8 +264,14 @@ def _summary_tables(report: Report, run: Path, skip: Iterable[str]) -> None:
                 if not table:
                     continue
                 report.heading(f"Results ({path.stem})")
-                _notes(report, data)
+                notes = _notes(data)
+                if notes is not None:  # what ran, above the numbers
+                    for line in notes.lines()[: 3 if notes.thesis else 2]:
+                        report.text(line, note=True)
                 report.table(table)
+                if notes is not None and notes.columns:  # what each column holds
+                    report.table([{"column": k, "holds": v} for k, v in notes.columns.items()],
+                                 caption="what the columns hold")
                 tests = data.get("tests")
                 if isinstance(tests, dict):
                     flat = [{"test": f"{t} {k}" if k else t, "value": v}
