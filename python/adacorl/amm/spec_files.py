@@ -25,7 +25,7 @@ from ..errors import InvalidConfigError
 from .constraints import ConstraintSet
 from .specs import PS1, PS2, PS3, PS4
 
-__all__ = ["read_spec_file"]
+__all__ = ["read_spec_file", "read_spec_document"]
 
 _KINDS = {"PS1": (PS1, {"i", "targets", "eps", "s", "a"}),
           "PS2": (PS2, {"i", "j", "k", "s", "a"}),
@@ -61,9 +61,17 @@ def _latent(where: str, v: Any, names: Sequence[str]) -> Any:
     return v
 
 
-def read_spec_file(path: str | Path) -> list:
+def read_spec_file(path: str | Path, *, n_latent: int | None = None) -> list:
     """The specs (PS1-PS4) and constraints of ``path`` as a list a learner accepts as
-    ``constraints=``."""
+    ``constraints=`` (``n_latent``: see :func:`read_spec_document`)."""
+    return read_spec_document(path, n_latent=n_latent)[0]
+
+
+def read_spec_document(path: str | Path, *, n_latent: int | None = None
+                       ) -> tuple[list, list[str]]:
+    """``(specs, latent names)`` of the file ``path`` (names: ``[]`` when it gives none).
+    With ``n_latent`` (the K to be fitted) a file naming another number of latent states,
+    or a spec on a latent state ``>= n_latent``, is refused here, naming both."""
     p = Path(path)
     doc = _load(p)
     if isinstance(doc, list):
@@ -80,6 +88,10 @@ def read_spec_file(path: str | Path) -> list:
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names) or len(
             set(names)) != len(names):
         raise InvalidConfigError(f"{p.name}: latent: expected a list of distinct names")
+    if n_latent is not None and names and len(names) != n_latent:
+        raise InvalidConfigError(f"{p.name}: latent: names {len(names)} latent states "
+                                 f"({', '.join(names)}) but the model has latent = {n_latent} "
+                                 "(--latent); give one name per latent state")
     out: list = []
     specs = doc.get("specs") or []
     if not isinstance(specs, list):
@@ -124,4 +136,11 @@ def read_spec_file(path: str | Path) -> list:
             raise InvalidConfigError(f"{p.name}: constraints: {exc}") from None
     if not out:
         raise InvalidConfigError(f"{p.name}: holds no specification or constraint")
-    return out
+    if n_latent is not None:
+        for n, spec in enumerate(out):
+            try:
+                spec.constraints(n_latent) if hasattr(spec, "constraints") else None
+            except InvalidConfigError as exc:
+                raise InvalidConfigError(f"{p.name}: specs[{n}]: {exc} (latent = {n_latent}, "
+                                         "--latent)") from None
+    return out, list(names)

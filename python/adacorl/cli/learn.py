@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import typer
@@ -59,7 +60,8 @@ def learn(
         # At most max_iter iterations per restart; a fit that converges ends the bar early.
         tid = bar.add_task("fitting", total=max_iter * n_init)
         result = run_learn(config, out, progress=lambda it, elbo: bar.update(
-            tid, advance=1, description=f"iteration {it}: ELBO {elbo:.6g}"))
+            tid, advance=1, description=f"iteration {it}: ELBO {elbo:.6g}"),
+            on_warning=lambda line: print(f"warning: {line}", file=sys.stderr, flush=True))
     if model_file is not None:
         result.model.save(model_file)
     s = result.summary

@@ -15,6 +15,9 @@ import matplotlib
 matplotlib.use("Agg")
 # SVG element ids from the content, not a random salt: the same run gives the same page.
 matplotlib.rcParams["svg.hashsalt"] = "adacorl"
+# Text as text (not glyph paths): the page is smaller, searchable and readable by a screen
+# reader, and a label on a plot can be found in the page.
+matplotlib.rcParams["svg.fonttype"] = "none"
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 

@@ -132,18 +132,23 @@ def _inputs(config: LearnConfig) -> dict[str, str]:
 
 
 def learn(config: LearnConfig, out: str | Path, *,
-          progress: Callable[[int, float], None] | None = None) -> LearnResult:
+          progress: Callable[[int, float], None] | None = None,
+          on_warning: Callable[[str], None] | None = None) -> LearnResult:
     """Fit the AMM of ``config`` into the run folder ``out`` (module docs).
-    ``progress(iteration, elbo)`` is called after every VI iteration."""
+    ``progress(iteration, elbo)`` is called after every VI iteration; ``on_warning(line)``
+    for each labelled transition class a PS1 spec forbids (the fit still runs; the lines
+    are also in ``log.txt`` and ``fit.json``'s ``warnings``)."""
     from ..amm.data import read_traces
     from ..amm.learners import AMMLearner
     from ..amm.model import AgentMarkovModel
-    from ..amm.spec_files import read_spec_file
+    from ..amm.label_check import ps1_label_conflicts
+    from ..amm.spec_files import read_spec_document
 
     if not isinstance(config, LearnConfig):
         raise InvalidConfigError(f"config: expected a LearnConfig, got {type(config).__name__}")
     digests = _inputs(config)  # checks the input files exist, before any work
-    specs = read_spec_file(config.specs) if config.specs is not None else None
+    specs, names = (read_spec_document(config.specs, n_latent=config.latent)
+                    if config.specs is not None else (None, []))
     task = None
     if config.task is not None:
         from .tasks import resolve_task
@@ -168,6 +173,11 @@ def learn(config: LearnConfig, out: str | Path, *,
         raise InvalidConfigError(f"task: its human has S={T_s.shape[0]}, A={T_s.shape[1]} but "
                                  f"n_states/n_actions say {S}, {A}")
     data.check_against(S, A, config.latent)
+    warnings = ps1_label_conflicts(specs or [], data, names=names or None)
+    for line in warnings:
+        log(run, f"warning: {line}")
+        if on_warning is not None:
+            on_warning(line)
     learner = AMMLearner(config.latent, constraints=specs, init=config.init,
                          n_init=config.n_init, max_iter=config.max_iter, tol=config.tol,
                          alpha=config.alpha, rho=config.rho,
@@ -192,7 +202,12 @@ def learn(config: LearnConfig, out: str | Path, *,
         "n_states": S, "n_actions": A, "n_traces": int(data.n_traces),
         "n_steps": int(data.n_steps), "labelled_steps": int(data.n_labels),
         "T_s": "task" if T_s is not None else f"empirical (smoothing {config.ts_smoothing:g})",
-        "constraints": [repr(c) for c in specs] if specs else []}
+        "constraints": [repr(c) for c in specs] if specs else [],
+        # the names the report shows (x0.. / a0.. only where none were given)
+        "latent_names": names or [f"x{k}" for k in range(model.n_latent)],
+        "action_names": list(task.human.actions) if task is not None and len(
+            task.human.actions) == A else [f"a{k}" for k in range(A)],
+        "warnings": warnings}
     model.save(model_path)
     atomic_write_json(fit_path, json.loads(json.dumps(summary)))
     log(run, f"done: {summary['n_iter']} iterations, ELBO {elbo[-1]:.6g}, "
