@@ -130,7 +130,8 @@ def reproduce_active_learning(
     domains: str = typer.Option("sandwich,highway,overcooked", help="Domains, comma-separated."),
     units: str = typer.Option("trace,segment", help="Units: trace, segment."),
     acquisitions: str = typer.Option("random,entropy,eig,density", help="Acquisitions."),
-    rounds: int = typer.Option(5, help="Labelling rounds after the first fit."),
+    rounds: int = typer.Option(8, help="Labelling rounds after the first fit (8: up to 9 of the "
+                               "10 training traces)."),
     max_iter: int = typer.Option(100, help="VI iterations at most per fit."),
     workers: int = typer.Option(1, help="Worker processes (or Dask workers)."),
     scheduler: str = typer.Option(None, help="Run the jobs on Dask: 'dask' (a local cluster "
