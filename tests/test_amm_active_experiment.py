@@ -43,6 +43,8 @@ def test_small_run_resumes_and_reports(tmp_path):
             assert s["sandwich"]["units"]["trace"][acq]["curve"][k][0] == \
                 s["sandwich"]["units"]["trace"]["random"]["curve"][k][0]
     assert res["commit"] is None or len(res["commit"]) >= 7
+    md = al.results_markdown(res)
+    assert "**sandwich, segments**" in md and "| random |" in md and "gap:wkl_T_x" in md
     # a rerun reads every record back and changes none
     again = al.run(cfg, tmp_path / "run", verbose=0)
     assert _records(tmp_path / "run") == recs and again["summary"] == res["summary"]

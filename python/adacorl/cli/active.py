@@ -130,6 +130,8 @@ def reproduce_active_learning(
     domains: str = typer.Option("sandwich,highway,overcooked", help="Domains, comma-separated."),
     units: str = typer.Option("trace,segment", help="Units: trace, segment."),
     acquisitions: str = typer.Option("random,entropy,eig,density", help="Acquisitions."),
+    n_train: int = typer.Option(10, help="Training traces per domain (the pool; Overcooked's "
+                                "cramped_room has 16)."),
     rounds: int = typer.Option(8, help="Labelling rounds after the first fit (8: up to 9 of the "
                                "10 training traces)."),
     max_iter: int = typer.Option(100, help="VI iterations at most per fit."),
@@ -150,6 +152,7 @@ def reproduce_active_learning(
     split = lambda s: tuple(p.strip() for p in s.split(",") if p.strip())  # noqa: E731
     config = al.Config(domains=split(domains), units=split(units),
                        acquisitions=split(acquisitions), n_seeds=seeds, rounds=rounds,
+                       n_train=tuple((d, n_train) for d in al.DOMAINS),
                        max_iter=max_iter, seed=seed)
     check_output_dir(out, "out")
     res = al.run(config, out, workers=workers, scheduler=scheduler, verbose=0 if quiet else 1)

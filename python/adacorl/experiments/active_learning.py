@@ -55,7 +55,7 @@ from ..errors import InvalidConfigError
 from ._common import cached_json, clean, open_run_folder
 
 __all__ = ["DOMAINS", "CRITERIA", "Config", "run", "run_job", "summarise", "labels_to_reach",
-           "GOAL", "print_summary"]
+           "GOAL", "print_summary", "results_markdown"]
 
 DOMAINS = ("sandwich", "highway", "overcooked")
 GOAL = ("within 10 % of the fully supervised figure with >= 50 % fewer labels than random")
@@ -479,3 +479,38 @@ def print_summary(result: dict[str, Any], console=None) -> None:
                                (" goal" if g else ""))
                 t.add_row(*row)
             print_table(t, console, min_width=160)
+
+
+def results_markdown(result: dict[str, Any]) -> str:
+    """The run as markdown tables (benchmarks/RESULTS.md): per domain and unit, the mean
+    curve of wKL(T_x) and Hamming (test) per acquisition, then the labels each needs to come
+    within 10 % of Sup under both readings, and whether that is >= 50 % fewer than random."""
+    out = []
+    for domain, d in result["summary"].items():
+        sup = d["sup"]
+        for unit, u in d["units"].items():
+            what = "traces" if unit == "trace" else "steps"
+            out.append(f"**{domain}, {unit}s** (Sup: wKL(T_x) {sup['wkl_T_x']:.3f}, Hamming "
+                       f"train {sup['hamming_train']:.3f}, test {sup['hamming_test']:.3f}; "
+                       f"mean of {next(iter(u.values()))['n_seeds']} seeds)\n")
+            xs = next(iter(u.values()))["curve"]["x"]
+            out.append(f"| labelled {what} | " + " | ".join(f"{x:.0f}" for x in xs) + " |")
+            out.append("| --- |" + " --- |" * len(xs))
+            for key, label in (("wkl_T_x", "wKL(T_x)"), ("hamming_test", "Hamming test")):
+                for acq, v in u.items():
+                    out.append(f"| {label}, {acq} | " + " | ".join(
+                        f"{y:.3f}" for y in v["curve"][key]) + " |")
+            out.append("")
+            keys = [f"{c}:{k}" for c in CRITERIA for k in ("wkl_T_x", "hamming_test")]
+            out.append(f"| {what} to 10 % of Sup | " + " | ".join(keys) + " |")
+            out.append("| --- |" + " --- |" * len(keys))
+            for acq, v in u.items():
+                cells = []
+                for k in keys:
+                    r = v["labels_to_reach"][k]
+                    g = v["goal_met"][k]
+                    cells.append((f"{r:.0f}" if v["reached"][k] else "all") +
+                                 ("" if g is None else (" (goal met)" if g else " (not met)")))
+                out.append(f"| {acq} | " + " | ".join(cells) + " |")
+            out.append("")
+    return "\n".join(out)

@@ -190,6 +190,8 @@ class StochasticAMMLearner(AMMLearner):
         self.learning_rate = learning_rate
         self.n_epochs = n_epochs
 
+    _supports_start = False  # SVI starts from its own init (fit takes no init=)
+
     def __repr__(self) -> str:
         return (f"StochasticAMMLearner(n_latent={self.n_latent!r}, truncation={self.truncation!r}, "
                 f"batch_size={self.batch_size!r}, learning_rate={self.learning_rate!r})")
