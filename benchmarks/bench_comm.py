@@ -1,12 +1,14 @@
 """Communication at the study's size (thesis Sec. 6.11.1; issue: if, when and what to say).
 
-The joint POMDP of the study's kitchen (``SharedWorkspace.small()``: 40,320 task states,
-the default communication spec: 4 informs, 1 ask, 2 commands, h_RC = 10 steps) with the
-hand-crafted interim human model and its compliance and responses:
+The joint POMDP of the study's kitchen (``SharedWorkspace.study()``: 39,936 task states,
+the communication spec of Sec. 6.4.2: 4 informs, 1 ask, 2 commands, h_RC = 3 s = 4 steps;
+31.9 M states, 13 actions, docs/comm.md) with the hand-crafted interim human model and its
+compliance and responses:
 
 * compile time of the joint POMDP and its size;
 * the MDP bounds (structured value iteration with the tabulated observation-only lower
-  bound): wall and CPU time, peak memory;
+  bound; a progress bar over the progress levels while they are solved): wall and CPU
+  time, peak memory;
 * ``--decisions`` full R-DESPOT decisions at ``--budget`` s (K = 500, D = 90) in closed-loop
   episodes against simulated participants: p50 / p99 / max latency, the share over budget,
   trials per decision, root gap, messages said.
@@ -25,14 +27,16 @@ from _results import bench_args, commit, decisions, machine, peak_mb, table, tim
 def main(argv: list[str]) -> int:
     args = bench_args(__doc__, argv)
 
-    from adacorl.domains.kitchen import SharedWorkspace
+    from adacorl.comm import CostModel
+    from adacorl.domains.kitchen import STUDY_H_RC, SharedWorkspace
     from adacorl.planning import DespotConfig, bounds, solve
     from adacorl.sim import run_episode
 
     rows: list[tuple[str, str]] = []
     base = peak_mb()
-    kitchen = SharedWorkspace.small()
-    cm, t_c, c_c = timed(lambda: kitchen.compile_comm(kitchen.hand_crafted()))
+    kitchen = SharedWorkspace.study()
+    spec = kitchen.comm_spec(cost=CostModel(h=STUDY_H_RC))
+    cm, t_c, c_c = timed(lambda: kitchen.compile_comm(kitchen.hand_crafted(), spec))
     m = cm.pomdp
     rows.append(("joint POMDP", f"{cm.task.n_states:,} task states (base task "
                  f"{kitchen.task.n_states:,} x {cm.n_comm} communication states) x "
@@ -40,7 +44,7 @@ def main(argv: list[str]) -> int:
                  f"actions ({len(cm.spec.messages)} messages)"))
     rows.append(("compile (extended task + context AMM + responses)",
                  f"{t_c:.2f} s wall, {c_c:.2f} s CPU"))
-    b, t_b, c_b = timed(lambda: bounds(m, tolerance=args.tolerance, verbose=0))
+    b, t_b, c_b = timed(lambda: bounds(m, tolerance=args.tolerance, verbose=1))
     rows.append((f"MDP bounds (tolerance {args.tolerance:g}, with the tabulated lower bound)",
                  f"{t_b:.1f} s wall, {c_b:.1f} s CPU; {b.iterations} level sweeps; residual "
                  f"{b.residual:.2e}"))
@@ -73,10 +77,10 @@ def main(argv: list[str]) -> int:
             f"Machine: {machine()}. Commit {commit()}. Command: "
             f"`.venv/bin/python benchmarks/bench_comm.py --decisions {args.decisions} "
             f"--budget {args.budget} --write`.", "", text, "",
-            "Notes: our joint model has 20 M states where the thesis reports about 31 M: the "
-            "same 40,320-state task, but a communication state of 99 values (latest message "
-            "or none or broken, times 0..h) where the thesis's count implies about 150. "
-            "Decisions are full searches (`interleaved=False`), each timed against the budget."])
+            "Notes: the joint model is the study's (docs/comm.md: 39,936 task states x 160 "
+            "communication states x 5 intents; the thesis about 31 M). Decisions are full "
+            "searches (`interleaved=False`), each timed against the budget. The host's 2 cores "
+            "are shared with other jobs."])
     return 0
 
 

@@ -16,7 +16,7 @@ from adacorl.comm import Ask, Command, CommSpec, CostModel, Inform, Responses, m
 from adacorl.comm.compile import NONE
 from adacorl.comm.policies import _choose
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
-from adacorl.errors import InvalidModelError
+from adacorl.errors import InvalidConfigError, InvalidModelError
 from adacorl.planning import ExactBelief, bounds
 
 H = 3  # a short interruption interval keeps the tiny model small
@@ -333,3 +333,22 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     assert b.rows == a.rows
     saved = json.loads((tmp_path / "b" / "table-6.1.json").read_text())
     assert saved["thesis"]["pomdp"]["reward"] == [-236.4, 11.2]
+
+
+def test_the_study_task_has_the_thesis_counts():
+    # Sec. 6.11.1 (docs/comm.md derives each): 39,936 task states (thesis 39,816), 6 arm
+    # actions + 7 messages = 13, s_RC = 8 x 4 x 5 = 160 at h = 3 s / 0.75 s = 4 steps, so
+    # 39,936 x 160 x 5 = 31,948,800 joint states (thesis about 31 M).
+    from adacorl.domains.kitchen import STUDY_H_RC, STUDY_STEP_SECONDS
+
+    k = SharedWorkspace.study()
+    assert k.task.sizes == (12, 104, 32) and k.task.n_states == 39_936
+    spec = k.comm_spec(cost=CostModel(h=STUDY_H_RC))
+    assert k.task.n_actions[1] + len(spec.messages) == 13
+    assert STUDY_H_RC * STUDY_STEP_SECONDS == pytest.approx(3.0)
+    informs = len(spec.of_kind("inform"))
+    n_comm = (1 + len(spec.messages)) * STUDY_H_RC * (1 + informs)
+    assert n_comm == 160 and k.task.n_states * n_comm * k.human.n_latent == 31_948_800
+    # The same formula is what compile_comm builds (checked on the tiny kitchen above).
+    with pytest.raises(InvalidConfigError, match="joints"):
+        SharedWorkspace.study(joints=(16,))

@@ -140,12 +140,12 @@ class Handover(KitchenTask):
             away = [x for x in cells if x != f"r{r}c{c}"]
             macros.append(dict(name=f"hand_{s}", pose=f"at_{s}", steps=self.hand_steps,
                                event=f"handed_{s}", paused_when_human_in=away))
-        _, reach, _ = self.joints
+        reach = self.joints[1]
         regions = {}
         for c in range(self.columns):
             lo, hi = self._col_span(c)
-            regions[f"over_col{c}"] = {"box": [[lo, hi], [reach - 2, reach - 1],
-                                                [0, self.low]]}
+            regions[f"over_col{c}"] = {"box": [[lo, hi], [reach - 2, reach - 1]]
+                                       + self._low_box()}
         rules = [dict(on="picked", **{"if": {"holding": False}}, then={"holding": True})]
         for s in stoves:
             rules.append(dict(on=f"handed_{s}",

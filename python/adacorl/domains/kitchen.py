@@ -53,7 +53,14 @@ from ..errors import InvalidConfigError
 from ..task import Task, TaskBuilder
 from .sandwich import INTENTS, SandwichTask
 
-__all__ = ["KitchenTask", "SharedWorkspace", "STATION_NAMES"]
+__all__ = ["KitchenTask", "SharedWorkspace", "STATION_NAMES", "STUDY_STEP_SECONDS", "STUDY_H_RC"]
+
+#: The step of the communication study (docs/comm.md): the human walks one cell (about
+#: 0.7 m) in a step, the arm turns one of 16 yaw steps; 3 s of interruption interval is 4
+#: steps; the robot decides within 0.3 s of each step.
+STUDY_STEP_SECONDS = 0.75
+#: Eq. 6.1's interruption interval in the study: 3 s (thesis Sec. 6.6.1) at 0.75 s a step.
+STUDY_H_RC = 4
 
 #: Landmark names of the kitchen, in the order of the sandwich task's intents.
 STATION_NAMES = ("pantry", "cook_ketchup", "cook_mustard", "wrap_red", "wrap_yellow")
@@ -84,24 +91,30 @@ class KitchenTask(ABC):
 
     def _column_pose(self, c: int, reach: int, height: int = 0) -> list[int]:
         lo, hi = self._col_span(c)
-        return [(lo + hi + 1) // 2, reach, height]
+        return [(lo + hi + 1) // 2, reach] + ([height] if len(self.joints) == 3 else [])
 
     @property
     def supply_pose(self) -> list[int]:
-        return [self.joints[0] // 2, 0, 0]
+        return [self.joints[0] // 2, 0] + ([0] if len(self.joints) == 3 else [])
 
     @property
     def low(self) -> int:
-        """The highest height index at which the arm can touch the human."""
-        return self.joints[2] // 4
+        """The highest height index at which the arm can touch the human (a planar arm,
+        ``(yaw, reach)``, is always at the human's height)."""
+        return self.joints[2] // 4 if len(self.joints) == 3 else 0
+
+    def _low_box(self) -> list:
+        """The height part of a region's box (none for a planar arm)."""
+        return [[0, self.low]] if len(self.joints) == 3 else []
 
     def _check_arm(self) -> None:
-        if len(self.joints) != 3:
-            raise InvalidConfigError(f"joints: expected (yaw, reach, height), got {self.joints}")
-        yaw, reach, height = (positive_int(f"joints[{i}]", j) for i, j in enumerate(self.joints))
-        if yaw < self.human.width or reach < 3 or height < 1:
+        if len(self.joints) not in (2, 3):
+            raise InvalidConfigError(f"joints: expected (yaw, reach, height) or (yaw, reach), "
+                                     f"got {self.joints}")
+        vals = [positive_int(f"joints[{i}]", j) for i, j in enumerate(self.joints)]
+        if vals[0] < self.human.width or vals[1] < 3:
             raise InvalidConfigError(f"joints: need yaw >= {self.human.width}, reach >= 3, "
-                                     f"height >= 1, got {self.joints}")
+                                     f"got {self.joints}")
         positive_int("horizon", self.horizon)
 
     def _arm(self, poses: dict, macros: list, regions: dict, builder: TaskBuilder) -> TaskBuilder:
@@ -257,6 +270,18 @@ class SharedWorkspace(KitchenTask):
         base.update(kw)
         return cls(**base)
 
+    @classmethod
+    def study(cls, **kw: Any) -> "SharedWorkspace":
+        """The task of the communication study (thesis Sec. 6.11.1) at its size: a planar
+        arm (yaw 16 x reach 4 = 64 configurations; with 6 actions, so that the 7 messages of
+        :meth:`comm_spec` make the thesis's 13), pours of 10 steps and refills of 5 (40
+        progress states): 12 x 104 x 32 = 39,936 task states (the thesis: 39,816). At
+        :data:`STUDY_STEP_SECONDS` a step, an episode lasts about 90-100 s (docs/comm.md
+        derives every count)."""
+        base = dict(joints=(16, 4), pour_steps=10, refill_steps=5, horizon=240)
+        base.update(kw)
+        return cls(**base)
+
     @property
     def cup_reach(self) -> int:
         return self.joints[1] * 2 // 3
@@ -276,12 +301,12 @@ class SharedWorkspace(KitchenTask):
             beside = [stations[j] for j in (k - 1, k, k + 1) if 0 <= j < len(stations)]
             macros.append(dict(name=f"pour_{c}", pose=f"at_{c}", steps=self.pour_steps,
                                event=f"poured_{c}", paused_when_human_in=beside))
-        _, reach, _ = self.joints
+        reach = self.joints[1]
         regions = {}
         for c in range(self.columns):
             lo, hi = self._col_span(c)
             regions[f"over_{stations[c]}"] = {
-                "box": [[lo, hi], [self.cup_reach - 1, reach - 1], [0, self.low]]}
+                "box": [[lo, hi], [self.cup_reach - 1, reach - 1]] + self._low_box()}
         rules = [dict(on="refilled", then={"pitcher": self.capacity})]
         for c in cups:
             rules.append(dict(on=f"poured_{c}", **{"if": {"pitcher": ">=1", c: False}},
@@ -340,20 +365,30 @@ class SharedWorkspace(KitchenTask):
                             intents=STATION_NAMES)
 
     def participant(self, cm, *, speed: float = 1.0, p_command: float = 0.8,
-                    p_inform: float = 0.8, p_r: float = 0.9, p_t: float = 0.9,
-                    p_a: float = 0.01):
+                    p_inform: float | Sequence[float] = 0.8, p_r: float = 0.9,
+                    p_t: float = 0.9, p_a: float = 0.01, p_interfere: float = 0.0,
+                    human=None):
         """A simulated study participant for the communication model ``cm``: the ground
-        truth with its activities ``speed`` times as long, its own compliance with commands
-        and informs, and its own responsivity and truthfulness."""
+        truth (or ``human``, a :class:`SandwichTask` with its own recipe and rationality)
+        with its activities ``speed`` times as long, its own compliance with commands and
+        with each cup's inform (one value, or one per cup), its own responsivity and
+        truthfulness, and ``p_interfere``: with no message in effect, finishing at the
+        pantry it heads for the mustard station (which blocks cups 1-3) with this
+        probability (:mod:`adacorl.domains.participants`)."""
         from dataclasses import replace
 
         from ..sim import IntentHuman
 
-        h = self.human
+        h = self.human if human is None else human
         dur = tuple((max(1, round(lo * speed)), max(1, round(hi * speed)))
                     for lo, hi in h.durations)
         h2 = replace(h, durations=dur)
         K = h.n_latent
+        per_cup = ([float(p_inform)] * self.n_cups if np.ndim(p_inform) == 0
+                   else [float(v) for v in p_inform])
+        if len(per_cup) != self.n_cups:
+            raise InvalidConfigError(f"p_inform: expected one value or {self.n_cups} (one per "
+                                     f"cup), got {p_inform!r}")
         pantry = np.zeros(h.n_states, dtype=bool)
         pantry[h.station_states[0]] = True
         effects = []
@@ -362,10 +397,13 @@ class SharedWorkspace(KitchenTask):
                 k = int(ctx.split("cup")[-1])
                 avoid = np.zeros(K, dtype=bool)
                 avoid[[STATION_NAMES.index(s) for s in self.cup_blockers(k)]] = True
-                effects.append(("avoid", avoid, p_inform))
+                effects.append(("avoid", avoid, per_cup[k - 1]))
             elif ctx.startswith("command:"):
                 target = STATION_NAMES.index(ctx.split("command_")[-1])
                 effects.append(("redirect", target, pantry, p_command))
+            elif p_interfere > 0:
+                effects.append(("redirect", STATION_NAMES.index("cook_mustard"), pantry,
+                                p_interfere))
             else:
                 effects.append(None)
         b_x = np.zeros(K)
