@@ -318,6 +318,14 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     a = table_6_1.run(cfg, out=tmp_path / "a", verbose=0)
     assert set(a.rows) == {"silent", "hand-crafted", "pomdp"}
     assert a.rows["silent"]["messages"] == (0.0, 0.0)
+    assert set(a.rows["pomdp"]) == {"reward", "time_s", "messages", "safety_stops"}
+    # The population is the documented one of the run's seed, recorded in the folder.
+    pop = json.loads((tmp_path / "a" / "population.json").read_text())
+    assert pop["seed"] == cfg.population_seed
+    assert pop["participants"] == [p.to_dict() for p in table_6_1.participants(cfg)]
+    for e in a.episodes:   # the thesis's team reward: -1 a step, -10 a step in the radius
+        assert e["reward"] == -e["steps"] - 10 * e["safety_stops"]
+        assert e["participant_params"] == pop["participants"][e["participant"]]
     assert len(a.episodes) == 2 * 3
     # Counterbalanced: the two participants see the conditions in different orders.
     orders = [[e["condition"] for e in a.episodes if e["participant"] == p] for p in (0, 1)]

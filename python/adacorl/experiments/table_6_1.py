@@ -1,23 +1,30 @@
 """Thesis Table 6.1 with simulated participants (Sec. 6.11): deciding if, when and what to
 communicate in the shared-workspace task.
 
-The thesis measured 15 people; here 15 simulated participants (by default), each the
-non-Markovian ground-truth human with its own speed, compliance with commands and informs,
-responsivity and truthfulness, drawn from the run's seed. Each does every condition twice
-in a row, in an order counterbalanced over the six orders of the three conditions:
+The thesis measured 15 people; here at least 15 simulated participants, each a
+non-Markovian person who is not the robot's model, drawn from the documented population of
+:mod:`adacorl.domains.participants` (speed, preferred intent order, rationality, compliance
+per message type and cup, responsivity, truthfulness, how often they head for the robot's
+stations) with the fixed ``population_seed``; the drawn population is written to the run
+folder. Each does every condition twice in a row, in an order counterbalanced over the six
+orders of the three conditions:
 
 * **Silent** -- the robot POMDP without communication;
 * **Hand-crafted** -- the silent POMDP for actions, rules for messages;
 * **POMDP-based** -- actions and messages planned jointly (:mod:`adacorl.comm`).
 
-The robot's models are the same for every participant: the task (the small shared
-workspace, 40,320 task states, the size of the study's 39,816), an interim human model
-learned by supervised AMM learning from 16 traces without communication, and the
-developer's communication spec (compliance 0.8, responses 0.9 / 0.9 / 0.01). Columns:
-reward, task time (steps x 0.3 s) and robot messages, mean +- s.e. over participants (each
-the mean of its two repetitions); the Friedman test over conditions and pairwise Wilcoxon
-signed-rank tests as in Sec. 6.11.2 (scipy.stats). Every episode lands in the run folder,
-written atomically; a rerun resumes.
+The robot's models are the same for every participant: the study's task
+(``SharedWorkspace.study()``, 39,936 task states, the thesis's 39,816; joint POMDP
+31.9 M states and 13 actions, docs/comm.md), an interim human model learned by supervised
+AMM learning from 16 traces of the default sandwich maker without communication, and the
+developer's communication spec (compliance 0.8, responses 0.9 / 0.9 / 0.01, Eq. 6.1 with
+rho_a = 1, rho_b = 15, h_RC = 3 s = 4 steps). Columns: the thesis's team reward (-1 a step,
+-10 a step within the safety radius; one step is 0.75 s here against the thesis's 0.3 s,
+so our rewards are about 2.5 times smaller in size for the same duration), task time, robot
+messages and safety-stop steps, mean +- s.e. over participants (each the mean of its two
+repetitions); the Friedman test over conditions and pairwise Wilcoxon signed-rank tests as
+in Sec. 6.11.2 (scipy.stats). Every episode lands in the run folder, written atomically; a
+rerun resumes.
 """
 
 from __future__ import annotations
@@ -53,6 +60,11 @@ THESIS_TABLE_6_1 = {
 THESIS_FRIEDMAN = {"chi2": 9.09, "p": 0.01}
 
 
+METRICS = ("reward", "time_s", "messages", "safety_stops")
+#: The population's seed, fixed before the first run (docs/comm.md lists its people).
+POPULATION_SEED = 2026
+
+
 @dataclass(frozen=True)
 class Config:
     """A run's settings (written to ``config.json``; a resumed run must match)."""
@@ -64,10 +76,10 @@ class Config:
     K: int = 500
     n_train: int = 16
     seed: int = 0
-    step_seconds: float = 0.3
-    max_steps: int = 300
+    population_seed: int = POPULATION_SEED
+    max_steps: int = 240
     bounds_tolerance: float = 1e-3
-    size: str = "small"
+    size: str = "study"
     workers: int = 0
 
     def __post_init__(self) -> None:
@@ -80,10 +92,22 @@ class Config:
             positive_float("budget", self.budget)
         if self.max_trials is not None:
             positive_int("max_trials", self.max_trials)
-        positive_float("step_seconds", self.step_seconds)
-        if self.size not in ("small", "tiny"):
-            raise InvalidConfigError(f"size: expected 'small' (the study's size) or 'tiny' "
+        positive_int("population_seed", self.population_seed, minimum=0)
+        if self.size not in ("study", "tiny"):
+            raise InvalidConfigError(f"size: expected 'study' (the study's size) or 'tiny' "
                                      f"(tests), got {self.size!r}")
+
+    @property
+    def step_seconds(self) -> float:
+        from ..domains.kitchen import STUDY_STEP_SECONDS
+
+        return STUDY_STEP_SECONDS
+
+    @property
+    def h(self) -> int:
+        from ..domains.kitchen import STUDY_H_RC
+
+        return STUDY_H_RC if self.size == "study" else 3
 
     def identity(self) -> dict:
         d = asdict(self)
@@ -96,7 +120,7 @@ class Config:
         if self.size == "tiny":
             return SharedWorkspace.small(joints=(4, 3, 1), n_cups=2, pour_steps=2,
                                          refill_steps=1)
-        return SharedWorkspace.small()
+        return SharedWorkspace.study()
 
 
 def _seed(*parts: int) -> int:
@@ -104,17 +128,13 @@ def _seed(*parts: int) -> int:
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
-def participants(config: Config) -> list[dict[str, float]]:
-    """The simulated participants' parameters, drawn from the run's seed."""
-    rng = np.random.default_rng(_seed(config.seed, 61))
-    out = []
-    for i in range(config.participants):
-        out.append({"speed": float(rng.uniform(0.8, 1.25)),
-                    "p_command": float(rng.uniform(0.6, 1.0)),
-                    "p_inform": float(rng.uniform(0.5, 1.0)),
-                    "p_r": float(rng.uniform(0.7, 1.0)),
-                    "p_t": float(rng.uniform(0.85, 1.0)), "p_a": 0.01})
-    return out
+def participants(config: Config) -> list:
+    """The simulated participants (:func:`adacorl.domains.participants.draw_population`
+    with the run's ``population_seed``)."""
+    from ..domains.participants import draw_population
+
+    return draw_population(config.participants, config.population_seed,
+                           n_cups=config.kitchen().n_cups)
 
 
 def schedule(config: Config) -> list[tuple[int, int, str, int]]:
@@ -147,7 +167,9 @@ def _models(config: Config):
                              random_state=_seed(config.seed, 63))
         learner.fit(train, k.task.human_T_s())  # supervised (all labels), Sec. 6.7.2
         interim = learner.model_
-        cm = k.compile_comm(interim)
+        from ..comm import CostModel
+
+        cm = k.compile_comm(interim, k.comm_spec(cost=CostModel(h=config.h)))
         silent = compile(k.task, interim)
         _CACHE.clear()
         _CACHE[key] = (k, cm, silent, bounds(cm.pomdp, tolerance=config.bounds_tolerance,
@@ -159,6 +181,7 @@ def _models(config: Config):
 def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int) -> dict:
     """One episode: its summary (also written to ``out/episodes``)."""
     from ..comm.policies import run_comm_episode
+    from ..domains.participants import participant_human
     from ..planning import DespotConfig, solve
 
     config = Config(**config_dict)
@@ -168,7 +191,7 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
         return done
     k, cm, silent, b_comm, b_silent = _models(config)
     params = participants(config)[p]
-    human = k.participant(cm, **params)
+    human = participant_human(k, cm, params)
     model, b = (cm.pomdp, b_comm) if cond == "pomdp" else (silent, b_silent)
     planner = solve(DespotConfig(K=config.K, time_budget=config.budget,
                                  max_trials=config.max_trials,
@@ -177,12 +200,16 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
     ep = run_comm_episode(cond, cm, planner=planner, silent=silent, human=human,
                           random_state=_seed(config.seed, 65, p, slot),
                           max_steps=config.max_steps, rules=k.comm_rules(cm))
+    said = [(t, a) for t, a in enumerate(ep.actions) if cm.is_message(cm.actions.index(a))]
     rec = {"participant": p, "slot": slot, "condition": cond, "repetition": rep,
-           "reward": ep.reward, "steps": ep.steps, "time_s": ep.steps * config.step_seconds,
-           "done": ep.done, "messages": ep.messages, "answers": ep.answers,
-           "safety_stops": ep.safety_stops, "wall_s": time.perf_counter() - t0,
-           "said_messages": [a for a in ep.actions if cm.is_message(cm.actions.index(a))],
-           **{f"participant_{k_}": v for k_, v in params.items()}}
+           # the thesis's team reward: -1 a step, -10 a step within the safety radius
+           "reward": k.step_reward * ep.steps + k.near_reward * ep.safety_stops,
+           "planner_reward": ep.reward, "steps": ep.steps,
+           "time_s": ep.steps * config.step_seconds, "done": ep.done,
+           "messages": ep.messages, "answers": ep.answers, "safety_stops": ep.safety_stops,
+           "wall_s": time.perf_counter() - t0,
+           "said_messages": [{"t": t, "message": a} for t, a in said],
+           "participant_params": params.to_dict()}
     atomic_write_json(path, rec)
     return rec
 
@@ -212,15 +239,22 @@ class Table61Result:
 
         from ._common import print_table
 
-        t = Table(title=f"Table 6.1: {self.config.participants} simulated participants x "
-                        f"{self.config.repetitions} repetitions (thesis: 15 people, marked *)")
-        for col in ("condition", "reward", "task time (s)", "robot messages"):
+        c = self.config
+        t = Table(title=f"Table 6.1: {c.participants} simulated participants x "
+                        f"{c.repetitions} repetitions, {c.size} task, "
+                        f"{c.step_seconds} s a step, robot decisions "
+                        + (f"{c.budget} s" if c.budget else f"{c.max_trials} trials")
+                        + " (thesis, marked *: 15 people, 0.3 s steps: its rewards count "
+                        f"{c.step_seconds / 0.3:.1f}x as many steps for the same time)")
+        for col in ("condition", "reward", "task time (s)", "robot messages",
+                    "safety stops"):
             t.add_column(col, justify="left" if col == "condition" else "right")
         for c in CONDITIONS:
             r, th = self.rows[c], THESIS_TABLE_6_1[c]
             t.add_row(LABELS[c], *[f"{r[m][0]:.1f} ± {r[m][1]:.1f} ({th[m][0]:.1f} ± "
                                    f"{th[m][1]:.1f}*)" for m in ("reward", "time_s",
-                                                                 "messages")])
+                                                                 "messages")],
+                      f"{r['safety_stops'][0]:.1f} ± {r['safety_stops'][1]:.1f}")
         print_table(t, console)
         f = self.tests["friedman_reward"]
         w = self.tests["wilcoxon_reward"]
@@ -233,10 +267,9 @@ class Table61Result:
 def _stats(episodes: list[dict], n_participants: int) -> tuple[dict, dict]:
     from scipy import stats
 
-    per = {c: {m: np.zeros(n_participants) for m in ("reward", "time_s", "messages")}
-           for c in CONDITIONS}
+    per = {c: {m: np.zeros(n_participants) for m in METRICS} for c in CONDITIONS}
     for c in CONDITIONS:
-        for m in ("reward", "time_s", "messages"):
+        for m in METRICS:
             for p in range(n_participants):
                 vals = [e[m] for e in episodes if e["participant"] == p and e["condition"] == c]
                 per[c][m][p] = float(np.mean(vals))
@@ -272,6 +305,9 @@ def run(config: Config | None = None, out: str | Path = "results/table-6.1",
         raise InvalidConfigError(f"config: expected a table_6_1.Config, got {config!r:.80}")
     check_scheduler(scheduler)
     out = open_run_folder(out, config.identity(), asdict(config))
+    atomic_write_json(out / "population.json",
+                      {"seed": config.population_seed,
+                       "participants": [p.to_dict() for p in participants(config)]})
     t0 = time.perf_counter()
     jobs = schedule(config)
     todo = [j for j in jobs
