@@ -326,6 +326,15 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     for e in a.episodes:   # the thesis's team reward: -1 a step, -10 a step in the radius
         assert e["reward"] == -e["steps"] - 10 * e["safety_stops"]
         assert e["participant_params"] == pop["participants"][e["participant"]]
+        if e["condition"] == "pomdp":   # every message said carries the planner's values
+            said = {m["t"] for m in e["said_messages"]}
+            logged = {d["t"] for d in e["decisions"] if d["said"]}
+            assert said == logged
+            for d in e["decisions"]:
+                assert set(d["messages_q"]) == {"inform_cup1", "inform_cup2", "ask",
+                                                "command_cook_ketchup", "command_cook_mustard"}
+                for lo, up in list(d["messages_q"].values()) + [d["best_silent_q"]]:
+                    assert lo <= up + 1e-9
     assert len(a.episodes) == 2 * 3
     # Counterbalanced: the two participants see the conditions in different orders.
     orders = [[e["condition"] for e in a.episodes if e["participant"] == p] for p in (0, 1)]

@@ -80,6 +80,7 @@ class Config:
     max_steps: int = 240
     bounds_tolerance: float = 1e-3
     size: str = "study"
+    value_sample: float = 0.1
     workers: int = 0
 
     def __post_init__(self) -> None:
@@ -93,6 +94,9 @@ class Config:
         if self.max_trials is not None:
             positive_int("max_trials", self.max_trials)
         positive_int("population_seed", self.population_seed, minimum=0)
+        if not 0.0 <= positive_float("value_sample", self.value_sample, allow_zero=True) <= 1.0:
+            raise InvalidConfigError(f"value_sample: a share in [0, 1], got "
+                                     f"{self.value_sample!r}")
         if self.size not in ("study", "tiny"):
             raise InvalidConfigError(f"size: expected 'study' (the study's size) or 'tiny' "
                                      f"(tests), got {self.size!r}")
@@ -152,6 +156,17 @@ def schedule(config: Config) -> list[tuple[int, int, str, int]]:
 
 
 _CACHE: dict = {}
+_VALUES: dict = {}
+
+
+def _values(config: Config):
+    """The joint POMDP's per-state bounds ``(U, L)`` for the value records."""
+    key = json.dumps(config.identity(), sort_keys=True)
+    if key not in _VALUES:
+        b = _models(config)[3]
+        _VALUES.clear()
+        _VALUES[key] = (np.asarray(b.upper_bound), np.asarray(b.observation_policy.values))
+    return _VALUES[key]
 
 
 def _models(config: Config):
@@ -197,9 +212,18 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
                                  max_trials=config.max_trials,
                                  random_state=_seed(config.seed, 64, p, slot)), model, bounds=b)
     t0 = time.perf_counter()
-    ep = run_comm_episode(cond, cm, planner=planner, silent=silent, human=human,
-                          random_state=_seed(config.seed, 65, p, slot),
-                          max_steps=config.max_steps, rules=k.comm_rules(cm))
+    decisions: list = []
+    if cond == "pomdp":
+        from .comm_values import run_pomdp_episode
+
+        U, L = _values(config)
+        ep = run_pomdp_episode(cm, planner, human, seed=_seed(config.seed, 65, p, slot),
+                               max_steps=config.max_steps, U=U, L=L, sample=config.value_sample)
+        decisions = ep.decisions
+    else:
+        ep = run_comm_episode(cond, cm, planner=planner, silent=silent, human=human,
+                              random_state=_seed(config.seed, 65, p, slot),
+                              max_steps=config.max_steps, rules=k.comm_rules(cm))
     said = [(t, a) for t, a in enumerate(ep.actions) if cm.is_message(cm.actions.index(a))]
     rec = {"participant": p, "slot": slot, "condition": cond, "repetition": rep,
            # the thesis's team reward: -1 a step, -10 a step within the safety radius
@@ -209,6 +233,7 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
            "messages": ep.messages, "answers": ep.answers, "safety_stops": ep.safety_stops,
            "wall_s": time.perf_counter() - t0,
            "said_messages": [{"t": t, "message": a} for t, a in said],
+           "decisions": decisions,
            "participant_params": params.to_dict()}
     atomic_write_json(path, rec)
     return rec
