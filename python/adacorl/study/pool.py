@@ -60,7 +60,7 @@ class GameCore:
 
     def snapshot(self) -> dict:
         return {"t": self.loop.t, "state": list(self.loop.state), "done": self.loop.done,
-                "stop": self.loop.stop_engaged}
+                "stop": self.loop.stop_engaged, "pid": os.getpid()}
 
 
 class LocalPlanners:
@@ -137,11 +137,12 @@ class DaskPlanners:
         self.cluster = None
         if address.startswith("local:"):
             n = int(address.split(":", 1)[1])
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=4, processes=True,
-                                        dashboard_address=None)
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=max(1, cores() // n),
+                                        processes=True, dashboard_address=None)
             address = self.cluster.scheduler_address
         self.client = Client(address)
         self.executor = ThreadPoolExecutor(32, thread_name_prefix="dask-call")
+        self.pids: set[int] = set()  # the processes games ran in
 
     async def call(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self.executor, fn, *args)
@@ -150,7 +151,9 @@ class DaskPlanners:
         fut = self.client.submit(GameActor, study, condition, seed, max_steps, list(steps),
                                  actor=True)
         actor = await self.call(fut.result)
-        return _DaskGame(self, actor)
+        game = _DaskGame(self, actor)
+        self.pids.add((await game.snapshot())["pid"])
+        return game
 
     def warm(self, study: Study) -> None:
         from .robots import robot_for
@@ -163,6 +166,14 @@ class DaskPlanners:
 
     def workers(self) -> list[str]:
         return list(self.client.scheduler_info()["workers"])
+
+    def cores(self) -> int:
+        """The cores the cluster's workers offer (their threads)."""
+        return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"]
+                   .values())
+
+    def worker_pids(self) -> set[int]:
+        return set(self.client.run(os.getpid).values())
 
     def close(self) -> None:
         self.client.close()

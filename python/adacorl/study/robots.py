@@ -20,7 +20,7 @@ import numpy as np
 from .studyfile import Condition, Study
 from ._loop import DespotPolicy, ExternalTeammate, Loop, RulesPolicy
 
-__all__ = ["kitchen_of", "Robot", "robot_for", "new_loop", "Layout", "layout_of",
+__all__ = ["kitchen_of", "Robot", "robot_for", "new_loop", "world_task_of", "Layout", "layout_of",
            "HUMAN_ACTIONS"]
 
 HUMAN_ACTIONS = ("up", "down", "left", "right", "interact")
@@ -104,6 +104,20 @@ def derive_seed(*parts: int) -> int:
     """A 63-bit seed from ``parts`` (independent streams for one episode's parts)."""
     ss = np.random.SeedSequence([int(p) for p in parts])
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+_TASKS: dict = {}
+
+
+def world_task_of(study: Study):
+    """The task the world steps (the communication task for the shared workspace), without
+    building any planner: what the web tier needs to draw states."""
+    with _LOCK:
+        if study.digest not in _TASKS:
+            k = kitchen_of(study)
+            _TASKS[study.digest] = (k.compile_comm(k.hand_crafted()).task
+                                    if study.task == "shared_workspace" else k.task)
+        return _TASKS[study.digest]
 
 
 def _initial(task, seed: int) -> tuple[int, int, int]:

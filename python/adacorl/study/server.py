@@ -73,9 +73,9 @@ class StudyServer:
         self.layout = layout_of(study).to_dict()
         self.live: dict[int, _Live] = {}
         self.refused = 0
-        from .robots import robot_for
+        from .robots import world_task_of
 
-        self._world_task = robot_for(study, study.conditions[0]).world_task
+        self._world_task = world_task_of(study)
 
     # ------------------------------------------------------------------ helpers
     async def _db(self, fn, *args):
@@ -373,8 +373,7 @@ def build(study: Study, db: str, *, planners: str = "local", admin_secret: str |
         n_cores = cores()
     else:
         pool = DaskPlanners(planners)
-        n_cores = sum(w.get("nthreads", 1) and 1 for w in
-                      pool.client.scheduler_info()["workers"].values())
+        n_cores = pool.cores()
     pool.warm(study)
     cap = capacity if capacity is not None else max(1, int(n_cores * study.per_core))
     server = StudyServer(study, database, pool, admin_secret=admin_secret or
