@@ -329,6 +329,8 @@ def open_database(db: str) -> Database:
         raise InvalidConfigError(f"--db: cannot use {db!r} ({exc})") from None
     d = Database(engine)
     try:
+        with engine.connect():  # fail at once on a server that is not there
+            pass
         d.migrate()
     except OperationalError as exc:
         raise InvalidConfigError(f"--db: cannot open {db!r} "
