@@ -67,6 +67,27 @@ def _consent_and_demographics(page, tmp_path, shots):
     page.click("#submit")
 
 
+def _huge_frame_is_cut_off(srv, token, db):
+    """Over the real server (uvicorn) a frame past its limit closes the socket, nothing
+    else changes, and the page's next connection is served."""
+    import json
+
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    before = len(open_database(db).table("steps"))
+    url = srv.url.replace("http://", "ws://") + f"/ws/{token}"
+    with connect(url) as ws:
+        ws.send("x" * 1_000_000)
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=10)
+        assert info.value.rcvd is not None and info.value.rcvd.code == 1009  # too big
+    with connect(url) as ws:
+        ws.send(json.dumps({"type": "hello", "stage": 0}))
+        assert json.loads(ws.recv(timeout=10))["kind"] == "done"
+    assert len(open_database(db).table("steps")) == before
+
+
 def test_whole_session_in_chromium(browser, tmp_path):
     from adacorl.sim import load_records
     from adacorl.study import load_study
@@ -91,6 +112,7 @@ def test_whole_session_in_chromium(browser, tmp_path):
         _kind(page, "done")
         assert "Thank you" in page.inner_text("#thanks")
         _shot(page, tmp_path, "done")
+        _huge_frame_is_cut_off(srv, page.url.rsplit("/", 1)[1], db)
         admin = browser.new_page()
         admin.goto(srv.url + "/admin?key=sesame")
         assert "done: 1" in admin.inner_text("#progress")
