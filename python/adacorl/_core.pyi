@@ -57,7 +57,7 @@ def amm_sample(
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Flat (s, a, x), each (n_traces * length,); trace i is steps i*length .. (i+1)*length."""
 
-# --- planning (crates/py/src/planning.rs) -----------------------------------------------
+# --- planning (crates/py/src/planning/) ---------------------------------------------------
 # Every int argument (state, action, obs, count, seed) must be a Python int or a numpy
 # integer scalar (never a bool or a float) within the model's range; every number an int or
 # float. Bad values raise InvalidDataError / InvalidConfigError / InvalidModelError naming

@@ -101,7 +101,7 @@ class DespotConfig:
 
         Each rule is checked once: the Rust core checks every number it receives (ranges,
         budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot/config.rs``)
-        and the binding every type and every bound (``crates/py/src/planning.rs``: one
+        and the binding every type and every bound (``crates/py/src/planning/despot.rs``: one
         parser for ``upper_bound``, one for ``default_policy``), each error naming the
         option as ``name: ...``. Python converts only what Rust never sees:
         ``time_margin="auto"`` (``None`` there) and ``random_state`` (a seed).
