@@ -25,6 +25,19 @@ from .spec import compile_spec, plain
 __all__ = ["TaskBuilder"]
 
 
+def _seq(v: Any) -> Any:
+    """A list, range or tuple as a list; anything else as given, for the compiler to name
+    (``human.grid.blocked: expected a list, got 5``) instead of a TypeError here."""
+    return list(v) if isinstance(v, (list, tuple, range)) else v
+
+
+def _map(v: Any) -> Any:
+    """A mapping as a dict (None: empty); anything else as given, for the compiler to name."""
+    if v is None:
+        return {}
+    return dict(v) if isinstance(v, Mapping) else v
+
+
 class TaskBuilder:
     """Collects a task specification section by section; :meth:`build` compiles it."""
 
@@ -63,21 +76,21 @@ class TaskBuilder:
                    events: Sequence[Mapping] = (), initial: Any = None,
                    groups: Mapping[str, Any] | None = None) -> "TaskBuilder":
         """The human walks on a grid (:func:`adacorl.task.templates.grid`)."""
-        g = dict(rows=rows, cols=cols, blocked=list(blocked), slip=slip, actions=list(actions),
-                 landmarks=dict(landmarks or {}), events=list(events))
+        g = dict(rows=rows, cols=cols, blocked=_seq(blocked), slip=slip, actions=_seq(actions),
+                 landmarks=_map(landmarks), events=_seq(events))
         sec: dict[str, Any] = {"grid": g}
         if initial is not None:
             sec["initial"] = initial
         if groups:
-            sec["groups"] = dict(groups)
+            sec["groups"] = _map(groups)
         return self._section("human", sec)
 
     def human(self, states: Sequence[str] | int, actions: Sequence[str] | int, *,
               events: Sequence[str] = (), groups: Mapping[str, Any] | None = None,
               initial: Any = None, default: str | None = None) -> "TaskBuilder":
         """An explicit human factor; add rows with :meth:`human_transition`."""
-        sec: dict[str, Any] = {"states": states, "actions": actions, "events": list(events),
-                               "transitions": []}
+        sec: dict[str, Any] = {"states": _seq(states), "actions": _seq(actions),
+                               "events": _seq(events), "transitions": []}
         for k, v in (("groups", groups), ("initial", initial), ("default", default)):
             if v is not None:
                 sec[k] = v
@@ -97,9 +110,8 @@ class TaskBuilder:
                          initial: Any = None) -> "TaskBuilder":
         """The robot is an arm on a joint-angle grid with macro actions
         (:func:`adacorl.task.templates.joint_grid`)."""
-        jg = dict(joints=list(joints), poses={k: list(v) for k, v in poses.items()},
-                  macros=[dict(m) for m in macros], regions=dict(regions or {}), wait=wait,
-                  use=use)
+        jg = dict(joints=_seq(joints), poses=_map(poses), macros=_seq(macros),
+                  regions=_map(regions), wait=wait, use=use)
         sec: dict[str, Any] = {"joint_grid": jg}
         if initial is not None:
             sec["initial"] = initial
@@ -111,8 +123,8 @@ class TaskBuilder:
               default: str | None = None) -> "TaskBuilder":
         """An explicit robot factor; add rows with :meth:`robot_transition`. ``wait`` names
         the no-op the safety stop executes."""
-        sec: dict[str, Any] = {"states": states, "actions": actions, "events": list(events),
-                               "transitions": []}
+        sec: dict[str, Any] = {"states": _seq(states), "actions": _seq(actions),
+                               "events": _seq(events), "transitions": []}
         for k, v in (("wait", wait), ("groups", groups), ("initial", initial),
                      ("default", default)):
             if v is not None:
@@ -134,16 +146,17 @@ class TaskBuilder:
                           initial: Mapping | None = None, rules: Sequence[Mapping] = (),
                           terminal: Mapping | None = None) -> "TaskBuilder":
         """Task progress as flags and counters (:func:`adacorl.task.templates.flags`)."""
-        fl = dict(flags=list(flags), counters=dict(counters or {}), initial=dict(initial or {}),
-                  rules=[dict(r) for r in rules])
+        fl = dict(flags=_seq(flags), counters=_map(counters), initial=_map(initial),
+                  rules=_seq(rules))
         if terminal is not None:
-            fl["terminal"] = dict(terminal)
+            fl["terminal"] = _map(terminal)
         return self._section("environment", {"flags": fl})
 
     def environment(self, states: Sequence[str] | int, *, terminal: Any = (),
                     initial: Any = None, groups: Mapping | None = None) -> "TaskBuilder":
         """An explicit environment factor; add rows with :meth:`environment_transition`."""
-        sec: dict[str, Any] = {"states": states, "terminal": terminal, "transitions": []}
+        sec: dict[str, Any] = {"states": _seq(states), "terminal": _seq(terminal),
+                               "transitions": []}
         for k, v in (("initial", initial), ("groups", groups)):
             if v is not None:
                 sec[k] = v
@@ -158,8 +171,17 @@ class TaskBuilder:
     def safety(self, near: Sequence[tuple[Any, Any]] = (), *, halt: bool = True) -> "TaskBuilder":
         """The safety radius: pairs ``(human states, robot states)`` that are too close.
         With ``halt`` the robot's model includes the safety stop (it holds while near)."""
-        return self._section("safety", {"near": [{"human_in": h, "robot_in": r}
-                                                 for h, r in near], "halt": halt})
+        pairs = []
+        near = _seq(near)
+        if not isinstance(near, list):
+            raise InvalidTaskError(f"safety.near: expected a list of pairs, got {near!r:.60}")
+        for i, pair in enumerate(near):
+            if isinstance(pair, (str, bytes)) or not isinstance(pair, (list, tuple)) or len(
+                    pair) != 2:
+                raise InvalidTaskError(f"safety.near[{i}]: expected a pair (human states, "
+                                       f"robot states), got {pair!r}")
+            pairs.append({"human_in": pair[0], "robot_in": pair[1]})
+        return self._section("safety", {"near": pairs, "halt": halt})
 
     def reward(self, *, step: Any = 0.0, near: float = 0.0, proximity: Sequence[Mapping] = (),
                human_action: Mapping | None = None, robot_action: Mapping | None = None,
@@ -170,8 +192,8 @@ class TaskBuilder:
         ``progress``: ``{from, to, reward}`` on progress transitions; ``flag_set``: reward
         when a flag turns true; ``counter_gain``: reward per unit a counter rises."""
         sec: dict[str, Any] = {"step": step, "near": near}
-        for k, v in (("proximity", list(proximity)), ("human_action", human_action),
-                     ("robot_action", robot_action), ("progress", list(progress)),
+        for k, v in (("proximity", _seq(proximity)), ("human_action", human_action),
+                     ("robot_action", robot_action), ("progress", _seq(progress)),
                      ("flag_set", flag_set), ("counter_gain", counter_gain)):
             if v:
                 sec[k] = v

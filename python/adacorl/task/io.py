@@ -56,6 +56,8 @@ def read_spec(path: str | Path) -> dict:
         tree = tomllib.loads(text) if fmt == "toml" else yaml.load(text, Loader=_Loader)
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
         raise InvalidTaskError(f"{path.name}: not valid {fmt.upper()} ({exc})") from None
+    except RecursionError:
+        raise InvalidTaskError(f"{path.name}: nested too deeply to be a task file") from None
     if not isinstance(tree, Mapping):
         raise InvalidTaskError(f"{path.name}: expected a table of sections at the top, got "
                                f"{type(tree).__name__}")

@@ -33,6 +33,8 @@ import numpy as np
 
 from ..errors import InvalidModelError, InvalidTaskError
 from .factor import NONE_EVENT, Factor, RowTable, resolve_one, resolve_states
+from ._shape import list_of, table_of
+from .limits import check_factor_size, check_task_size
 from .model import Task
 from .templates import FlagEnvironment, JointGrid, flags, grid, joint_grid
 
@@ -151,13 +153,24 @@ def _per_state(ss: list[int], nxt: Any, index: Mapping[str, int]) -> list[list[i
 
 
 def _names_of(where: str, d: Mapping, key: str) -> list[str]:
+    """A factor's names: a list of distinct names, or a count ``n >= 1`` (names 0..n-1),
+    checked against :mod:`.limits` before the list is made."""
     v = d.get(key)
     if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        if v < 1:
+            raise InvalidTaskError(f"{where}.{key}: a count must be at least 1, got {int(v)}")
+        check_factor_size(f"{where}.{key}", int(v))
         return [str(i) for i in range(int(v))]
     if not isinstance(v, (list, tuple)) or not v:
         raise InvalidTaskError(f"{where}.{key}: expected a non-empty list of names or a count, "
                                f"got {v!r}")
-    return [str(x) for x in v]
+    names = [str(x) for x in v]
+    if len(set(names)) != len(names):
+        seen: set[str] = set()
+        dup = next(n for n in names if n in seen or seen.add(n))
+        raise InvalidTaskError(f"{where}.{key}: the name {dup!r} is given twice; names must "
+                               "be distinct")
+    return names
 
 
 def _explicit(where: str, d: Mapping, contexts_from_human: bool):
@@ -167,8 +180,9 @@ def _explicit(where: str, d: Mapping, contexts_from_human: bool):
     actions = _names_of(where, d, "actions")
     s_index = {n: i for i, n in enumerate(states)}
     a_index = {n: i for i, n in enumerate(actions)}
-    events = [NONE_EVENT] + [str(e) for e in d.get("events", []) if str(e) != NONE_EVENT]
-    groups_in = d.get("groups", {}) or {}
+    events = [NONE_EVENT] + [str(e) for e in list_of(f"{where}.events", d.get("events"))
+                             if str(e) != NONE_EVENT]
+    groups_in = table_of(f"{where}.groups", d.get("groups"))
     groups = {}
     for g, members in groups_in.items():
         groups[str(g)] = np.array(sorted(set(_refs(f"{where}.groups.{g}", members, states,
@@ -182,7 +196,7 @@ def _explicit(where: str, d: Mapping, contexts_from_human: bool):
 
     table = RowTable(1, len(states), len(actions))
     conditional: list[tuple[str, Any, list[int], list[int], list]] = []
-    for i, row in enumerate(d.get("transitions", []) or []):
+    for i, row in enumerate(list_of(f"{where}.transitions", d.get("transitions"))):
         w = f"{where}.transitions[{i}]"
         allowed = ("state", "action", "next", "event") + (("when_human_in",)
                                                            if contexts_from_human else ())
@@ -248,7 +262,7 @@ def _human(d: Any) -> Factor:
         g = _keys("human.grid", d["grid"], ("rows", "cols", "blocked", "slip", "actions",
                                             "landmarks", "events"), ("rows", "cols"))
         f = grid("human", **g)
-        for gname, members in (d.get("groups") or {}).items():
+        for gname, members in table_of("human.groups", d.get("groups")).items():
             f.groups[str(gname)] = resolve_states(f"human.groups.{gname}", members, f)
         return f
     f, cond = _explicit("human", d, False)
@@ -308,9 +322,9 @@ def _environment(d: Any, human: Factor, robot: Factor):
         index = {n: i for i, n in enumerate(names)}
         groups = {str(g): np.array(sorted(set(_refs(f"environment.groups.{g}", m, names,
                                                      index))), dtype=np.int64)
-                  for g, m in (d.get("groups") or {}).items()}
+                  for g, m in table_of("environment.groups", d.get("groups")).items()}
         effects = {}
-        for i, row in enumerate(d.get("transitions", []) or []):
+        for i, row in enumerate(list_of("environment.transitions", d.get("transitions"))):
             w = f"environment.transitions[{i}]"
             row = _keys(w, row, ("state", "on", "next"), ("state", "on", "next"))
             ev = str(row["on"])
@@ -364,7 +378,7 @@ def _environment(d: Any, human: Factor, robot: Factor):
 def _safety(d: Any, human: Factor, robot: Factor) -> tuple[np.ndarray, bool]:
     d = _keys("safety", d or {}, ("near", "halt"))
     near = np.zeros((human.n_states, robot.n_states), dtype=bool)
-    for i, pair in enumerate(d.get("near", []) or []):
+    for i, pair in enumerate(list_of("safety.near", d.get("near"))):
         w = f"safety.near[{i}]"
         pair = _keys(w, pair, ("human_in", "robot_in"), ("human_in", "robot_in"))
         hs = resolve_states(f"{w}.human_in", pair["human_in"], human)
@@ -459,7 +473,7 @@ def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.nda
         r_env[:] = _float("reward.step", step)
     r_env[terminal] = 0.0
     prox = _float("reward.near", d.get("near", 0.0)) * near
-    for i, item in enumerate(d.get("proximity", []) or []):
+    for i, item in enumerate(list_of("reward.proximity", d.get("proximity"))):
         w = f"reward.proximity[{i}]"
         item = _keys(w, item, ("human_in", "robot_in", "reward"), ("human_in", "robot_in",
                                                                     "reward"))
@@ -469,21 +483,21 @@ def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.nda
 
     def per_action(key: str, f: Factor, n_states: int) -> np.ndarray:
         out = np.zeros((n_states, f.n_actions))
-        for a, v in (d.get(key) or {}).items():
+        for a, v in table_of(f"reward.{key}", d.get(key)).items():
             out[:, f.action(f"reward.{key}", a)] += _float(f"reward.{key}.{a}", v)
         return out
 
     r_h = per_action("human_action", human, SH)
     r_r = per_action("robot_action", robot, SR)
     prog = np.zeros((SE, SE))
-    for i, item in enumerate(d.get("progress", []) or []):
+    for i, item in enumerate(list_of("reward.progress", d.get("progress"))):
         w = f"reward.progress[{i}]"
         item = _keys(w, item, ("from", "to", "reward"), ("to", "reward"))
         src = item.get("from", "*")
         fr = np.arange(SE) if src == "*" else resolve_states(f"{w}.from", src, env)
         to = resolve_states(f"{w}.to", item["to"], env)
         prog[np.ix_(fr, to)] += _float(f"{w}.reward", item["reward"])
-    for flag, v in (d.get("flag_set") or {}).items():
+    for flag, v in table_of("reward.flag_set", d.get("flag_set")).items():
         if flag_env is None or flag not in flag_env.columns:
             raise InvalidTaskError(f"reward.flag_set.{flag}: unknown flag (the environment "
                                    "needs a flags template)")
@@ -491,7 +505,7 @@ def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.nda
         was = flag_env.values[:, i] == 0
         now = flag_env.values[:, i] == 1
         prog[np.ix_(was, now)] += _float(f"reward.flag_set.{flag}", v)
-    for counter, v in (d.get("counter_gain") or {}).items():
+    for counter, v in table_of("reward.counter_gain", d.get("counter_gain")).items():
         if flag_env is None or counter not in flag_env.counters:
             raise InvalidTaskError(f"reward.counter_gain.{counter}: unknown counter (the "
                                    "environment needs a flags template with that counter)")
@@ -503,7 +517,11 @@ def _rewards(d: Any, human: Factor, robot: Factor, env: Factor, terminal: np.nda
 
 def compile_spec(spec: Mapping) -> Task:
     """Validate a task specification and compile it (module docs)."""
-    spec = plain(spec)
+    try:
+        spec = plain(spec)
+    except RecursionError:
+        raise InvalidTaskError("specification: nested too deeply (a task file is a few levels "
+                               "of tables and lists)") from None
     d = _keys("task", spec, TOP_KEYS, ("human", "robot", "environment"))
     name = str(d.get("name", "task"))
     discount = _float("discount", d.get("discount", 0.95))
@@ -516,6 +534,7 @@ def compile_spec(spec: Mapping) -> Task:
     human = _human(d["human"])
     base, conditional, info, wait = _robot(d["robot"])
     env, terminal, flag_env, b_e = _environment(d["environment"], human, base)
+    check_task_size(human.n_states, base.n_states, env.n_states)
     near, halt = _safety(d.get("safety"), human, base)
     robot, context = _with_contexts(base, conditional, info, human, near, halt)
     rewards = _rewards(d.get("reward"), human, robot, env, terminal, near, flag_env)

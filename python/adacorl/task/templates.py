@@ -21,6 +21,8 @@ import numpy as np
 
 from ..errors import InvalidTaskError
 from .factor import NONE_EVENT, Factor
+from ._shape import list_of, pair_of, table_of
+from .limits import check_product
 
 __all__ = ["grid", "joint_grid", "flags", "Macro", "FlagEnvironment"]
 
@@ -62,15 +64,15 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
     where = f"{name}.grid"
     rows = _int(f"{where}.rows", rows, 1)
     cols = _int(f"{where}.cols", cols, 1)
+    check_product(where, [rows, cols], f"cells ({rows:,} x {cols:,})")
     slip = _prob(f"{where}.slip", slip)
     actions = [str(a) for a in actions]
     if len(actions) < 4:
         raise InvalidTaskError(f"{where}.actions: needs the four moves up, down, left, right "
                                f"first, got {actions}")
     blocked_set = set()
-    for i, rc in enumerate(blocked):
-        if len(rc) != 2:
-            raise InvalidTaskError(f"{where}.blocked[{i}]: expected [row, col], got {rc!r}")
+    for i, rc in enumerate(list_of(f"{where}.blocked", blocked)):
+        rc = pair_of(f"{where}.blocked[{i}]", rc)
         blocked_set.add((_int(f"{where}.blocked[{i}]", rc[0], 0, rows),
                          _int(f"{where}.blocked[{i}]", rc[1], 0, cols)))
     cells = [(r, c) for r in range(rows) for c in range(cols) if (r, c) not in blocked_set]
@@ -83,8 +85,11 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
         groups[f"row{r}"] = [index[(r, c)] for c in range(cols) if (r, c) in index]
     for c in range(cols):
         groups[f"col{c}"] = [index[(r, c)] for r in range(rows) if (r, c) in index]
-    for lm, rc in (landmarks or {}).items():
-        if len(rc) != 2 or (int(rc[0]), int(rc[1])) not in index:
+    for lm, rc in table_of(f"{name}.landmarks", landmarks).items():
+        rc = pair_of(f"{name}.landmarks.{lm}", rc)
+        rc = (_int(f"{name}.landmarks.{lm}[0]", rc[0], -2**62),
+              _int(f"{name}.landmarks.{lm}[1]", rc[1], -2**62))
+        if rc not in index:
             raise InvalidTaskError(f"{name}.landmarks.{lm}: {list(rc)} is not a free cell of "
                                    f"the {rows} x {cols} grid")
         groups[str(lm)] = [index[(int(rc[0]), int(rc[1]))]]
@@ -92,8 +97,9 @@ def grid(name: str, *, rows: int, cols: int, blocked: Sequence = (), slip: float
     ev_at: dict[tuple[int, int], int] = {}
     leave_at: dict[int, int] = {}
     action_index = {a: i for i, a in enumerate(actions)}
-    for i, spec in enumerate(events):
+    for i, spec in enumerate(list_of(f"{name}.events", events)):
         w = f"{name}.events[{i}]"
+        spec = table_of(w, spec)
         try:
             at, ev = spec["at"], str(spec["event"])
             act = "leave" if spec.get("leave") is True else spec["action"]
@@ -182,10 +188,13 @@ def joint_grid(name: str, *, joints: Sequence[int], poses: Mapping[str, Sequence
     per joint; the progress states of macros posed inside count too).
     """
     where = f"{name}.joint_grid"
+    if isinstance(joints, (str, bytes)) or not isinstance(joints, Sequence):
+        raise InvalidTaskError(f"{where}.joints: expected a list of joint sizes, got {joints!r}")
     dims = [_int(f"{where}.joints[{i}]", j, 1) for i, j in enumerate(joints)]
     if not dims:
         raise InvalidTaskError(f"{where}.joints: needs at least one joint")
-    n_cfg = int(np.prod(dims))
+    n_cfg = check_product(f"{where}.joints", dims,
+                          f"joint configurations ({' x '.join(f'{d:,}' for d in dims)})")
     strides = [int(np.prod(dims[i + 1:])) for i in range(len(dims))]
 
     def cfg_index(w: str, q: Sequence[int]) -> int:
@@ -193,13 +202,16 @@ def joint_grid(name: str, *, joints: Sequence[int], poses: Mapping[str, Sequence
             raise InvalidTaskError(f"{w}: expected {len(dims)} joint values, got {list(q)}")
         return sum(_int(f"{w}[{i}]", v, 0, dims[i]) * strides[i] for i, v in enumerate(q))
 
-    pose_idx = {str(p): cfg_index(f"{name}.poses.{p}", q) for p, q in poses.items()}
+    pose_idx = {str(p): cfg_index(f"{name}.poses.{p}", list_of(f"{name}.poses.{p}", q))
+                for p, q in table_of(f"{name}.poses", poses).items()}
     ms: list[Macro] = []
-    for i, m in enumerate(macros):
+    for i, m in enumerate(list_of(f"{name}.macros", macros)):
         w = f"{name}.macros[{i}]"
+        m = table_of(w, m)
         try:
             mac = Macro(str(m["name"]), str(m["pose"]), _int(f"{w}.steps", m["steps"], 1),
-                        str(m["event"]), tuple(m.get("paused_when_human_in", ()) or ()))
+                        str(m["event"]), tuple(list_of(f"{w}.paused_when_human_in",
+                                              m.get("paused_when_human_in"))))
         except KeyError as exc:
             raise InvalidTaskError(f"{w}: missing {exc.args[0]!r} (need name, pose, steps, "
                                    "event)") from None
@@ -214,6 +226,8 @@ def joint_grid(name: str, *, joints: Sequence[int], poses: Mapping[str, Sequence
         if any(o.name == mac.name for o in ms):
             raise InvalidTaskError(f"{w}.name: macro {mac.name!r} is defined twice")
         ms.append(mac)
+    check_product(f"{where}", [n_cfg + sum(m.steps - 1 for m in ms)],
+                  f"robot states ({n_cfg:,} configurations and the macros' progress)")
     names = ["q" + ".".join(str(v) for v in q) for q in itertools.product(*map(range, dims))]
     progress: dict[str, list[int]] = {}
     for mac in ms:
@@ -268,15 +282,14 @@ def joint_grid(name: str, *, joints: Sequence[int], poses: Mapping[str, Sequence
             raise InvalidTaskError(f"{name}.macros: macro {mac.name!r} has the name of a pose")
         groups[mac.name] = st
         macro_states[mac.name] = st
-    for rname, spec in (regions or {}).items():
+    for rname, spec in table_of(f"{name}.regions", regions).items():
         w = f"{name}.regions.{rname}"
         box = spec.get("box") if isinstance(spec, Mapping) else None
-        if box is None or len(box) != len(dims):
+        if not isinstance(box, (list, tuple)) or len(box) != len(dims):
             raise InvalidTaskError(f"{w}: expected {{box: [[lo, hi] x {len(dims)}]}}, got {spec!r}")
         inside = np.ones(n_cfg, dtype=bool)
         for j, lh in enumerate(box):
-            if len(lh) != 2:
-                raise InvalidTaskError(f"{w}.box[{j}]: expected [lo, hi], got {lh!r}")
+            lh = pair_of(f"{w}.box[{j}]", lh, "[lo, hi]")
             lo, hi = (_int(f"{w}.box[{j}]", v, 0, dims[j]) for v in lh)
             inside &= (grid_q[:, j] >= lo) & (grid_q[:, j] <= hi)
         members = list(np.flatnonzero(inside))
@@ -322,7 +335,7 @@ def _cond(where: str, value: Any, lo: int, hi: int):
     if isinstance(value, (int, np.integer)):
         return lambda v: v == int(value)
     if isinstance(value, (list, tuple)) and len(value) == 2:
-        a, b = int(value[0]), int(value[1])
+        a, b = (_int(f"{where}[{k}]", x, -2**62) for k, x in enumerate(value))
         return lambda v: a <= v <= b
     if isinstance(value, str):
         for op in (">=", "<=", "==", "!=", ">", "<"):
@@ -350,15 +363,19 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
     ``{when: {flag or counter: condition}}`` (all conditions hold).
     """
     where = f"{name}.flags"
+    flags = list_of(f"{where}.flags", flags)
     cols: list[str] = [str(f) for f in flags]
     ranges: list[tuple[int, int]] = [(0, 1)] * len(cols)
-    for c, spec in (counters or {}).items():
+    for c, spec in table_of(f"{name}.counters", counters).items():
         if str(c) in cols:
             raise InvalidTaskError(f"{name}.counters.{c}: the name is already a flag")
         if isinstance(spec, (list, tuple)) and len(spec) == 2:
-            lo, hi = int(spec[0]), int(spec[1])
+            lo, hi = (_int(f"{name}.counters.{c}[{k}]", v, -2**62) for k, v in enumerate(spec))
         elif isinstance(spec, Mapping):
-            lo, hi = int(spec.get("min", 0)), int(spec["max"])
+            if "max" not in spec:
+                raise InvalidTaskError(f"{name}.counters.{c}: missing 'max'")
+            lo = _int(f"{name}.counters.{c}.min", spec.get("min", 0), -2**62)
+            hi = _int(f"{name}.counters.{c}.max", spec["max"], -2**62)
         else:
             lo, hi = 0, _int(f"{name}.counters.{c}", spec, 0)
         if hi < lo:
@@ -368,6 +385,8 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
     if not cols:
         raise InvalidTaskError(f"{where}: needs at least one flag or counter")
     n_flags = len(flags)
+    check_product(where, [hi - lo + 1 for lo, hi in ranges],
+                  f"progress states ({len(flags)} flags, {len(ranges) - len(flags)} counters)")
     values = np.array(list(itertools.product(*[range(lo, hi + 1) for lo, hi in ranges])),
                       dtype=np.int64)
     col_index = {c: i for i, c in enumerate(cols)}
@@ -383,29 +402,29 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
     init = values[0].copy()
     for i in range(n_flags, len(cols)):
         init[i] = ranges[i][0]
-    for c, v in (initial or {}).items():
+    for c, v in table_of(f"{name}.initial", initial).items():
         if c not in col_index:
             raise InvalidTaskError(f"{name}.initial: unknown flag or counter {c!r}")
         i = col_index[c]
         lo, hi = ranges[i]
-        v = int(bool(v)) if i < n_flags else int(v)
+        v = int(bool(v)) if i < n_flags else _int(f"{name}.initial.{c}", v, -2**62)
         if not lo <= v <= hi:
             raise InvalidTaskError(f"{name}.initial.{c}: {v} is outside [{lo}, {hi}]")
         init[i] = v
     effects: dict[str, np.ndarray] = {}
     parsed: dict[str, list] = {}
-    for k, rule in enumerate(rules):
+    for k, rule in enumerate(list_of(f"{name}.rules", rules)):
         w = f"{name}.rules[{k}]"
         if not isinstance(rule, Mapping) or "on" not in rule:
             raise InvalidTaskError(f"{w}: expected {{on, if, then}}, got {rule!r}")
         conds = []
-        for c, v in (rule.get("if") or {}).items():
+        for c, v in table_of(f"{w}.if", rule.get("if")).items():
             if c not in col_index:
                 raise InvalidTaskError(f"{w}.if: unknown flag or counter {c!r}")
             i = col_index[c]
             conds.append((i, _cond(f"{w}.if.{c}", bool(v) if i < n_flags else v, *ranges[i])))
         sets = []
-        for c, v in (rule.get("then") or {}).items():
+        for c, v in table_of(f"{w}.then", rule.get("then")).items():
             if c not in col_index:
                 raise InvalidTaskError(f"{w}.then: unknown flag or counter {c!r}")
             i = col_index[c]
@@ -437,6 +456,7 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
                     break
         effects[ev] = out
     term = np.zeros(len(values), dtype=bool)
+    terminal = table_of(f"{name}.terminal", terminal)
     if terminal:
         if len(terminal) != 1 or next(iter(terminal)) not in ("all", "any", "when"):
             raise InvalidTaskError(f"{name}.terminal: expected {{all: [...]}}, {{any: [...]}} or "
@@ -456,8 +476,8 @@ def flags(name: str, *, flags: Sequence[str] = (), counters: Mapping[str, Any] |
             return FlagEnvironment(names, values, tuple(cols), lookup[tuple(init)], term, effects,
                                    n_flags)
         idx = []
-        for f in members:
-            if f not in col_index or col_index[f] >= n_flags:
+        for f in list_of(f"{name}.terminal.{mode}", members):
+            if not isinstance(f, str) or f not in col_index or col_index[f] >= n_flags:
                 raise InvalidTaskError(f"{name}.terminal: unknown flag {f!r}")
             idx.append(col_index[f])
         hit = values[:, idx] == 1
