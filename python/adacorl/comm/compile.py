@@ -34,6 +34,7 @@ from ..errors import InvalidModelError
 from ..robot.compile import RobotPomdp
 from ..task.factor import NONE_EVENT, Factor
 from ..task.model import Task
+from .limits import check_comm_size
 from .spec import Ask, Command, CommSpec, Inform, Override, check_grounding, message_cost
 
 __all__ = ["CommModel", "compile_comm", "NONE", "BROKEN"]
@@ -194,6 +195,7 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
     msgs = spec.messages
     M = len(msgs)
     slots = (NONE, BROKEN) + tuple(m.name for m in msgs)
+    check_comm_size(SH, SR, SE, len(task.human.events) * (len(task.robot.events) + M), M, h)
     NC = len(slots) * (h + 1)
 
     def rc(slot: int, t: int) -> int:

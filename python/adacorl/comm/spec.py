@@ -31,14 +31,29 @@ __all__ = ["Inform", "Ask", "Command", "Override", "CostModel", "Responses", "Co
            "message_cost"]
 
 
+def _number(where: str, v: Any, what: str = "a number") -> float:
+    """A real number: not a bool (``True`` is no probability or cost), not a string."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                            np.floating)):
+        raise InvalidModelError(f"{where}: expected {what}, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise InvalidModelError(f"{where}: must be finite, got {v!r}")
+    return x
+
+
 def _prob(where: str, p: Any) -> float:
-    try:
-        v = float(p)
-    except (TypeError, ValueError):
-        raise InvalidModelError(f"{where}: expected a probability, got {p!r}") from None
+    v = _number(where, p, "a probability")
     if not 0.0 <= v <= 1.0:
         raise InvalidModelError(f"{where}: must lie in [0, 1], got {p!r}")
     return v
+
+
+def _names(where: str, v: Any) -> tuple[str, ...]:
+    """A list of names; a bare string is refused (it would read as its letters)."""
+    if isinstance(v, str) or not isinstance(v, (list, tuple)):
+        raise InvalidModelError(f"{where}: expected a list of names, got {v!r}")
+    return tuple(_name(f"{where}[{i}]", n) for i, n in enumerate(v))
 
 
 def _name(where: str, n: Any) -> str:
@@ -63,7 +78,7 @@ class Inform:
     def __post_init__(self) -> None:
         _name("Inform.name", self.name)
         _name(f"{self.name}.event", self.event)
-        object.__setattr__(self, "avoid", tuple(self.avoid))
+        object.__setattr__(self, "avoid", _names(f"{self.name}.avoid", self.avoid))
         object.__setattr__(self, "compliance", _prob(f"{self.name}.compliance", self.compliance))
 
 
@@ -96,7 +111,8 @@ class Command:
     def __post_init__(self) -> None:
         _name("Command.name", self.name)
         _name(f"{self.name}.target", self.target)
-        object.__setattr__(self, "when_human_in", tuple(self.when_human_in))
+        object.__setattr__(self, "when_human_in",
+                           _names(f"{self.name}.when_human_in", self.when_human_in))
         object.__setattr__(self, "compliance", _prob(f"{self.name}.compliance", self.compliance))
 
 
@@ -129,19 +145,31 @@ class CostModel:
     def __post_init__(self) -> None:
         if isinstance(self.h, bool) or not isinstance(self.h, (int, np.integer)) or self.h < 1:
             raise InvalidModelError(f"cost.h: expected an interval of >= 1 steps, got {self.h!r}")
-        for kind, (a, b) in [("", (self.rho_a, self.rho_b))] + list(self.per_type.items()):
+        if not isinstance(self.per_type, dict):
+            raise InvalidModelError(f"cost.per_type: expected a mapping of type -> (rho_a, "
+                                    f"rho_b), got {self.per_type!r}")
+        pairs = {}
+        for kind, pair in [("", (self.rho_a, self.rho_b))] + list(self.per_type.items()):
             where = f"cost.per_type.{kind}" if kind else "cost"
             if kind and kind not in ("inform", "ask", "command"):
                 raise InvalidModelError(f"cost.per_type: unknown type {kind!r} (inform, ask, "
                                         "command)")
-            if not (math.isfinite(float(a)) and math.isfinite(float(b)) and float(a) > 0):
+            if isinstance(pair, (str, bytes)) or not isinstance(pair, (list, tuple)) or len(
+                    pair) != 2:
+                raise InvalidModelError(f"{where}: expected a pair (rho_a, rho_b), got {pair!r}")
+            a = _number(f"{where}.rho_a" if kind else "cost.rho_a", pair[0])
+            b = _number(f"{where}.rho_b" if kind else "cost.rho_b", pair[1])
+            if a <= 0:
                 raise InvalidModelError(f"{where}: rho_a and rho_b must be finite and > 0, got "
-                                        f"({a!r}, {b!r})")
-            if float(b) < float(a):
-                raise InvalidModelError(f"{where}: rho_b ({b!r}) must be >= rho_a ({a!r})")
+                                        f"({pair[0]!r}, {pair[1]!r})")
+            if b < a:
+                raise InvalidModelError(f"{where}: rho_b ({pair[1]!r}) must be >= rho_a "
+                                        f"({pair[0]!r})")
+            if kind:
+                pairs[kind] = (a, b)
+        object.__setattr__(self, "per_type", pairs)
         for name in ("commitment_reward", "commitment_penalty"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise InvalidModelError(f"cost.{name}: must be finite")
+            _number(f"cost.{name}", getattr(self, name))
 
     def rho(self, kind: str) -> tuple[float, float]:
         a, b = self.per_type.get(kind, (self.rho_a, self.rho_b))
