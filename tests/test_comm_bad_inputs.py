@@ -42,8 +42,9 @@ def test_an_interval_too_large_for_the_joint_model_is_refused_at_once():
     spec = CommSpec(messages=(Inform("inform_cup1", "poured_cup1"),),
                     cost=CostModel(h=10**9))
     t0 = time.perf_counter()
-    with pytest.raises(InvalidModelError, match=r"cost.h: .* progress states \(S_E = 32 x 3 "
-                                                r"message slots x 1,000,000,001 steps since "
-                                                r"the last message\).*shorter interruption"):
+    with pytest.raises(InvalidModelError, match=r"cost.h: .* progress states \(S_E = 32 x 2 "
+                                                r"message slots x 1,000,000,000 steps since "
+                                                r"the last message x 2 announced intents\)"
+                                                r".*shorter interruption"):
         compile_comm(k.task, k.hand_crafted(), spec)
     assert time.perf_counter() - t0 < 5  # no hang, nothing allocated

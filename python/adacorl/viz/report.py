@@ -338,6 +338,10 @@ def report_run(run_dir: str | Path, out: str | Path | None = None, *,
         [{"option": k, "value": v} for k, v in sorted(config.items())])
     _section(report, "results", lambda: _summary_tables(report, run,
                                                           skip={"config.json", "fit.json"}))
+    if config.get("experiment") == "active-learning":
+        from .active_curves import add_to_report
+
+        _section(report, "labelling curves", lambda: add_to_report(report, run))
     holder: dict[str, Any] = {"task": None}
 
     def task():
