@@ -39,6 +39,7 @@ from ..errors import InvalidModelError
 from ..robot.compile import RobotPomdp
 from ..task.factor import NONE_EVENT, Factor
 from ..task.model import Task
+from .limits import check_comm_size
 from .spec import Ask, Command, CommSpec, Inform, Override, check_grounding, message_cost
 
 __all__ = ["CommModel", "compile_comm", "NONE"]
@@ -223,6 +224,8 @@ def compile_comm(task: Task, interim: AgentMarkovModel, spec: CommSpec, *,
     intents_ri = (NONE,) + tuple(msgs[i].name for i in informs)
     ri_of_msg = {i: 1 + j for j, i in enumerate(informs)}
     n_t, n_ri = max(h, 2), len(intents_ri)
+    check_comm_size(SH, SR, SE, len(task.human.events) * (len(task.robot.events) + M),
+                    (len(slots), n_t, n_ri))
     NC = len(slots) * n_t * n_ri
 
     def rc(slot: int, t: int, ri: int) -> int:
