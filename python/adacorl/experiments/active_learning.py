@@ -372,12 +372,18 @@ def _jobs(config: Config):
 
 
 def _commit() -> str | None:
+    """The checkout's commit, ``+dirty`` when tracked files differ from it (None outside a
+    git checkout)."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10,
+                              cwd=Path(__file__).parent).stdout.strip()
+
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10, cwd=Path(__file__).parent).stdout.strip() \
-            or None
+        head = git("rev-parse", "--short", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return None
+    return (head + ("+dirty" if dirty else "")) or None
 
 
 def run(config: Config | None = None, out: str | Path = "results/active-learning", *,
@@ -403,7 +409,7 @@ def run(config: Config | None = None, out: str | Path = "results/active-learning
             jobs.append(job)
         else:
             records.append(rec)
-    t0 = time.perf_counter()
+    t0, commit = time.perf_counter(), _commit()  # the code that runs, before any work
     with Progress(disable=not verbose) as bar:
         tid = bar.add_task("active learning", total=len(jobs) + len(records),
                            completed=len(records))
@@ -421,7 +427,7 @@ def run(config: Config | None = None, out: str | Path = "results/active-learning
               "wall_seconds_this_run": time.perf_counter() - t0,
               "job_seconds": float(sum(r["seconds"] for r in records)),
               "job_cpu_seconds": float(sum(r["cpu_seconds"] for r in records)),
-              "commit": _commit(), "machine": f"{platform.node()} ({platform.machine()}, "
+              "commit": commit, "machine": f"{platform.node()} ({platform.machine()}, "
                                               f"{os.cpu_count()} CPUs)"}
     atomic_write_json(folder / "active-learning.json", clean(result))
     atomic_write_text(folder / "curves.csv", _curves_csv(result["summary"]))
