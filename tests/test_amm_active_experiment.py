@@ -87,10 +87,20 @@ def test_labels_to_reach_and_goal():
                     n_seeds=1)
     u = al.summarise(cfg, recs)["highway"]["units"]["trace"]
     assert u["eig"]["labels_to_reach"]["rel:wkl_T_x"] == 4  # 0.10 <= 0.11 at 4 traces
-    assert u["random"]["labels_to_reach"]["rel:wkl_T_x"] == 10  # never: Sup's 10 traces
+    assert u["random"]["labels_to_reach"]["rel:wkl_T_x"] is None  # not within 4 traces
     assert not u["random"]["reached"]["rel:wkl_T_x"]
-    assert u["eig"]["goal_met"]["rel:wkl_T_x"] is True  # 4 <= 0.5 * 10
+    assert u["eig"]["goal_met"]["rel:wkl_T_x"] is None  # random needs > 4: 4 <= 0.5 * ? unknown
     assert u["eig"]["labels_to_reach"]["gap:wkl_T_x"] == 2  # 0.15 <= 0.1 + 0.1 * 0.9
+    assert u["eig"]["goal_met"]["gap:wkl_T_x"] is True  # random > 4 traces, eig 2 <= 0.5 * 4
+    assert al.reach_cell(u["random"], "rel:wkl_T_x") == ">4"
+    assert al.reach_cell(u["eig"], "gap:wkl_T_x") == "2 (goal met)"
+    # the rounds decide it both ways where both curves get there
+    assert al._goal(3, 9, 6, 9, 10) is True and al._goal(4, 9, 6, 9, 10) is False
+    assert al._goal(None, 9, 10, 12, 20) is False and al._goal(None, 4, 10, 12, 20) is None
+    # random beyond its last count (9) but at most the total (20): 4 <= 4.5 for certain,
+    # 11 > 10 never, 6 cannot be told
+    assert al._goal(4, 9, None, 9, 20) is True and al._goal(11, 12, None, 9, 20) is False
+    assert al._goal(6, 9, None, 9, 20) is None
 
 
 def test_bad_config():

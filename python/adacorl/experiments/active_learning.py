@@ -30,9 +30,11 @@ Dask (``scheduler``), like the other tables.
 
 Goal of the issue: within 10 % of the fully supervised figure with >= 50 % fewer labels
 than random. :func:`labels_to_reach` gives, per curve, the first number of labelled traces
-(steps) whose mean over seeds is within 10 % of ``Sup``'s mean (``value <= 1.1 * sup``);
-a curve that does not get there within its rounds is given the labels of ``Sup`` itself
-(every training step), where it gets there by definition, and is marked ``"all"``.
+(steps) whose mean over seeds is within 10 % of ``Sup``'s mean (``value <= 1.1 * sup``), or
+None when the curve does not get there within its rounds (it then needs more than its last
+count). ``goal_met`` is True only where that holds for certain (``n <= 0.5 * n_random``,
+with ``n_random`` replaced by random's last count, a lower bound, where random never got
+there), False where it fails for certain, None where the rounds cannot tell.
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from ..errors import InvalidConfigError
 from ._common import cached_json, clean, open_run_folder
 
 __all__ = ["DOMAINS", "CRITERIA", "Config", "run", "run_job", "summarise", "labels_to_reach",
-           "GOAL", "print_summary", "results_markdown"]
+           "GOAL", "print_summary", "results_markdown", "reach_cell"]
 
 DOMAINS = ("sandwich", "highway", "overcooked")
 GOAL = ("within 10 % of the fully supervised figure with >= 50 % fewer labels than random")
@@ -277,6 +279,7 @@ def run_job(config: Config, domain: str, unit: str, acquisition: str, seed: int,
         rec["points"] = points
     rec["seconds"] = time.perf_counter() - t0
     rec["cpu_seconds"] = time.process_time() - c0
+    rec["commit"] = _commit()  # a resumed run may hold records of several commits
     if out is not None:
         atomic_write_json(Path(out) / "records" / _record_name(domain, unit, acquisition, seed),
                           clean(rec))
@@ -313,7 +316,7 @@ traces, the same for every acquisition of a seed)."""
 
 def summarise(config: Config, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean curves over seeds, the Sup figures, and labels-to-reach against the goal for each
-    of :data:`CRITERIA` (a curve that never gets there gets Sup's labels, marked)."""
+    of :data:`CRITERIA` (module doc)."""
     out: dict[str, Any] = {}
     for domain in config.domains:
         sup = [r for r in records if r["domain"] == domain and r["acquisition"] == "Sup"]
@@ -350,15 +353,30 @@ def summarise(config: Config, records: list[dict[str, Any]]) -> dict[str, Any]:
                         target = 1.1 * target if crit == "rel" else target + 0.1 * (s0 - target)
                         r = labels_to_reach(v["curve"]["x"], v["curve"][key], target)
                         v["reached"][f"{crit}:{key}"] = r is not None
-                        v["labels_to_reach"][f"{crit}:{key}"] = total[unit] if r is None else r
+                        v["labels_to_reach"][f"{crit}:{key}"] = r
+            rand = u.get("random")
             for acq, v in u.items():
-                rand = u.get("random")
                 v["goal_met"] = {k: (None if rand is None or acq == "random" else
-                                     bool(r <= 0.5 * rand["labels_to_reach"][k]))
+                                     _goal(r, v["curve"]["x"][-1],
+                                           rand["labels_to_reach"][k], rand["curve"]["x"][-1],
+                                           total[unit]))
                                  for k, r in v["labels_to_reach"].items()}
             d["units"][unit] = u
         out[domain] = d
     return out
+
+
+def _goal(mine: float | None, my_last: float, rand: float | None, rand_last: float,
+          total: float) -> bool | None:
+    """``mine <= 0.5 * rand`` where the rounds decide it. A count not reached within the
+    rounds (None) is above that curve's last count and at most ``total`` (Sup, with every
+    label, is there by definition)."""
+    r_low, r_high = (rand, rand) if rand is not None else (rand_last, total)
+    if mine is not None:
+        if mine <= 0.5 * r_low:
+            return True
+        return False if mine > 0.5 * r_high else None
+    return False if my_last >= 0.5 * r_high else None
 
 
 # ---------------------------------------------------------------------- the run
@@ -427,7 +445,9 @@ def run(config: Config | None = None, out: str | Path = "results/active-learning
               "wall_seconds_this_run": time.perf_counter() - t0,
               "job_seconds": float(sum(r["seconds"] for r in records)),
               "job_cpu_seconds": float(sum(r["cpu_seconds"] for r in records)),
-              "commit": commit, "machine": f"{platform.node()} ({platform.machine()}, "
+              "commit": commit,
+              "record_commits": sorted({str(r.get("commit")) for r in records}),
+              "machine": f"{platform.node()} ({platform.machine()}, "
                                               f"{os.cpu_count()} CPUs)"}
     atomic_write_json(folder / "active-learning.json", clean(result))
     atomic_write_text(folder / "curves.csv", _curves_csv(result["summary"]))
@@ -456,10 +476,21 @@ def _curves_csv(summary: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
+def reach_cell(v: dict[str, Any], key: str) -> str:
+    """``"618 (goal met)"``, ``">9"``, ... for one acquisition's summary ``v``."""
+    r, g = v["labels_to_reach"][key], v["goal_met"][key]
+    text = f"{r:.0f}" if r is not None else f">{v['curve']['x'][-1]:.0f}"
+    return text + ("" if g is None else (" (goal met)" if g else " (not met)"))
+
+
+_reach_cell = reach_cell
+
+
 def print_summary(result: dict[str, Any], console=None) -> None:
     """A rich table per domain and unit: final figures and the labels each acquisition needs
-    to come within 10 % of Sup (each criterion of :data:`CRITERIA`; "all": not within the
-    rounds; "goal": >= 50 % fewer labels than random)."""
+    to come within 10 % of Sup (each criterion of :data:`CRITERIA`; ">n": not within the
+    rounds; "goal met" / "not met": >= 50 % fewer labels than random or not, where the rounds
+    tell)."""
     from rich.table import Table
 
     from ._common import print_table
@@ -479,10 +510,7 @@ def print_summary(result: dict[str, Any], console=None) -> None:
             for acq, v in u.items():
                 row = [acq] + [f"{v['curve'][k][-1]:.3f}" for k in _METRICS]
                 for k in keys:
-                    r = v["labels_to_reach"][k]
-                    g = v["goal_met"][k]
-                    row.append((f"{r:g}" if v["reached"][k] else "all") +
-                               (" goal" if g else ""))
+                    row.append(_reach_cell(v, k))
                 t.add_row(*row)
             print_table(t, console, min_width=160)
 
@@ -511,12 +539,6 @@ def results_markdown(result: dict[str, Any]) -> str:
             out.append(f"| {what} to 10 % of Sup | " + " | ".join(keys) + " |")
             out.append("| --- |" + " --- |" * len(keys))
             for acq, v in u.items():
-                cells = []
-                for k in keys:
-                    r = v["labels_to_reach"][k]
-                    g = v["goal_met"][k]
-                    cells.append((f"{r:.0f}" if v["reached"][k] else "all") +
-                                 ("" if g is None else (" (goal met)" if g else " (not met)")))
-                out.append(f"| {acq} | " + " | ".join(cells) + " |")
+                out.append(f"| {acq} | " + " | ".join(_reach_cell(v, k) for k in keys) + " |")
             out.append("")
     return "\n".join(out)

@@ -48,6 +48,8 @@ def add_to_report(report, run) -> None:
     """The curves and the labels-to-reach table of ``run/active-learning.json``."""
     import json
 
+    from ..experiments.active_learning import reach_cell
+
     path = run / "active-learning.json"
     if not path.is_file():
         report.text("active learning: no active-learning.json yet (the run has not finished)",
@@ -64,10 +66,8 @@ def add_to_report(report, run) -> None:
             for acq, v in u.items():
                 row = {"domain": domain, "unit": unit, "acquisition": acq,
                        "seeds": v["n_seeds"]}
-                for k, r in v["labels_to_reach"].items():
-                    row[f"{k} (labels to 10 % of Sup)"] = r if v["reached"][k] else "all"
-                    g = v["goal_met"][k]
-                    row[f"{k} goal"] = "" if g is None else ("met" if g else "not met")
+                for k in v["labels_to_reach"]:
+                    row[f"{k} (labels to 10 % of Sup)"] = reach_cell(v, k)
                 rows.append(row)
     report.table(rows)
     report.text(f"goal: {result.get('goal', '')}; commit {result.get('commit')}, machine "
