@@ -213,6 +213,48 @@ def reproduce_table_6_1(
 
 
 
+def _numbers(name: str, text: str) -> tuple:
+    """A comma-separated list of numbers from the command line, or a one-line error."""
+    from ..errors import InvalidConfigError
+
+    out = []
+    for part in text.split(","):
+        try:
+            out.append(float(part))
+        except ValueError:
+            raise InvalidConfigError(f"--{name}: expected comma-separated numbers, got "
+                                     f"{text!r}") from None
+    return tuple(out)
+
+
+@reproduce_app.command("comm-map")
+def reproduce_comm_map(
+    compliance: str = typer.Option("0.3,0.6,0.95", help="Participant compliance values."),
+    plausible: str = typer.Option("1,2,4", help="Plausible next intents at the pantry (1-4)."),
+    rho_a: str = typer.Option("0.1,1,5", help="Message cost rho_a values (rho_b = 15 rho_a)."),
+    episodes: int = typer.Option(8, help="Paired episodes per cell and robot."),
+    max_trials: int = typer.Option(200, help="R-DESPOT trials a decision."),
+    K: int = typer.Option(200, "--K", help="R-DESPOT scenarios."),
+    workers: int = typer.Option(0, help="Cell processes (0: every core)."),
+    scheduler: str = SCHEDULER,
+    seed: int = typer.Option(0, help="Master seed (participants, worlds, planners)."),
+    out: Path = typer.Option(Path("results/comm-map"), help="Run folder (resumed if present)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """When does talking pay: the POMDP robot's advantage over Silent and Hand-crafted on a
+    grid of compliance, intent uncertainty and message cost, with heat maps."""
+    from ..experiments import comm_map
+    from ..experiments._parallel import check_scheduler
+
+    check_scheduler(scheduler)
+    config = comm_map.Config(compliance=_numbers("compliance", compliance),
+                             plausible=_numbers("plausible", plausible),
+                             rho_a=_numbers("rho-a", rho_a), episodes=episodes,
+                             max_trials=max_trials, K=K, workers=workers, seed=seed)
+    _report(lambda: comm_map.run(config, out=out, verbose=0 if quiet else 1,
+                                 scheduler=scheduler), out)
+
+
 @reproduce_app.command("all")
 def reproduce_all(
     out: Path = typer.Option(Path("results"), help="Parent folder: one run folder per table."),

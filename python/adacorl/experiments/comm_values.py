@@ -62,9 +62,10 @@ class PomdpEpisode:
 
 
 def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
-                      sample: float = 0.1) -> PomdpEpisode:
+                      sample: float = 0.1, force: str | None = None) -> PomdpEpisode:
     """One episode of the POMDP robot with the value records of the module docs; ``sample``
-    is the share of silent decisions recorded (seeded by ``seed``)."""
+    is the share of silent decisions recorded (seeded by ``seed``); ``force`` makes the
+    robot say that message at its first decision (what saying it earns in the world)."""
     from ..comm.policies import _asks
     from ..planning import ExactBelief
 
@@ -79,6 +80,8 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
     for t in range(max_steps):
         a = planner.plan(belief)
         info = planner.action_info()
+        if force is not None and t == 0:
+            a = cm.message_action(force)
         if cm.is_message(a) or rng.random() < sample:
             v = root_values(m, belief, U, L)
             qu, ql = np.asarray(v["q_upper"]), np.asarray(v["q_lower"])
