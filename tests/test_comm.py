@@ -350,6 +350,14 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     assert b.rows == a.rows
     saved = json.loads((tmp_path / "b" / "table-6.1.json").read_text())
     assert saved["thesis"]["pomdp"]["reward"] == [-236.4, 11.2]
+    # The HTML report shows the table's numbers and one reward box per condition.
+    from adacorl.viz.report import report_run
+
+    html = report_run(tmp_path / "b", replays=0).read_text()
+    for c in ("silent", "hand-crafted", "pomdp"):
+        assert html.count(f"series:{c}") >= 1, c
+    mean = b.rows["silent"]["time_s"][0]
+    assert f"{mean:.1f}" in html or f"{mean:.2f}" in html or f"{mean:.3g}" in html
 
 
 def test_the_study_task_has_the_thesis_counts():

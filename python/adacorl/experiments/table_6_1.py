@@ -116,7 +116,7 @@ class Config:
     def identity(self) -> dict:
         d = asdict(self)
         d.pop("workers")
-        return d
+        return d | {"step_seconds": self.step_seconds}
 
     def kitchen(self):
         from ..domains.kitchen import SharedWorkspace
@@ -329,7 +329,8 @@ def run(config: Config | None = None, out: str | Path = "results/table-6.1",
     if not isinstance(config, Config):
         raise InvalidConfigError(f"config: expected a table_6_1.Config, got {config!r:.80}")
     check_scheduler(scheduler)
-    out = open_run_folder(out, config.identity(), asdict(config))
+    out = open_run_folder(out, config.identity(),
+                          config.identity() | {"workers": config.workers})
     atomic_write_json(out / "population.json",
                       {"seed": config.population_seed,
                        "participants": [p.to_dict() for p in participants(config)]})
