@@ -82,3 +82,15 @@ def test_bad_inputs_name_the_argument(study):
         core.step(0, None)
     with pytest.raises(InvalidDataError, match="episode is over"):
         core.step(0, None)
+
+
+def test_an_ended_episodes_planner_serves_the_next(study):
+    a = GameCore(study, "Silent", seed=0, max_steps=3)
+    b = GameCore(study, "Silent", seed=1, max_steps=3)
+    assert a.loop.policy.planner is not b.loop.policy.planner
+    a.close()
+    a.close()  # once only
+    c = GameCore(study, "Silent", seed=2, max_steps=3)
+    assert c.loop.policy.planner is a.loop.policy.planner
+    d = GameCore(study, "Silent", seed=3, max_steps=3)
+    assert d.loop.policy.planner not in (a.loop.policy.planner, b.loop.policy.planner)

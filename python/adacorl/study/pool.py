@@ -33,9 +33,18 @@ class GameCore:
     def __init__(self, study: Study, condition: str, seed: int, max_steps: int,
                  steps: Sequence[dict] = ()):
         self.study = study
-        self.loop = new_loop(study, study.condition(condition), seed, max_steps)
+        self.condition = study.condition(condition)
+        self.loop = new_loop(study, self.condition, seed, max_steps)
         self.loop.restore(steps)
-        self.task = None
+        self._released = False
+
+    def close(self) -> None:
+        """The episode ended: its planner serves the next one."""
+        from .robots import release_planner
+
+        if not self._released:
+            self._released = True
+            release_planner(self.study, self.condition, self.loop.policy.planner)
 
     def initial(self) -> tuple:
         return self.loop.state
@@ -103,7 +112,7 @@ class _LocalGame:
         return self.core.snapshot()
 
     async def close(self) -> None:
-        return None
+        self.core.close()
 
 
 class GameActor:
@@ -124,6 +133,7 @@ class GameActor:
         return self.core.snapshot()
 
     def close(self) -> None:
+        self.core.close()
         self.executor.shutdown(wait=False)
 
 

@@ -125,13 +125,35 @@ def _initial(task, seed: int) -> tuple[int, int, int]:
     return tuple(int(rng.choice(len(b), p=np.asarray(b) / np.sum(b))) for b in task.initial)
 
 
-def new_loop(study: Study, cond: Condition, seed: int, max_steps: int):
-    """A fresh closed loop of ``cond``'s robot with a person (an external teammate)."""
+_IDLE: dict = {}  # (study, condition) -> planners whose episode ended
+
+
+def _planner(study: Study, cond: Condition, robot: Robot, seed: int):
+    """An idle planner of the condition, or a new one. Reuse keeps what a planner learned of
+    this machine: its time margin (``DespotConfig.time_margin="auto"``) comes from the
+    overruns of its last decisions, so a new planner each episode would overrun its budget
+    at the start of every episode."""
     from ..planning import DespotConfig, solve
 
+    with _LOCK:
+        idle = _IDLE.get((study.digest, cond.name))
+        if idle:
+            return idle.pop()
+    return solve(DespotConfig(K=study.K, time_budget=study.budget,
+                              random_state=derive_seed(seed, 2)), robot.plan_model,
+                 bounds=robot.bounds)
+
+
+def release_planner(study: Study, cond: Condition, planner) -> None:
+    """Give back the planner of an episode that ended."""
+    with _LOCK:
+        _IDLE.setdefault((study.digest, cond.name), []).append(planner)
+
+
+def new_loop(study: Study, cond: Condition, seed: int, max_steps: int):
+    """A fresh closed loop of ``cond``'s robot with a person (an external teammate)."""
     robot = robot_for(study, cond)
-    planner = solve(DespotConfig(K=study.K, time_budget=study.budget,
-                                 random_state=derive_seed(seed, 2)), robot.plan_model, bounds=robot.bounds)
+    planner = _planner(study, cond, robot, seed)
     if robot.rules is not None:
         policy = RulesPolicy(robot.rules, planner, robot.comm)
     elif cond.robot == "silent" and robot.comm is not None:
