@@ -59,6 +59,7 @@ class _Live:
     socket: object = None
     shown_at: float = 0.0
     last_active: float = 0.0
+    done: bool = False  # at the last page: no longer needs a robot
 
 
 class StudyServer:
@@ -84,8 +85,8 @@ class StudyServer:
     def active(self) -> int:
         """Sessions live now: an open page or a step within the last two minutes."""
         t = time.time()
-        return sum(1 for lv in self.live.values()
-                   if lv.socket is not None or t - lv.last_active < 120)
+        return sum(1 for lv in self.live.values() if not lv.done and (
+            lv.socket is not None or t - lv.last_active < 120))
 
     async def join(self) -> str | None:
         """A new session's token, or None past capacity."""
@@ -163,6 +164,7 @@ class StudyServer:
         """Send the session's current page (and the game's state on an episode)."""
         page = self._page(row, row.stage)
         lv.shown_at = time.time()
+        lv.done = page["kind"] == "done"
         await ws.send_text(json.dumps(page))
         if page["kind"] == "episode":
             g = await self._game(row, row.stage, lv)
