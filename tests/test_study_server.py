@@ -211,3 +211,53 @@ def test_a_changed_study_is_refused_on_the_same_database(study, tmp_path):
     db.study_id(study.name, study.digest)
     with pytest.raises(InvalidConfigError, match="other settings"):
         db.study_id(study.name, replace(study, _digest="different").digest)
+
+
+def test_handover_study_and_its_tables(tmp_path):
+    """The handover task (Ch. 5): conditions differ by the robot's human model (the
+    hand-crafted one and an AMM file); analyze gives Tables 5.4/5.5 with handovers."""
+    import tomli_w
+
+    from adacorl.study.analyze import analyze
+    from adacorl.study.robots import kitchen_of
+
+    p = tmp_path / "h.toml"
+    base = {"study": {"name": "handover", "task": "handover", "size": "tiny",
+                      "step_seconds": 0.05, "budget": 0.02, "max_steps": 3, "repetitions": 1,
+                      "K": 50},
+            "training": {"max_steps": 1},
+            "conditions": [{"name": "Hand-crafted"},
+                           {"name": "Learned", "model": "learned.npz"}]}
+    p.write_text(tomli_w.dumps(base))
+    st = load_study(p)
+    kitchen_of(st).hand_crafted().save(tmp_path / "learned.npz")
+    c, server = _client(st, tmp_path / "db.sqlite")
+    for _ in range(2):
+        with c.websocket_connect(f"/ws/{_join(c)}") as ws:
+            assert play(ws)[-1]["kind"] == "done"
+    a = analyze(server.db, st)
+    assert a.participants == 2 and a.titles[0].startswith("Table 5.4")
+    assert set(a.objective) == {"reward", "handovers"}
+    rows = [r for r in server.db.table("episodes") if r.repetition >= 0]
+    assert len(rows) == 4
+    assert "Handovers" in a.text() and "<table>" in a.html()
+    # The Likert medians are the scripted answers (the same for every participant).
+    assert all(a.subjective[k][c_] == v for k, v in LIKERT.items()
+               for c_ in ("Hand-crafted", "Learned"))
+
+
+def test_analysis_tests_on_known_differences(study, tmp_path):
+    """Friedman and Wilcoxon as scipy computes them on the per-participant means."""
+    from scipy import stats
+
+    from adacorl.study.analyze import _tests
+
+    import numpy as np
+
+    per = {"A": np.array([1.0, 2, 3, 4, 5, 6]), "B": np.array([2.0, 3, 4, 5, 6, 8]),
+           "C": np.array([5.0, 6, 7, 9, 9, 12])}
+    t = _tests(per, ["A", "B", "C"])
+    chi2, p = stats.friedmanchisquare(per["A"], per["B"], per["C"])
+    assert t["friedman"] == {"chi2": float(chi2), "p": float(p)} and chi2 == 12.0
+    assert t["wilcoxon"]["C vs A"] == float(stats.wilcoxon(per["C"], per["A"]).pvalue)
+    assert set(t["wilcoxon"]) == {"C vs A", "C vs B"}
