@@ -175,6 +175,7 @@ def measure(n: int, args, tmp: Path) -> dict:
     acked = sum(r["acked"] for r in live)
     sent = sum(r["sent"] for r in live)
     dec = np.array([s.decision_s for v in by_ep.values() for s in v])
+    search = np.array([s.search_s for v in by_ep.values() for s in v])
     trials = np.array([s.trials for v in by_ep.values() for s in v])
     waits = np.array([w for r in live for w in r["waits"]])
     # Acknowledged moves are states or stage pages after a step: each is a committed step.
@@ -182,6 +183,7 @@ def measure(n: int, args, tmp: Path) -> dict:
     return {"n": n, "live": len(live), "refused": len(res) - len(live),
             "finished": sum(bool(r.get("finished")) for r in live), "steps": committed,
             "dec_p50": float(np.percentile(dec, 50)), "dec_p99": float(np.percentile(dec, 99)),
+            "search_p99": float(np.percentile(search, 99)),
             "wait_p50": float(np.percentile(waits, 50)),
             "wait_p99": float(np.percentile(waits, 99)),
             "trials_p50": float(np.median(trials)), "lost": int(lost), "wall": wall,
@@ -216,17 +218,19 @@ def main() -> int:
              f"(WAL); capacity {args.per_core:g} live a core = {int(cores * args.per_core)}.",
              "",
              "| N at once | live | refused (come back later) | steps committed | decision p50 s "
-             "| decision p99 s | page wait p50 s | page wait p99 s | trials/decision p50 | "
+             "| decision p99 s | planner's own p99 s | page wait p50 s | page wait p99 s | trials/decision p50 | "
              "lost steps | wall s | server CPU s |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
         lines.append(f"| {r['n']} | {r['live']} | {r['refused']} | {r['steps']} | "
-                     f"{r['dec_p50']:.3f} | {r['dec_p99']:.3f} | {r['wait_p50']:.3f} | "
+                     f"{r['dec_p50']:.3f} | {r['dec_p99']:.3f} | {r['search_p99']:.3f} | "
+                     f"{r['wait_p50']:.3f} | "
                      f"{r['wait_p99']:.3f} | {r['trials_p50']:.0f} | {r['lost']} | "
                      f"{r['wall']:.1f} | {r['cpu']:.1f} |")
-    lines += ["", "Decision: the planner's wall time for a step (its budget 0.3 s, a wall-clock "
-              "budget, so more participants a core mean fewer trials a decision, not slower "
-              "decisions). Page wait: a move sent until the next state came back (the step "
+    lines += ["", "Decision: the wall time of the robot's decision call for a step in its worker "
+              "thread (the budget 0.3 s is wall-clock, so more participants a core mean fewer "
+              "trials a decision, not slower decisions); planner's own: the search's time as "
+              "R-DESPOT reports it (without taking the GIL back). Page wait: a move sent until the next state came back (the step "
               "executed and committed); the planner ran during the participant's step."]
     if args.write:
         write_section("bench_study", lines)

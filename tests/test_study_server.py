@@ -261,3 +261,32 @@ def test_analysis_tests_on_known_differences(study, tmp_path):
     assert t["friedman"] == {"chi2": float(chi2), "p": float(p)} and chi2 == 12.0
     assert t["wilcoxon"]["C vs A"] == float(stats.wilcoxon(per["C"], per["A"]).pvalue)
     assert set(t["wilcoxon"]) == {"C vs A", "C vs B"}
+
+
+def test_a_version_1_database_is_migrated(tmp_path):
+    import sqlalchemy as sa
+
+    from adacorl.study import db as dbm
+
+    path = tmp_path / "old.sqlite"
+    eng = sa.create_engine(f"sqlite:///{path}")
+    with eng.begin() as conn:  # the schema as version 1 made it: steps without search_s
+        dbm.schema_version.create(conn)
+        conn.execute(dbm.schema_version.insert().values(version=1))
+        dbm.meta.create_all(conn, tables=[t for t in dbm.meta.sorted_tables
+                                          if t.name not in ("steps", "schema_version")])
+        conn.execute(sa.text("CREATE TABLE steps (id INTEGER PRIMARY KEY, episode_id INTEGER, "
+                             "step INTEGER)"))
+    eng.dispose()
+    d = open_database(str(path))
+    cols = {c["name"] for c in sa.inspect(d.engine).get_columns("steps")}
+    assert "search_s" in cols
+    assert d.run(lambda c: c.execute(sa.select(dbm.schema_version.c.version)).scalar_one()) \
+        == dbm.SCHEMA_VERSION == 2
+    newer = tmp_path / "newer.sqlite"
+    d2 = open_database(str(newer))
+    d2.run(lambda c: c.execute(dbm.schema_version.update().values(version=99)))
+    from adacorl.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError, match="schema version 99 is newer"):
+        open_database(str(newer))

@@ -86,6 +86,7 @@ class Loop:
         self.done = False
         self.pending_action: int | None = None
         self.last_decision_s = 0.0
+        self.last_search_s = 0.0
         self.last_trials = 0
         self._last_msg = -10 ** 6
         self._informed: set = set()
@@ -138,6 +139,7 @@ class Loop:
         self.last_decision_s = time.perf_counter() - t0
         info = self.policy.planner.action_info()
         self.last_trials = 0 if info is None else int(info.trials)
+        self.last_search_s = 0.0 if info is None else float(info.time_s)
         self.pending_action = action
         return action
 

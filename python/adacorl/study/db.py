@@ -83,8 +83,9 @@ steps = sa.Table(
     sa.Column("next_robot", sa.Integer, nullable=False),
     sa.Column("next_env", sa.Integer, nullable=False),
     sa.Column("belief_json", sa.Text, nullable=False),
-    sa.Column("decision_s", sa.Float, nullable=False),
+    sa.Column("decision_s", sa.Float, nullable=False),  # the robot's decision (the call)
     sa.Column("trials", sa.Integer, nullable=False),
+    sa.Column("search_s", sa.Float),  # the planner's own time of it (schema version 2)
     sa.Column("shown_at", sa.Float, nullable=False),
     sa.Column("received_at", sa.Float, nullable=False),
     sa.Column("committed_at", sa.Float, nullable=False),
@@ -114,8 +115,16 @@ def _v1(conn) -> None:
     meta.create_all(conn, tables=[studies, sessions, episodes, steps, responses, events])
 
 
+def _v2(conn) -> None:
+    """Each step's planner time beside the decision's (a database made by version 1 lacks
+    the column; one made now has it from ``_v1``'s tables)."""
+    cols = {c["name"] for c in sa.inspect(conn).get_columns("steps")}
+    if "search_s" not in cols:
+        conn.execute(sa.text("ALTER TABLE steps ADD COLUMN search_s FLOAT"))
+
+
 #: ``MIGRATIONS[i]`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: list[Callable] = [_v1]
+MIGRATIONS: list[Callable] = [_v1, _v2]
 SCHEMA_VERSION = len(MIGRATIONS)
 
 

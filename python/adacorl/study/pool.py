@@ -65,7 +65,8 @@ class GameCore:
                 "terminal": out.terminal, "done": self.loop.done,
                 "message": None if out.message is None else out.message[1],
                 "belief": [float(v) for v in self.loop.belief],
-                "decision_s": self.loop.last_decision_s, "trials": self.loop.last_trials}
+                "decision_s": self.loop.last_decision_s, "search_s": self.loop.last_search_s,
+                "trials": self.loop.last_trials}
 
     def snapshot(self) -> dict:
         return {"t": self.loop.t, "state": list(self.loop.state), "done": self.loop.done,

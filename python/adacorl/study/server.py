@@ -238,7 +238,8 @@ class StudyServer:
                 "message": out["message"], "reward": out["reward"],
                 "terminal": out["terminal"], "next_human": h2, "next_robot": r2,
                 "next_env": e2, "belief_json": json.dumps(out["belief"]),
-                "decision_s": out["decision_s"], "trials": out["trials"],
+                "decision_s": out["decision_s"], "search_s": out["search_s"],
+                "trials": out["trials"],
                 "shown_at": g.shown_at, "received_at": received, "committed_at": 0.0})
         except Exception:
             # The game ran ahead of the database: drop it, the next message rebuilds it
