@@ -290,3 +290,33 @@ def test_a_version_1_database_is_migrated(tmp_path):
 
     with pytest.raises(InvalidConfigError, match="schema version 99 is newer"):
         open_database(str(newer))
+
+
+def test_a_crash_between_the_last_step_and_the_episodes_end(study, tmp_path):
+    """The last step committed, the server gone before the episode's end: the next page
+    load ends the episode and goes on (nothing stuck, nothing doubled)."""
+    from sqlalchemy.exc import OperationalError
+
+    db_path = tmp_path / "db.sqlite"
+    c, server = _client(study, db_path)
+    token = _join(c)
+    real = server.db.end_episode
+
+    def crash(*a, **k):
+        raise OperationalError("end_episode", {}, Exception("the server died here"))
+    server.db.end_episode = crash
+    with pytest.raises(Exception):
+        with c.websocket_connect(f"/ws/{token}") as ws:
+            s = _to_episode(ws)
+            while True:  # the training trial's steps, the last one's end failing
+                s = _move(ws, s)
+    server.db.end_episode = real
+    ep = server.db.table("episodes")[0]
+    assert ep.ended_at is None and len(server.db.steps_of(ep.id)) == 2
+    c2, server2 = _client(study, db_path)
+    with c2.websocket_connect(f"/ws/{token}") as ws:
+        ws.send_text(json.dumps({"type": "hello", "stage": 0}))
+        page = json.loads(ws.receive_text())
+        assert page["type"] == "stage" and page["stage"] == ep.stage + 1
+    assert server2.db.table("episodes")[0].ended_at is not None
+    assert len(server2.db.steps_of(ep.id)) == 2

@@ -48,6 +48,7 @@ class LiveGame:
     t: int
     plan: asyncio.Task | None = None
     shown_at: float = 0.0
+    terminal: bool = False  # the last committed step ended the task
 
 
 @dataclass
@@ -147,7 +148,8 @@ class StudyServer:
                                  st.repetition, seed, snap["state"])
         else:
             eid = ep.id
-        lv.game = LiveGame(game, eid, stage, len(steps))
+        lv.game = LiveGame(game, eid, stage, len(steps),
+                           terminal=bool(steps) and bool(steps[-1]["terminal"]))
         lv.game.plan = asyncio.ensure_future(game.plan())
         return lv.game
 
@@ -163,12 +165,26 @@ class StudyServer:
     async def show(self, ws, row, lv: _Live) -> None:
         """Send the session's current page (and the game's state on an episode)."""
         page = self._page(row, row.stage)
+        g = None
+        if page["kind"] == "episode":
+            g = await self._game(row, row.stage, lv)
+            if (await g.game.snapshot())["done"]:
+                # The last step was committed but not the episode's end (a crash between
+                # the two): end it now and show what follows.
+                row = await self._end_episode(row, lv, g, g.terminal)
+                await self.show(ws, row, lv)
+                return
         lv.shown_at = time.time()
         lv.done = page["kind"] == "done"
         await ws.send_text(json.dumps(page))
-        if page["kind"] == "episode":
-            g = await self._game(row, row.stage, lv)
+        if g is not None:
             await ws.send_text(json.dumps(await self._state_msg(row, lv, g)))
+
+    async def _end_episode(self, row, lv: _Live, g: LiveGame, terminal: bool):
+        await self._db(self.db.end_episode, row.id, row.stage, g.episode_id, terminal)
+        await g.game.close()
+        lv.game = None
+        return await self._db(self.db.session, row.token)
 
     # ------------------------------------------------------------------ messages
     async def handle(self, ws, token: str, text) -> None:
@@ -248,12 +264,9 @@ class StudyServer:
             log.exception("session %s: a step could not be committed", row.token)
             raise Refused("step not committed; resend")
         g.t += 1
+        g.terminal = bool(out["terminal"])
         if out["done"]:
-            await self._db(self.db.end_episode, row.id, row.stage, g.episode_id,
-                           bool(out["terminal"]))
-            await g.game.close()
-            lv.game = None
-            row = await self._db(self.db.session, row.token)
+            row = await self._end_episode(row, lv, g, g.terminal)
             await self.show(ws, row, lv)
             return
         g.plan = asyncio.ensure_future(g.game.plan())
