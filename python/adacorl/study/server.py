@@ -48,6 +48,7 @@ class LiveGame:
     t: int
     plan: asyncio.Task | None = None
     shown_at: float = 0.0
+    terminal: bool = False  # the last committed step ended the task
 
 
 @dataclass
@@ -59,6 +60,7 @@ class _Live:
     socket: object = None
     shown_at: float = 0.0
     last_active: float = 0.0
+    done: bool = False  # at the last page: no longer needs a robot
 
 
 class StudyServer:
@@ -84,8 +86,8 @@ class StudyServer:
     def active(self) -> int:
         """Sessions live now: an open page or a step within the last two minutes."""
         t = time.time()
-        return sum(1 for lv in self.live.values()
-                   if lv.socket is not None or t - lv.last_active < 120)
+        return sum(1 for lv in self.live.values() if not lv.done and (
+            lv.socket is not None or t - lv.last_active < 120))
 
     async def join(self) -> str | None:
         """A new session's token, or None past capacity."""
@@ -146,7 +148,8 @@ class StudyServer:
                                  st.repetition, seed, snap["state"])
         else:
             eid = ep.id
-        lv.game = LiveGame(game, eid, stage, len(steps))
+        lv.game = LiveGame(game, eid, stage, len(steps),
+                           terminal=bool(steps) and bool(steps[-1]["terminal"]))
         lv.game.plan = asyncio.ensure_future(game.plan())
         return lv.game
 
@@ -162,11 +165,26 @@ class StudyServer:
     async def show(self, ws, row, lv: _Live) -> None:
         """Send the session's current page (and the game's state on an episode)."""
         page = self._page(row, row.stage)
-        lv.shown_at = time.time()
-        await ws.send_text(json.dumps(page))
+        g = None
         if page["kind"] == "episode":
             g = await self._game(row, row.stage, lv)
+            if (await g.game.snapshot())["done"]:
+                # The last step was committed but not the episode's end (a crash between
+                # the two): end it now and show what follows.
+                row = await self._end_episode(row, lv, g, g.terminal)
+                await self.show(ws, row, lv)
+                return
+        lv.shown_at = time.time()
+        lv.done = page["kind"] == "done"
+        await ws.send_text(json.dumps(page))
+        if g is not None:
             await ws.send_text(json.dumps(await self._state_msg(row, lv, g)))
+
+    async def _end_episode(self, row, lv: _Live, g: LiveGame, terminal: bool):
+        await self._db(self.db.end_episode, row.id, row.stage, g.episode_id, terminal)
+        await g.game.close()
+        lv.game = None
+        return await self._db(self.db.session, row.token)
 
     # ------------------------------------------------------------------ messages
     async def handle(self, ws, token: str, text) -> None:
@@ -236,7 +254,8 @@ class StudyServer:
                 "message": out["message"], "reward": out["reward"],
                 "terminal": out["terminal"], "next_human": h2, "next_robot": r2,
                 "next_env": e2, "belief_json": json.dumps(out["belief"]),
-                "decision_s": out["decision_s"], "trials": out["trials"],
+                "decision_s": out["decision_s"], "search_s": out["search_s"],
+                "trials": out["trials"],
                 "shown_at": g.shown_at, "received_at": received, "committed_at": 0.0})
         except Exception:
             # The game ran ahead of the database: drop it, the next message rebuilds it
@@ -245,12 +264,9 @@ class StudyServer:
             log.exception("session %s: a step could not be committed", row.token)
             raise Refused("step not committed; resend")
         g.t += 1
+        g.terminal = bool(out["terminal"])
         if out["done"]:
-            await self._db(self.db.end_episode, row.id, row.stage, g.episode_id,
-                           bool(out["terminal"]))
-            await g.game.close()
-            lv.game = None
-            row = await self._db(self.db.session, row.token)
+            row = await self._end_episode(row, lv, g, g.terminal)
             await self.show(ws, row, lv)
             return
         g.plan = asyncio.ensure_future(g.game.plan())
