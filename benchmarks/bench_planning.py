@@ -39,7 +39,8 @@ import time
 import numpy as np
 
 from adacorl._io import atomic_write_text
-from adacorl.planning import DespotConfig, ParticleBelief, rock_sample, run_episode, solve, tag
+from adacorl.planning import DespotConfig, ParticleBelief, rock_sample, solve, tag
+from adacorl.sim import run_pomdp_episode as run_episode
 
 # Published R-DESPOT mean +- standard error of the discounted return.
 PUBLISHED = {

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ import pytest
 from adacorl import _core
 from adacorl.comm import Ask, Command, CommSpec, CostModel, Inform, Responses, message_cost
 from adacorl.comm.compile import BROKEN, NONE
-from adacorl.comm.policies import _choose
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
 from adacorl.errors import InvalidModelError
 from adacorl.planning import ExactBelief, bounds
@@ -172,13 +170,12 @@ def test_structured_bounds_equal_table_value_iteration_on_the_joint_pomdp(tiny):
     assert np.max(np.abs(b.values - tv["values"])[reach]) < 1e-6
 
 
-class _Belief:
-    def __init__(self, probs):
-        self.probs = probs
-
-
-def _world(state, stop=False):
-    return SimpleNamespace(state=state, stop_engaged=stop)
+def _choose(rules, cm, state, probs, last, informed, t, stop=False):
+    """The hand-crafted rules' message name at ``state``, through the loop's Rust rules."""
+    tables = rules.tables(cm)
+    said = [cm.message_action(n) for n in informed]
+    a = tables.choose(state, probs, t, None if last < 0 else last, said, stop)
+    return None if a is None else cm.message_table()[a][1]
 
 
 def test_hand_crafted_rules_fire_where_they_should(tiny):
@@ -191,24 +188,23 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     pantry = int(k.human.station_states[0])
     home = task.robot.state_index["q2.0.0"]
     at_cup2 = [r for r, n in enumerate(task.robot.states) if n.startswith("pour_cup2@")][0]
-    sure = _Belief([0.0, 0.0, 0.0, 0.9, 0.1])
-    unsure = _Belief([0.2, 0.2, 0.2, 0.2, 0.2])
+    sure = [0.0, 0.0, 0.0, 0.9, 0.1]
+    unsure = [0.2, 0.2, 0.2, 0.2, 0.2]
     # Silent within h of the last message, and while the safety stop holds.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), unsure, 5, set(), 6) is None
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e), stop=True), unsure, -99, set(),
-                   6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, 5, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, -99, set(), 6, stop=True) is None
     # Inform when the arm is at an unfilled cup, once.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, set(), 6) == \
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, set(), 6) == \
         "inform_cup2"
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, {"inform_cup2"},
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, {"inform_cup2"},
                    6) is None
     # Ask when no intent is likely enough.
-    assert _choose(rules, cm, _world((far_cell, home, e)), unsure, -99, set(), 6) == "ask"
-    assert _choose(rules, cm, _world((far_cell, home, e)), sure, -99, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, home, e), unsure, -99, set(), 6) == "ask"
+    assert _choose(rules, cm, (far_cell, home, e), sure, -99, set(), 6) is None
     # Command at the pantry when the likely next station blocks the next cup and the
     # command's station does not: cup 2 is blocked by both cooking stations here, so none.
-    fetching = _Belief([0.9, 0.0, 0.0, 0.05, 0.05])
-    assert _choose(rules, cm, _world((pantry, at_cup2, e)), fetching, -99, {"inform_cup2"},
+    fetching = [0.9, 0.0, 0.0, 0.05, 0.05]
+    assert _choose(rules, cm, (pantry, at_cup2, e), fetching, -99, {"inform_cup2"},
                    6) is None
     assert rules.blocks[STATION_NAMES.index("cook_ketchup")] == [1, 2]
     # With a third cup, which the mustard station blocks and the ketchup one does not, the
@@ -219,11 +215,32 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     at_cup3 = [r for r, n in enumerate(cm3.task.robot.states) if n.startswith("pour_cup3@")][0]
     e3 = (k3.task.environment.state_index["-|pitcher=1"] * cm3.n_comm
           + cm3.slots.index(NONE) * (cm3.h + 1) + cm3.h)
-    assert _choose(r3, cm3, _world((pantry, at_cup3, e3)), fetching, -99, set(), 6) == \
+    assert _choose(r3, cm3, (pantry, at_cup3, e3), fetching, -99, set(), 6) == \
         "command_cook_ketchup"
     # Not at the pantry: no command (the inform comes first instead).
-    assert _choose(r3, cm3, _world((far_cell, at_cup3, e3)), fetching, -99, set(), 6) == \
+    assert _choose(r3, cm3, (far_cell, at_cup3, e3), fetching, -99, set(), 6) == \
         "inform_cup3"
+
+
+def test_rules_know_messages_by_kind_not_name(tiny):
+    """A message listed under another kind than its own is refused; a message named like
+    an inform but of kind ask is an ask."""
+    from dataclasses import replace
+
+    from adacorl.errors import InvalidConfigError
+
+    k, cm = tiny
+    rules = k.comm_rules(cm)
+    wrong = replace(rules, inform_at={"ask": 1})
+    with pytest.raises(InvalidConfigError, match=r"^rules.inform_at: 'ask' is not a message of kind 'inform'"):
+        wrong.tables(cm)
+    spec = k.comm_spec(cost=CostModel(h=H))
+    renamed = replace(spec, messages=tuple(replace(m, name="inform_where") if m.kind == "ask"
+                                           else m for m in spec.messages))
+    cm2 = k.compile_comm(k.hand_crafted(), renamed)
+    t = k.comm_rules(cm2).tables(cm2)
+    assert t.asks == (cm2.message_action("inform_where"),)
+    assert cm2.message_action("inform_where") not in [a for a, _ in t.informs]
 
 
 def test_bad_specifications_name_the_part(tiny):

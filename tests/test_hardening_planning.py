@@ -10,8 +10,10 @@ import pytest
 from adacorl import _core
 from adacorl.errors import AdacorlError, InvalidConfigError, InvalidDataError, InvalidModelError
 from adacorl.planning import (DespotConfig, ExactBelief, ParticleBelief, bounds,
-                              rock_sample, run_episode, solve, tabular_pomdp, tag, tiger,
+                              rock_sample, solve, tabular_pomdp, tag, tiger,
                               value_iteration)
+from adacorl.sim import ExternalPolicy, Loop
+from adacorl.sim import run_pomdp_episode as run_episode
 from adacorl.robot import compile
 from adacorl.sim import AmmHuman, IntentHuman, human_traces
 from test_robot_compile import tiny_amm, tiny_task
@@ -356,10 +358,13 @@ def test_factored_task_queries(robot):
 def test_world_and_traces(robot):
     task, amm, model = robot
     human = AmmHuman(amm)
-    world = _core.World(task.core, human, 0)
-    check(InvalidDataError, "action", world.step, 2.5)
-    check(InvalidDataError, "action", world.step, -1)
-    check(InvalidConfigError, "seed", _core.World, task.core, human, -5)
+    world = Loop(task, ExternalPolicy(), human, max_steps=3)
+    check(InvalidDataError, "robot_action", world.step, robot_action=2.5)
+    check(InvalidDataError, "robot_action", world.step, robot_action=-1)
+    check(InvalidDataError, "robot_action", world.step, robot_action=2**70)
+    check(InvalidDataError, "robot_action", world.step, robot_action=task.n_actions[1])
+    check(InvalidConfigError, "random_state", Loop, task, ExternalPolicy(), human,
+          max_steps=3, random_state=-5)
     check(InvalidConfigError, "n_traces", human_traces, task, human, 2**40, length=2**40)
     check(InvalidConfigError, "n_traces", _core.human_traces, task.core, human, 2**30,
           2**30, 0)

@@ -5,7 +5,8 @@ import pytest
 
 from adacorl.errors import InvalidConfigError
 from adacorl.planning import (DespotConfig, ExactBelief, ParticleBelief, rock_sample,
-                              run_episode, solve, tag, tiger)
+                              solve, tag, tiger)
+from adacorl.sim import run_pomdp_episode as run_episode
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 

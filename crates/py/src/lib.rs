@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod amm;
 mod args;
+mod closed_loop;
 mod errors;
 mod planning;
 mod robot;
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     task::register(m)?;
     robot::register(m)?;
     sim::register(m)?;
+    closed_loop::register(m)?;
     Ok(())
 }

@@ -1,30 +1,23 @@
-//! Bindings of `adacorl_core::sim`: simulated humans, closed-loop episodes, human traces.
-//! Argument names match `python/adacorl/sim/` and `_core.pyi`.
+//! Bindings of `adacorl_core::sim`: simulated humans, human traces, and the closed loop
+//! (teammates, policies, `Loop`: in `loop_.rs`). Argument names match `python/adacorl/sim/`
+//! and `_core.pyi`.
 
 use crate::args::{self, Kind};
 use crate::errors::core;
-use crate::planning::PyDespot;
-use crate::robot::{human_amm, observed_map, PyRobotPomdp};
+use crate::robot::{human_amm, observed_map};
 use crate::task::PyFactoredTask;
 use adacorl_core::robot::{HumanAmm, ObservedMap};
-use adacorl_core::sim::{
-    self, AmmHuman, Effect, IntentHuman, IntentSpec, SimHuman, Talk, World, WorldOptions,
-};
+use adacorl_core::sim::{self, AmmHuman, Effect, IntentHuman, IntentSpec, SimHuman, Talk};
 use adacorl_core::CoreError;
 use numpy::{
     IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4,
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use std::sync::Arc;
 
 fn err<T>(e: CoreError) -> PyResult<T> {
     core(Err(e))
-}
-
-fn interrupted() -> bool {
-    Python::with_gil(|py| py.check_signals().is_err())
 }
 
 #[derive(Clone)]
@@ -40,7 +33,7 @@ pub struct PySimHuman {
 }
 
 impl PySimHuman {
-    fn make(&self) -> Box<dyn SimHuman> {
+    pub(crate) fn make(&self) -> Box<dyn SimHuman> {
         match &self.proto {
             Proto::Amm(a, talk) => {
                 let h = AmmHuman::new(a.clone());
@@ -154,79 +147,27 @@ fn intent_human(
     })
 }
 
-fn human_map(
+pub(crate) fn human_map(
     task: &adacorl_core::task::FactoredTask,
-    human: &dyn SimHuman,
+    states: Option<usize>,
     g: Option<PyReadonlyArray3<'_, u32>>,
 ) -> PyResult<ObservedMap> {
     match g {
-        Some(g) => observed_map(&g, task, human.num_states()),
+        Some(g) => observed_map(&g, task, states.unwrap_or(usize::MAX)),
         None => {
             let (sh, _, _) = task.sizes();
-            if human.num_states() != sh {
+            if let Some(n) = states.filter(|&n| n != sh) {
                 return err(CoreError::model(
                     "human",
                     format!(
-                        "the simulated human observes {} states, the task's human factor has {sh}; \
-                         give g",
-                        human.num_states()
+                        "the simulated human observes {n} states, the task's human factor has \
+                         {sh}; give g"
                     ),
                 ));
             }
             Ok(ObservedMap::identity(sh))
         }
     }
-}
-
-#[pyfunction]
-#[pyo3(signature = (model, planner, human, max_steps, interleaved, safety_stop, seed, g=None))]
-#[allow(clippy::too_many_arguments)]
-fn run_world<'py>(
-    py: Python<'py>,
-    model: &Bound<'py, PyRobotPomdp>,
-    planner: &Bound<'py, PyDespot>,
-    human: &PySimHuman,
-    max_steps: &Bound<'py, PyAny>,
-    interleaved: bool,
-    safety_stop: bool,
-    seed: &Bound<'py, PyAny>,
-    g: Option<PyReadonlyArray3<'py, u32>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let max_steps = args::size("max_steps", max_steps, Kind::Config)?;
-    let seed = args::seed("random_state", seed)?;
-    let robot = model.get().robot.clone();
-    let h = human.make();
-    let g = human_map(robot.task(), h.as_ref(), g)?;
-    let opts = WorldOptions {
-        max_steps,
-        interleaved,
-        safety_stop,
-        seed,
-    };
-    let mut planner = planner.borrow_mut();
-    let p = &mut planner.inner;
-    let rec = core(py.allow_threads(|| sim::run_episode(&robot, p, h, &g, &opts, &interrupted)))?;
-    let d = PyDict::new(py);
-    d.set_item("human", rec.human.into_pyarray(py))?;
-    d.set_item("robot", rec.robot.into_pyarray(py))?;
-    d.set_item("env", rec.env.into_pyarray(py))?;
-    d.set_item("latent", rec.latent.into_pyarray(py))?;
-    d.set_item("belief", rec.belief.into_pyarray(py))?;
-    d.set_item("human_action", rec.human_action.into_pyarray(py))?;
-    d.set_item("robot_action", rec.robot_action.into_pyarray(py))?;
-    d.set_item("robot_executed", rec.robot_executed.into_pyarray(py))?;
-    d.set_item("reward", rec.reward.into_pyarray(py))?;
-    d.set_item("safety_stop", rec.safety_stop.into_pyarray(py))?;
-    d.set_item("said", rec.said.into_pyarray(py))?;
-    d.set_item("belief_reset", rec.belief_reset.into_pyarray(py))?;
-    d.set_item("trials", rec.trials.into_pyarray(py))?;
-    d.set_item("gap", rec.gap.into_pyarray(py))?;
-    d.set_item("decision_s", rec.decision_s.into_pyarray(py))?;
-    d.set_item("reused_tree", rec.reused_tree.into_pyarray(py))?;
-    d.set_item("total_reward", rec.total_reward)?;
-    d.set_item("discounted_return", rec.discounted_return)?;
-    d.set_item("done", rec.done)?;
-    Ok(d)
 }
 
 #[pyfunction]
@@ -252,7 +193,7 @@ fn human_traces<'py>(
     let seed = args::seed("seed", seed)?;
     let finish_after = args::opt_size("finish_after", finish_after, Kind::Config)?;
     let mut h = human.make();
-    let g = human_map(&task.inner, h.as_ref(), g)?;
+    let g = human_map(&task.inner, Some(h.num_states()), g)?;
     let t = task.inner.clone();
     let tr = core(py.allow_threads(|| {
         sim::human_traces(&t, h.as_mut(), &g, n_traces, length, finish_after, seed)
@@ -266,84 +207,10 @@ fn human_traces<'py>(
     ))
 }
 
-/// The world, one step at a time (`adacorl.sim.World`).
-#[pyclass(name = "World", module = "adacorl._core")]
-pub struct PyWorld {
-    inner: World,
-}
-
-#[pymethods]
-impl PyWorld {
-    #[new]
-    #[pyo3(signature = (task, human, seed, safety_stop=true, asks=None, g=None))]
-    fn new(
-        task: &PyFactoredTask,
-        human: &PySimHuman,
-        seed: &Bound<'_, PyAny>,
-        safety_stop: bool,
-        asks: Option<Vec<bool>>,
-        g: Option<PyReadonlyArray3<'_, u32>>,
-    ) -> PyResult<Self> {
-        let seed = args::seed("seed", seed)?;
-        let h = human.make();
-        let g = human_map(&task.inner, h.as_ref(), g)?;
-        let w = World::new(
-            task.inner.clone(),
-            h,
-            g,
-            safety_stop,
-            asks.unwrap_or_default(),
-            seed,
-        );
-        Ok(PyWorld { inner: core(w)? })
-    }
-    /// `(s_H, s_R, s_E)`.
-    #[getter]
-    fn state(&self) -> (usize, usize, usize) {
-        self.inner.state()
-    }
-    /// The task state's joint index.
-    #[getter]
-    fn observed(&self) -> u64 {
-        self.inner.observed()
-    }
-    #[getter]
-    fn latent(&self) -> usize {
-        self.inner.latent()
-    }
-    #[getter]
-    fn done(&self) -> bool {
-        self.inner.done()
-    }
-    #[getter]
-    fn stop_engaged(&self) -> bool {
-        self.inner.stop_engaged()
-    }
-    /// Execute `action`: `(executed, stopped, human_action, said or None, reward, terminal)`.
-    #[allow(clippy::type_complexity)]
-    fn step(
-        &mut self,
-        action: &Bound<'_, PyAny>,
-    ) -> PyResult<(usize, bool, usize, Option<usize>, f64, bool)> {
-        let action = args::action("action", action)?;
-        let o = core(self.inner.step(action))?;
-        Ok((
-            o.executed,
-            o.stopped,
-            o.human_action,
-            o.said,
-            o.reward,
-            o.terminal,
-        ))
-    }
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyWorld>()?;
     m.add_class::<PySimHuman>()?;
     m.add_function(wrap_pyfunction!(amm_human, m)?)?;
     m.add_function(wrap_pyfunction!(intent_human, m)?)?;
-    m.add_function(wrap_pyfunction!(run_world, m)?)?;
     m.add_function(wrap_pyfunction!(human_traces, m)?)?;
     Ok(())
 }

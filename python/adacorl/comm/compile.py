@@ -80,6 +80,10 @@ class CommModel:
         """The robot action that says message ``name``."""
         return self.task.n_actions[1] - len(self.spec.messages) + self.spec.names().index(name)
 
+    def message_table(self) -> dict[int, tuple[str, str]]:
+        """``{robot action: (kind, name)}`` of every message."""
+        return {self.message_action(m.name): (m.kind, m.name) for m in self.spec.messages}
+
     def is_message(self, action: int) -> bool:
         return action >= self.base.n_actions[1]
 

@@ -2,7 +2,8 @@
 
 Agents ``"human"`` and ``"robot"`` each observe the task state ``(s_H, s_R, s_E)``
 (``MultiDiscrete``) and choose their own action; the joint step is the task's factored
-transition (thesis Eq. 3.1) with the world's safety stop (the robot's action is replaced
+transition (thesis Eq. 3.1), stepped by the closed loop :class:`adacorl.sim.Loop` with both
+actions given from outside, with the world's safety stop (the robot's action is replaced
 by its no-op while it is within the human's safety radius, ``infos["robot"]
 ["safety_stop"]``). The team shares the task's reward. All agents leave together when the
 task is done or after ``max_steps``.
@@ -18,6 +19,7 @@ from pettingzoo import ParallelEnv
 
 from .._validate import positive_int
 from ..errors import InvalidConfigError, InvalidModelError
+from ..sim import ExternalPolicy, ExternalTeammate, Loop
 from ..task import Task
 
 __all__ = ["TeamEnv"]
@@ -49,6 +51,7 @@ class TeamEnv(ParallelEnv):
         self._sizes = np.array(task.sizes, dtype=np.int64)
         self._rng = np.random.default_rng()
         self._state = None
+        self._loop = None
         self._t = 0
 
     @functools.lru_cache(maxsize=None)
@@ -72,7 +75,11 @@ class TeamEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self._state = tuple(int(self._rng.choice(len(p), p=p)) for p in self.task.initial)
+        # Both agents' actions come from outside the loop.
+        self._loop = Loop(self.task, ExternalPolicy(), ExternalTeammate(),
+                          max_steps=self.max_steps, safety_stop=self.safety_stop,
+                          random_state=int(self._rng.integers(0, 2**63)))
+        self._state = self._loop.state
         self._t = 0
         self.agents = list(AGENTS)
         return self._obs(), {a: {} for a in self.agents}
@@ -90,12 +97,9 @@ class TeamEnv(ParallelEnv):
                 raise InvalidConfigError(f"actions[{a!r}]: expected an int in "
                                          f"[0, {self.action_space(a).n}), got {v!r}")
             acts[a] = int(v)
-        h, r, e = self._state
-        stopped = self.safety_stop and self.task.core.near(h, r)
-        ar = self.task.robot_wait if stopped else acts["robot"]
-        h2, r2, e2, reward, terminal = self.task.core.step(h, r, e, acts["human"], ar,
-                                                           float(self._rng.random()))
-        self._state = (int(h2), int(r2), int(e2))
+        out = self._loop.step(human_action=acts["human"], robot_action=acts["robot"])
+        stopped, ar, reward, terminal = out.stopped, out.executed, out.reward, out.terminal
+        self._state = self._loop.state
         self._t += 1
         truncated = not terminal and self._t >= self.max_steps
         obs = self._obs()

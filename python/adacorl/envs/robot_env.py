@@ -1,5 +1,6 @@
 """A Gymnasium environment of a collaborative task: the robot is the agent, a simulated
-human acts inside (thesis Sec. 5.6.1's world, one step at a time).
+human acts inside (thesis Sec. 5.6.1's world: the closed loop :class:`adacorl.sim.Loop` with
+the robot's actions given from outside, one step at a time).
 
 Observation: the task state ``(s_H, s_R, s_E)`` as ``MultiDiscrete`` (the robot observes the
 task; the human's intent stays hidden, as in the robot POMDP), plus, for a human who talks,
@@ -22,6 +23,7 @@ from gymnasium import spaces
 from .. import _core
 from .._validate import positive_int
 from ..errors import InvalidConfigError, InvalidModelError
+from ..sim import ExternalPolicy, Loop
 from ..task import Task
 
 __all__ = ["RobotEnv"]
@@ -97,7 +99,10 @@ class RobotEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         s = int(self.np_random.integers(0, 2**63))
-        self._world = _core.World(self.task.core, self._make_human(s), s, self.safety_stop)
+        # The robot is this environment's agent: its actions come from outside the loop.
+        self._world = Loop(self.task, ExternalPolicy(), self._make_human(s),
+                           max_steps=self.max_steps, safety_stop=self.safety_stop,
+                           random_state=s)
         self._t, self._said, self._over = 0, None, False
         return self._obs(), {"latent": int(self._world.latent)}
 
@@ -109,14 +114,16 @@ class RobotEnv(gym.Env):
         if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
             raise InvalidConfigError(f"action: expected an int in [0, {self.action_space.n}), "
                                      f"got {action!r}")
-        executed, stopped, ah, said, reward, terminal = self._world.step(int(action))
+        out = self._world.step(robot_action=int(action))
+        terminal, said = out.terminal, out.said
         self._t += 1
         self._said = said
-        info = {"executed": executed, "safety_stop": stopped, "human_action": ah,
-                "said": -1 if said is None else said, "latent": int(self._world.latent)}
+        info = {"executed": out.executed, "safety_stop": out.stopped,
+                "human_action": out.human_action, "said": -1 if said is None else said,
+                "latent": int(self._world.latent)}
         truncated = not terminal and self._t >= self.max_steps
         self._over = bool(terminal or truncated)
-        return self._obs(), float(reward), bool(terminal), bool(truncated), info
+        return self._obs(), float(out.reward), bool(terminal), bool(truncated), info
 
     def render(self):
         if self.render_mode != "ansi" or self._world is None:

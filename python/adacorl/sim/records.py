@@ -50,6 +50,36 @@ class EpisodeRecord:
     discounted_return: float
     done: bool
     meta: dict = field(default_factory=dict)
+    columns: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        n = self.steps
+        for name, col in self.columns.items():
+            if name in _RESERVED:
+                raise InvalidDataError(f"columns: {name!r} is one of the record's own columns")
+            if np.asarray(col).shape[:1] != (n,):
+                raise InvalidDataError(f"columns[{name!r}]: expected {n} values (one a step), "
+                                       f"got shape {np.asarray(col).shape}")
+
+    @classmethod
+    def from_loop(cls, d: dict, meta: dict | None = None) -> "EpisodeRecord":
+        """The record of a loop (``_core.Loop.record()``)."""
+        K = int(d["num_latent"])
+        n = int(d["state"].shape[0])
+        names = ("human", "robot", "env", "latent", "human_action", "robot_action",
+                 "robot_executed", "reward", "safety_stop", "said", "belief_reset", "trials",
+                 "gap", "decision_s", "reused_tree")
+        rec = {k: d[k] for k in names}
+        rec["belief"] = d["belief"].reshape(n, K)
+        return cls(**rec, total_reward=float(d["total_reward"]),
+                   discounted_return=float(d["discounted_return"]), done=bool(d["done"]),
+                   meta=dict(meta or {}))
+
+    def with_columns(self, **columns) -> "EpisodeRecord":
+        """The same record with more per-step columns."""
+        from dataclasses import replace
+
+        return replace(self, columns={**self.columns, **columns})
 
     @property
     def steps(self) -> int:
@@ -70,7 +100,8 @@ class EpisodeRecord:
             out = np.empty(n, dtype=object)
             out[:-1] = a.tolist()
             out[-1] = None
-            return pa.array(out.tolist(), type=kind)
+            return pa.array(out.tolist(), type=kind) if kind is not None else \
+                pa.array(out.tolist())
 
         cols = {
             "t": pa.array(np.arange(n), type=pa.int32()),
@@ -87,6 +118,8 @@ class EpisodeRecord:
                            ("trials", pa.int64()), ("gap", pa.float64()),
                            ("decision_s", pa.float64()), ("reused_tree", pa.bool_())):
             cols[name] = pad(getattr(self, name), kind)
+        for name, col in self.columns.items():
+            cols[name] = pad(np.asarray(col), None)
         clash = sorted(set(self.meta) & {"total_reward", "discounted_return", "done"})
         if clash:  # it would overwrite the episode's own value in the file
             raise InvalidDataError(f"meta: key {clash[0]!r} is reserved for the episode's own "
@@ -114,12 +147,17 @@ class EpisodeRecord:
         d["belief"] = _belief(table, where)
         for c, kind in _STEP_COLUMNS.items():
             d[c] = scalar_column(table, c, where, kind, nulls="last")
+        extra = [c for c in table.column_names if c not in _RESERVED and c != "episode"]
+        d["columns"] = {c: np.asarray(table.column(c).to_pylist()[:-1]) for c in extra}
         return cls(**d, total_reward=meta.pop("total_reward"),
                    discounted_return=meta.pop("discounted_return"),
                    done=meta.pop("done"), meta=meta)
 
 
 _STATE_COLUMNS = ("human", "robot", "env", "latent")
+_RESERVED = {"t", "belief", "human", "robot", "env", "latent", "human_action", "robot_action",
+             "robot_executed", "reward", "safety_stop", "said", "belief_reset", "trials", "gap",
+             "decision_s", "reused_tree"}
 _STEP_COLUMNS = {"human_action": "int", "robot_action": "int", "robot_executed": "int",
                  "reward": "float", "safety_stop": "bool", "said": "int",
                  "belief_reset": "bool", "trials": "int", "gap": "float",
@@ -150,10 +188,12 @@ def _belief(table, where: str) -> np.ndarray:
     values, lengths, null = list_column(table, "belief", where)
     if np.any(null):
         raise InvalidDataError(f"{where}: column 'belief', row {int(np.argmax(null))}: is null")
-    if np.any(lengths != lengths[0]) or lengths[0] == 0:
+    if np.any(lengths != lengths[0]):
         r = int(np.argmax(lengths != lengths[0])) if np.any(lengths != lengths[0]) else 0
         raise InvalidDataError(f"{where}: column 'belief', row {r}: {int(lengths[r])} entries "
                                f"where row 0 has {int(lengths[0])} (need one per intent)")
+    if lengths[0] == 0:  # a robot without a belief (a bare task)
+        return np.zeros((len(lengths), 0))
     if values.dtype.kind not in "fiu":
         raise InvalidDataError(f"{where}: column 'belief' holds {values.dtype} values, "
                                "expected probabilities")

@@ -7,7 +7,7 @@ from .._validate import positive_int, seed_of
 from ..amm.data import Trajectories
 from ..errors import InvalidModelError
 from ..task.model import Task
-from .world import _g_table
+from .loop import g_table as _g_table
 
 __all__ = ["human_traces"]
 

@@ -1,40 +1,18 @@
-"""Closed-loop episodes (thesis Sec. 5.5.2, 5.6): the task stepped in Rust with a simulated
-human, the robot planning online on its POMDP, the world's safety stop (Sec. 5.6.1: the
-robot halts with its no-op while within the safety radius of the human, until the human
-leaves), the exact belief over ``x_H`` updated with the executed action. With
-``interleaved`` (the default) the next action is searched while the current one executes
-and taken from that tree once the new state is observed.
-"""
+"""Closed-loop episodes of the R-DESPOT robot with a simulated human (thesis Sec. 5.5.2,
+5.6): :func:`run_episode` is :func:`adacorl.sim.run` with a :class:`DespotPolicy` and a
+:class:`SimulatedHuman`, kept for its short form."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from .. import _core
-from .._validate import flag, positive_int, seed_of
-from ..errors import InvalidConfigError, InvalidModelError
+from .._validate import flag
+from ..errors import InvalidConfigError, InvalidDataError, InvalidModelError
 from ..planning.despot import Planner
+from .loop import run
+from .policies import DespotPolicy
 from .records import EpisodeRecord
 
 __all__ = ["run_episode"]
-
-
-def _g_table(g) -> np.ndarray | None:
-    """``g`` as the ``uint32`` table Rust takes. Rust checks its shape and range against the
-    task and the simulated human; what a cast would hide (rank, float or negative entries,
-    silently truncated or wrapped) is checked here."""
-    if g is None:
-        return None
-    arr = np.asarray(g)
-    if arr.ndim != 3:
-        raise InvalidModelError(f"g: expected shape (S_E | 1, S_H, A_R | 1), got {arr.shape}")
-    if not np.issubdtype(arr.dtype, np.integer):
-        raise InvalidModelError(f"g: expected integer observable states, got dtype {arr.dtype}")
-    bad = (arr < 0) | (arr > np.iinfo(np.uint32).max)
-    if bad.any():
-        i = tuple(int(v) for v in np.argwhere(bad)[0])
-        raise InvalidModelError(f"g: entry {i} is {int(arr[i])}, not an observable state")
-    return np.ascontiguousarray(arr, dtype=np.uint32)
 
 
 def run_episode(model, planner: Planner, human, *, max_steps: int | None = None,
@@ -53,15 +31,10 @@ def run_episode(model, planner: Planner, human, *, max_steps: int | None = None,
         raise InvalidConfigError(f"planner: expected a Planner, got {type(planner).__name__}")
     if not isinstance(human, _core.SimHuman):
         raise InvalidModelError(f"human: expected a SimHuman, got {type(human).__name__}")
-    if max_steps is None:
-        max_steps = model.task.horizon if getattr(model, "task", None) is not None and \
-            model.task.horizon else None
-        if max_steps is None:
-            raise InvalidConfigError("max_steps: the task has no horizon; give max_steps")
-    steps = positive_int("max_steps", max_steps)
-    g_arr = _g_table(g)
-    d = _core.run_world(model, planner._inner, human, steps, flag("interleaved", interleaved),
-                        flag("safety_stop", safety_stop), seed_of(random_state), g_arr)
-    K = model.num_latent
-    d["belief"] = d["belief"].reshape(-1, K)
-    return EpisodeRecord(**d, meta=dict(meta or {}))
+    if planner.model is not model:
+        raise InvalidDataError("planner: plans on another model than the robot POMDP given")
+    return run(model, DespotPolicy(planner, flag("interleaved", interleaved)), human,
+               max_steps=max_steps, safety_stop=safety_stop, random_state=random_state, g=g,
+               meta=meta)
+
+

@@ -20,13 +20,28 @@ fn planner(model: &Arc<RobotPomdp>, seed: u64) -> Despot {
     Despot::new(m, config, &|| false).unwrap()
 }
 
-fn opts(seed: u64) -> WorldOptions {
-    WorldOptions {
-        max_steps: 40,
-        interleaved: true,
-        safety_stop: true,
+/// One 40-step interleaved episode of `p` on `model` with `human`, world seed `seed`.
+fn run_episode(
+    model: &Arc<RobotPomdp>,
+    p: &mut Despot,
+    human: Box<dyn SimHuman>,
+    g: &ObservedMap,
+    seed: u64,
+) -> EpisodeRecord {
+    let world = TaskWorld::new(
+        model.clone(),
+        Box::new(Simulated(human)),
+        g.clone(),
+        true,
         seed,
-    }
+    )
+    .unwrap();
+    let mut state = DespotState::new(true, false, None);
+    let mut policy = DespotPolicy {
+        planner: p,
+        state: &mut state,
+    };
+    run(Box::new(world), &mut policy, 40, &|| false).unwrap()
 }
 
 #[test]
@@ -54,10 +69,10 @@ fn a_talking_human_is_heard_through_the_observation() {
     };
     let human = Box::new(AmmHuman::new(tiny_human()).with_talk(talk).unwrap());
     let mut p = planner(&model, 1);
-    let rec = run_episode(&model, &mut p, human, &g, &opts(2), &|| false).unwrap();
+    let rec = run_episode(&model, &mut p, human, &g, 2);
     // After every step the human named its intent, and the exact belief knows it.
     for t in 0..rec.reward.len() {
-        assert_eq!(rec.said[t], rec.latent[t + 1] as i32, "step {t}");
+        assert_eq!(rec.said[t], rec.latent[t + 1], "step {t}");
         let b = &rec.belief[(t + 1) * 2..(t + 2) * 2];
         assert!(
             (b[rec.latent[t + 1] as usize] - 1.0).abs() < 1e-12,
@@ -97,10 +112,14 @@ fn same_seed_same_episode_and_records_fit() {
     let run = |seed| {
         let mut p = planner(&model, 3);
         let human = Box::new(AmmHuman::new(tiny_human()));
-        run_episode(&model, &mut p, human, &g, &opts(seed), &|| false).unwrap()
+        run_episode(&model, &mut p, human, &g, seed)
     };
     let (a, mut b) = (run(5), run(5));
-    b.decision_s.clone_from(&a.decision_s); // wall time is the one thing a seed does not fix
+    // Wall time is the one thing a seed does not fix.
+    for (x, y) in b.search.iter_mut().zip(&a.search) {
+        x.time_s = y.time_s;
+        x.margin_s = y.margin_s;
+    }
     assert_eq!(a, b);
     let n = a.reward.len();
     assert_eq!(a.human.len(), n + 1);
@@ -126,7 +145,7 @@ fn a_human_outside_the_safety_radius_causes_no_stop() {
     let g = ObservedMap::identity(3);
     for seed in 0..10 {
         let mut p = planner(&model, seed);
-        let rec = run_episode(&model, &mut p, Box::new(Still), &g, &opts(seed), &|| false).unwrap();
+        let rec = run_episode(&model, &mut p, Box::new(Still), &g, seed);
         let first_away = rec.human.iter().position(|&h| h != 2).unwrap();
         assert!(
             rec.safety_stop[first_away..].iter().all(|&s| !s),
@@ -211,4 +230,91 @@ fn intent_human_works_within_its_interval() {
         .unwrap_err()
         .to_string()
         .contains("landmark"));
+}
+
+/// The "A new teammate" recipe of docs/architecture.md on the Rust side: a toy teammate
+/// (always steps left, never talks) implements [`Teammate`] and runs in the loop unchanged.
+struct Leftist;
+impl Teammate for Leftist {
+    fn reset(&mut self, _: &mut dyn rand::RngCore) {}
+    fn act(&mut self, _t: usize, _s_a: usize, _: &mut dyn rand::RngCore) -> crate::Result<usize> {
+        Ok(1)
+    }
+    fn num_actions(&self) -> Option<usize> {
+        Some(3)
+    }
+    fn kind(&self) -> &'static str {
+        "leftist"
+    }
+}
+
+#[test]
+fn a_new_teammate_and_a_script_run_in_the_loop() {
+    let model = Arc::new(RobotPomdp::new(tiny_task(), tiny_human(), None).unwrap());
+    let g = ObservedMap::identity(3);
+    let world = TaskWorld::new(model.clone(), Box::new(Leftist), g.clone(), true, 4).unwrap();
+    let mut script = ScriptedPolicy {
+        actions: vec![0, 1, 1],
+        then: Some(0),
+    };
+    let rec = run(Box::new(world), &mut script, 12, &|| false).unwrap();
+    assert!(rec.human_action.iter().all(|&a| a == 1));
+    assert_eq!(&rec.robot_action[..3], &[0, 1, 1]);
+    assert!(rec.latent.iter().all(|&x| x == -1));
+    assert_eq!(rec.state.len(), rec.reward.len() + 1);
+    // An external teammate's step needs its action; a simulated one refuses one.
+    let world = TaskWorld::new(
+        model.clone(),
+        Box::new(External::default()),
+        g.clone(),
+        true,
+        4,
+    )
+    .unwrap();
+    let mut lp = Loop::new(Box::new(world), 3).unwrap();
+    let e = lp.step(&mut script, None, &|| false).unwrap_err();
+    assert!(e.to_string().starts_with("human_action:"), "{e}");
+    assert_eq!(lp.t(), 0);
+    lp.step(&mut script, Some((2, None)), &|| false).unwrap();
+    assert_eq!(lp.record().human_action, vec![2]);
+    let world = TaskWorld::new(model, Box::new(Leftist), g, true, 4).unwrap();
+    let mut lp = Loop::new(Box::new(world), 3).unwrap();
+    let e = lp
+        .step(&mut script, Some((0, None)), &|| false)
+        .unwrap_err();
+    assert!(e.to_string().contains("chooses its own actions"), "{e}");
+}
+
+#[test]
+fn the_listening_update_is_bayes_and_sums_like_numpy() {
+    let r = crate::robot::Responses {
+        asks: vec![true],
+        p_r: 0.9,
+        p_t: 0.8,
+        p_a: 0.1,
+    };
+    let b = [0.5, 0.25, 0.25];
+    let post = super::policy::listened_for_tests(&b, 1, true, &r).unwrap();
+    let like = [0.9 * 0.2 / 2.0, 0.9 * 0.8, 0.9 * 0.2 / 2.0];
+    let z: f64 = b.iter().zip(&like).map(|(p, l)| p * l).sum();
+    for x in 0..3 {
+        assert!((post[x] - b[x] * like[x] / z).abs() < 1e-15);
+    }
+    // numpy's pairwise order for 8..=128 entries: eight partial sums.
+    let v: Vec<f64> = (0..19)
+        .map(|i| 0.1 * i as f64 + 1e-9 * (i * i) as f64)
+        .collect();
+    let mut r8 = [0.0; 8];
+    r8.copy_from_slice(&v[..8]);
+    for i in (8..16).step_by(8) {
+        for j in 0..8 {
+            r8[j] += v[i + j];
+        }
+    }
+    let want = ((r8[0] + r8[1]) + (r8[2] + r8[3]))
+        + ((r8[4] + r8[5]) + (r8[6] + r8[7]))
+        + v[16]
+        + v[17]
+        + v[18];
+    assert_eq!(super::policy::pairwise_sum_for_tests(&v), want);
 }
