@@ -9,13 +9,10 @@
 //! numbers (never bools or strings). Range checks that depend on a model live in the core.
 
 use crate::errors::PyCoreError;
-use crate::planning::PyPomdp;
-use adacorl_core::planning::Pomdp;
 use adacorl_core::CoreError;
 use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyString};
-use std::sync::Arc;
 
 /// Which adacorl class an argument's error is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -269,16 +266,4 @@ pub fn tuple<'py>(
         ));
     }
     Ok(v)
-}
-
-/// A model argument: any `Pomdp` (robot POMDPs included).
-pub fn pomdp(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn Pomdp>> {
-    match obj.downcast::<PyPomdp>() {
-        Ok(m) => Ok(m.get().inner.clone()),
-        Err(_) => Err(error(
-            Kind::Model,
-            name,
-            format!("expected a Pomdp, got {}", show(obj)),
-        )),
-    }
 }

@@ -4,8 +4,10 @@
 
 pub mod belief;
 pub mod bounds;
+pub mod csr;
 pub mod despot;
 pub mod episode;
+pub mod mdp;
 pub mod pomdp;
 pub mod problems;
 pub mod tabular;

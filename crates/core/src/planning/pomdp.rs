@@ -14,8 +14,7 @@
 //! * problem-specific MDP values and actions ([`Pomdp::mdp_upper_bound`],
 //!   [`Pomdp::mdp_action`]) where a closed form beats value iteration (RockSample).
 
-use super::tree::Particle;
-use super::value_iteration::{MdpOptions, MdpSolution};
+use super::mdp::{LevelReport, MdpOptions, MdpSolution};
 use crate::error::{CoreError, Result};
 use rand::RngCore;
 use std::hash::{Hash, Hasher};
@@ -24,6 +23,13 @@ use std::hash::{Hash, Hasher};
 pub type State = u64;
 /// An observation, encoded as an integer.
 pub type Obs = u64;
+
+/// One scenario of a search (a tree node's, or a rollout's): its index (which random stream) and its current state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    pub scenario: u32,
+    pub state: State,
+}
 
 /// The outcome of one generative step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,11 +98,12 @@ pub trait Pomdp: Send + Sync {
     }
     /// A solver of the fully observable MDP that exploits the model's structure (the robot
     /// POMDP sweeps its task progress in order). `None`: value iteration flattens the model
-    /// into a transition table.
+    /// into a transition table. `report` hears of each level solved.
     fn solve_mdp(
         &self,
         _opts: &MdpOptions,
         _interrupt: &dyn Fn() -> bool,
+        _report: &mut dyn FnMut(LevelReport),
     ) -> Option<Result<MdpSolution>> {
         None
     }

@@ -113,6 +113,19 @@ fn sparse(row: &[f64]) -> Vec<(u64, f64)> {
         .collect()
 }
 
+/// `(S, A, O)` from the shapes of dense `T (S, A, S)` and `O (A, S, O)`, refused when `O`
+/// does not fit `T`.
+pub fn dense_dims(t_shape: &[usize], o_shape: &[usize]) -> Result<(usize, usize, usize)> {
+    let (ts, os) = (t_shape, o_shape);
+    if ts.len() != 3 || os.len() != 3 || ts[2] != ts[0] || os[0] != ts[1] || os[1] != ts[0] {
+        return Err(CoreError::model(
+            "O",
+            format!("shape {os:?} does not fit T of shape {ts:?} (want (A, S, O))"),
+        ));
+    }
+    Ok((ts[0], ts[1], os[2]))
+}
+
 fn check_dims((ns, na, no): (usize, usize, usize)) -> Result<()> {
     if na == 0 {
         return Err(CoreError::model("num_actions", "the action set is empty"));
@@ -406,6 +419,16 @@ mod tests {
         let err =
             TabularPomdp::new((2, 0, 1), &[], &[], &[], &[0.5, 0.5], 0.9, None, None).unwrap_err();
         assert!(matches!(err, CoreError::InvalidModel { name, .. } if name == "num_actions"));
+    }
+
+    #[test]
+    fn dense_dims_reads_the_shapes_and_names_a_misfit_o() {
+        assert_eq!(dense_dims(&[3, 2, 3], &[2, 3, 4]).unwrap(), (3, 2, 4));
+        let e = dense_dims(&[3, 2, 3], &[3, 2, 4]).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "O: shape [3, 2, 4] does not fit T of shape [3, 2, 3] (want (A, S, O))"
+        );
     }
 
     #[test]

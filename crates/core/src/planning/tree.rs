@@ -18,19 +18,13 @@
 //! thread; a leaf keeps their number, and the search simulates them again from its parent's
 //! when it expands the leaf (`Search::scenarios` in `despot/nodes.rs`).
 
-use super::pomdp::{Obs, State};
+use super::pomdp::Obs;
+pub use super::pomdp::Particle;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct VNodeId(pub u32);
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct QNodeId(pub u32);
-
-/// One scenario at a node: its index (which random stream) and its current state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Particle {
-    pub scenario: u32,
-    pub state: State,
-}
 
 /// `len` consecutive entries of an arena from `start`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

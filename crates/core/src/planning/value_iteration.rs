@@ -7,72 +7,14 @@
 //! sweep is still a gamma-contraction with fixed point V*, so it converges at least as fast
 //! as Jacobi, and `||V - V*|| <= gamma / (1 - gamma) * residual` holds.
 
+use super::mdp::check_options;
+pub use super::mdp::{LevelReport, MdpOptions, MdpSolution, ObservationPolicy};
 use super::pomdp::Pomdp;
 use crate::error::{CoreError, Result};
 use rayon::prelude::*;
 
 /// Largest `states x actions` for which the transition table is built.
 pub const MAX_STATE_ACTIONS: usize = 50_000_000;
-
-#[derive(Debug, Clone, Copy)]
-pub struct MdpOptions {
-    /// Stop when the largest change of a sweep (Bellman residual) falls below this.
-    pub tolerance: f64,
-    pub max_iterations: usize,
-    /// Also evaluate an observation-only policy for a tabulated lower bound (structured
-    /// solvers of mixed-observability models; see [`ObservationPolicy`]).
-    pub observation_policy: bool,
-}
-
-impl Default for MdpOptions {
-    fn default() -> Self {
-        MdpOptions {
-            tolerance: 1e-8,
-            max_iterations: 100_000,
-            observation_policy: false,
-        }
-    }
-}
-
-/// A policy that acts on the observed part of the state only, and a lower bound on its
-/// value per state, shape `(num_states,)` each. Such a policy can be run from any belief,
-/// so `sum_s b(s) values[s]` bounds the belief's optimal value from below: a default-policy
-/// value that costs a table lookup instead of a rollout.
-#[derive(Debug, Clone)]
-pub struct ObservationPolicy {
-    pub values: Vec<f64>,
-    pub policy: Vec<u32>,
-}
-
-/// Result of [`value_iteration`] / [`policy_iteration`]; arrays have shape `(num_states,)`.
-#[derive(Debug, Clone)]
-pub struct MdpSolution {
-    pub values: Vec<f64>,
-    pub policy: Vec<u32>,
-    pub iterations: usize,
-    pub residual: f64,
-    /// `gamma / (1 - gamma) * residual`: `|values - V*| <= error_bound` entrywise
-    /// (infinite for gamma = 1). With `one_sided`, only `values - V* <= error_bound`... see
-    /// there.
-    pub error_bound: f64,
-    /// The values were iterated down from a super-solution, so `values >= V*` exactly and
-    /// `values - error_bound <= V*` (a structured solver's answer, `Pomdp::solve_mdp`; the
-    /// robot POMDP's solver gives the second on the states its initial progress can reach).
-    pub one_sided: bool,
-    /// With `MdpOptions::observation_policy`, where the solver supports it.
-    pub lower: Option<ObservationPolicy>,
-}
-
-impl MdpSolution {
-    /// An upper bound on the optimal MDP value of each state: `values` when they are one
-    /// (`one_sided`), else `values + error_bound`.
-    pub fn upper_bound(&self) -> Vec<f64> {
-        if self.one_sided {
-            return self.values.clone();
-        }
-        self.values.iter().map(|v| v + self.error_bound).collect()
-    }
-}
 
 /// The model flattened to CSR: row `s * A + a` holds `(next, p)` pairs.
 struct Table {
@@ -220,20 +162,6 @@ impl Table {
     }
 }
 
-/// Validate the options of any MDP solver.
-pub(crate) fn check_options(opts: &MdpOptions) -> Result<()> {
-    if !(opts.tolerance > 0.0 && opts.tolerance.is_finite()) {
-        return Err(CoreError::config(
-            "tolerance",
-            format!("must be finite and > 0, got {}", opts.tolerance),
-        ));
-    }
-    if opts.max_iterations == 0 {
-        return Err(CoreError::config("max_iterations", "must be >= 1, got 0"));
-    }
-    Ok(())
-}
-
 fn bound(gamma: f64, residual: f64) -> f64 {
     if gamma < 1.0 {
         gamma / (1.0 - gamma) * residual
@@ -249,8 +177,19 @@ pub fn value_iteration(
     opts: &MdpOptions,
     interrupt: &dyn Fn() -> bool,
 ) -> Result<MdpSolution> {
+    value_iteration_reporting(model, opts, interrupt, &mut |_| {})
+}
+
+/// [`value_iteration`], telling `report` of each level a structured solver finishes (the
+/// table's value iteration reports nothing).
+pub fn value_iteration_reporting(
+    model: &dyn Pomdp,
+    opts: &MdpOptions,
+    interrupt: &dyn Fn() -> bool,
+    report: &mut dyn FnMut(LevelReport),
+) -> Result<MdpSolution> {
     check_options(opts)?;
-    if let Some(sol) = model.solve_mdp(opts, interrupt) {
+    if let Some(sol) = model.solve_mdp(opts, interrupt, report) {
         return sol;
     }
     value_iteration_table(model, opts, interrupt)
@@ -288,7 +227,7 @@ pub fn policy_iteration(
     interrupt: &dyn Fn() -> bool,
 ) -> Result<MdpSolution> {
     check_options(opts)?;
-    if let Some(sol) = model.solve_mdp(opts, interrupt) {
+    if let Some(sol) = model.solve_mdp(opts, interrupt, &mut |_| {}) {
         return sol;
     }
     let t = Table::build(model)?;

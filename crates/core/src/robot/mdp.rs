@@ -33,25 +33,16 @@ use super::chain::Chain;
 use super::pomdp::RobotPomdp;
 use super::relaxed::relaxed;
 use crate::error::{CoreError, Result};
+use crate::planning::mdp::{
+    check_options, LevelReport, MdpOptions, MdpSolution, ObservationPolicy,
+};
 use crate::planning::pomdp::Explicit;
-use crate::planning::value_iteration::{check_options, MdpOptions, MdpSolution, ObservationPolicy};
 use rayon::prelude::*;
 
 /// Robot states per parallel block (fixed: results do not depend on the thread count).
 const BLOCK: usize = 16;
 /// Local iterations of one robot state's `(s_H, x)` block per sweep, at most.
 const INNER: usize = 2;
-
-/// Progress of [`solve`], reported once per level.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LevelReport {
-    /// Levels done (including this one) and in all.
-    pub done: usize,
-    pub levels: usize,
-    /// Sweeps this level took and its final residual `max |V - T V|`.
-    pub sweeps: usize,
-    pub residual: f64,
-}
 
 /// What a sweep reads of the level's own `Y`: this block's fresh rows (`own`, starting at
 /// flat index `own_lo`) and the previous sweep's (`prev`) elsewhere.

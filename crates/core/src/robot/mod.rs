@@ -4,12 +4,14 @@
 
 mod chain;
 pub mod human;
+mod interface;
 pub mod mdp;
 pub mod pomdp;
 mod relaxed;
 #[cfg(test)]
 mod tests;
 
+pub use crate::planning::mdp::LevelReport;
 pub use human::{HumanAmm, ObservedMap, Responses};
-pub use mdp::{solve as solve_mdp, LevelReport};
+pub use mdp::solve as solve_mdp;
 pub use pomdp::RobotPomdp;

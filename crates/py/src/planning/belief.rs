@@ -1,6 +1,7 @@
 //! The belief classes (`ParticleBelief`, `ExactBelief`).
 
 use super::err;
+use super::models;
 use crate::args::{self, Kind};
 use crate::errors::core;
 use adacorl_core::planning::belief::{Belief, ExactBelief, ParticleBelief};
@@ -43,7 +44,7 @@ impl PyParticleBelief {
         particles: Option<&Bound<'_, PyAny>>,
         seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let model = args::pomdp("model", model)?;
+        let model = models::pomdp("model", model)?;
         let num_particles = args::opt_size("num_particles", num_particles, Kind::Config)?;
         let particles = particles.filter(|p| !p.is_none());
         let seed = args::opt_index("seed", seed, Kind::Config)?.unwrap_or(0);
@@ -107,7 +108,7 @@ impl PyExactBelief {
         probs: Option<&Bound<'_, PyAny>>,
         seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let model = args::pomdp("model", model)?;
+        let model = models::pomdp("model", model)?;
         let observed = args::opt_index("observed", observed, Kind::Data)?;
         let probs = probs
             .filter(|p| !p.is_none())

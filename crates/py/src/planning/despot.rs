@@ -1,6 +1,7 @@
 //! The planner class (`Despot`): its options read, its bounds resolved, its decisions.
 
 use super::belief::with_belief;
+use super::models;
 use super::solve::{PyMdpBounds, PyTabulatedPolicy};
 use super::{err, interrupted};
 use crate::args::{self, Kind};
@@ -185,7 +186,7 @@ impl PyDespot {
         reuse_min: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = Kind::Config;
-        let m = args::pomdp("model", model)?;
+        let m = models::pomdp("model", model)?;
         let config = DespotConfig {
             k: args::size("K", k, cfg)?,
             depth: args::size("D", depth, cfg)?,

@@ -5,7 +5,9 @@ use super::err;
 use crate::args::{self, Kind};
 use crate::errors::core;
 use adacorl_core::planning::belief::check_particle_count;
+use adacorl_core::planning::csr::{state_action_rows, Csr};
 use adacorl_core::planning::problems::{RockSample, Tag, Tiger};
+use adacorl_core::planning::tabular::dense_dims;
 use adacorl_core::planning::{check_action, check_obs, check_state, Explicit, Pomdp, TabularPomdp};
 use adacorl_core::CoreError;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
@@ -172,21 +174,9 @@ pub(super) fn tiger(
     accuracy: Option<&Bound<'_, PyAny>>,
     discount: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyPomdp> {
-    let accuracy = args::opt_real("accuracy", accuracy, Kind::Model)?.unwrap_or(0.85);
-    let discount = args::opt_real("discount", discount, Kind::Model)?.unwrap_or(0.95);
-    if !(0.0..=1.0).contains(&accuracy) {
-        return err(CoreError::model(
-            "accuracy",
-            format!("must lie in [0, 1], got {accuracy}"),
-        ));
-    }
-    if !(discount > 0.0 && discount <= 1.0) {
-        return err(CoreError::model(
-            "discount",
-            format!("must lie in (0, 1], got {discount}"),
-        ));
-    }
-    Ok(wrap(Tiger { accuracy, discount }))
+    let accuracy = args::opt_real("accuracy", accuracy, Kind::Model)?;
+    let discount = args::opt_real("discount", discount, Kind::Model)?;
+    Ok(wrap(core(Tiger::new(accuracy, discount))?))
 }
 
 #[pyfunction]
@@ -215,15 +205,7 @@ pub(super) fn tabular_pomdp(
 ) -> PyResult<PyPomdp> {
     let discount = args::real("discount", discount, Kind::Model)?;
     let num_hidden = args::opt_size("num_hidden", num_hidden, Kind::Model)?;
-    let (ta, oa) = (t.as_array(), o.as_array());
-    let (ts, os) = (ta.shape(), oa.shape());
-    let dims = (ts[0], ts[1], os[2]);
-    if ts[2] != ts[0] || os[0] != ts[1] || os[1] != ts[0] {
-        return err(CoreError::model(
-            "O",
-            format!("shape {os:?} does not fit T of shape {ts:?} (want (A, S, O))"),
-        ));
-    }
+    let dims = core(dense_dims(t.as_array().shape(), o.as_array().shape()))?;
     let term = terminal.as_ref().map(|m| m.as_array().to_vec());
     let m = TabularPomdp::new(
         dims,
@@ -236,55 +218,6 @@ pub(super) fn tabular_pomdp(
         num_hidden,
     );
     Ok(wrap(core(m)?))
-}
-
-/// Rows of a CSR matrix, `(column, value)` each; `name` for errors.
-pub(super) fn csr_rows(
-    name: &str,
-    rows: usize,
-    indptr: &[i64],
-    indices: &[i64],
-    data: &[f64],
-) -> PyResult<Vec<Vec<(u64, f64)>>> {
-    if indptr.len() != rows + 1 || indices.len() != data.len() {
-        return err(CoreError::model(
-            name,
-            format!(
-                "sparse table with {} row pointers, {} indices and {} values does not have {rows} rows",
-                indptr.len(),
-                indices.len(),
-                data.len()
-            ),
-        ));
-    }
-    let mut out = Vec::with_capacity(rows);
-    for r in 0..rows {
-        let bounds = (usize::try_from(indptr[r]), usize::try_from(indptr[r + 1]));
-        let (Ok(a), Ok(b)) = bounds else {
-            return err(CoreError::model(
-                name,
-                format!("row pointers are not monotone at row {r}"),
-            ));
-        };
-        if b < a || b > data.len() {
-            return err(CoreError::model(
-                name,
-                format!("row pointers are not monotone at row {r}"),
-            ));
-        }
-        let mut row = Vec::with_capacity(b - a);
-        for k in a..b {
-            let Ok(col) = u64::try_from(indices[k]) else {
-                return err(CoreError::model(
-                    name,
-                    format!("row {r} has column {}", indices[k]),
-                ));
-            };
-            row.push((col, data[k]));
-        }
-        out.push(row);
-    }
-    Ok(out)
 }
 
 /// `T` as CSR of shape `(S * A, S)` (row `s * A + a`), `O` as CSR of shape `(A * S, O)`
@@ -318,12 +251,7 @@ pub(super) fn tabular_pomdp_sparse(
         args::size("num_obs", &dims.2, Kind::Model)?,
     );
     let (ns, na, _) = dims;
-    let Some(rows_n) = ns.checked_mul(na) else {
-        return err(CoreError::model(
-            "T",
-            format!("{ns} states x {na} actions overflow"),
-        ));
-    };
+    let rows_n = core(state_action_rows("T", ns, na))?;
     let rows = |name,
                 csr: &(
         PyReadonlyArray1<i64>,
@@ -331,7 +259,13 @@ pub(super) fn tabular_pomdp_sparse(
         PyReadonlyArray1<f64>,
     )| {
         let (p, i, d) = (csr.0.as_array(), csr.1.as_array(), csr.2.as_array());
-        csr_rows(name, rows_n, &p.to_vec(), &i.to_vec(), &d.to_vec())
+        let (p, i, d) = (p.to_vec(), i.to_vec(), d.to_vec());
+        let m = Csr {
+            indptr: &p,
+            indices: &i,
+            data: &d,
+        };
+        core(m.rows(name, rows_n))
     };
     let (trans, obs) = (rows("T", &t_csr)?, rows("O", &o_csr)?);
     let term = terminal.as_ref().map(|m| m.as_array().to_vec());
@@ -346,4 +280,16 @@ pub(super) fn tabular_pomdp_sparse(
         num_hidden,
     );
     Ok(wrap(core(m)?))
+}
+
+/// A model argument: any `Pomdp` (robot POMDPs included).
+pub(super) fn pomdp(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn Pomdp>> {
+    match obj.downcast::<PyPomdp>() {
+        Ok(m) => Ok(m.get().inner.clone()),
+        Err(_) => Err(args::error(
+            Kind::Model,
+            name,
+            format!("expected a Pomdp, got {}", args::show(obj)),
+        )),
+    }
 }

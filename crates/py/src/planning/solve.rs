@@ -1,9 +1,10 @@
 //! Value iteration and the MDP bounds (`MdpBounds`, `TabulatedPolicy`).
 
+use super::models;
 use super::{err, interrupted};
 use crate::args::{self, Kind};
 use crate::errors::core;
-use adacorl_core::planning::value_iteration::{self, MdpOptions, MdpSolution};
+use adacorl_core::planning::value_iteration::{self, LevelReport, MdpOptions, MdpSolution};
 use adacorl_core::CoreError;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
@@ -149,7 +150,7 @@ pub(super) fn mdp_bounds(
     lower: bool,
 ) -> PyResult<PyMdpBounds> {
     let (name, fingerprint) = {
-        let m = args::pomdp("model", model)?;
+        let m = models::pomdp("model", model)?;
         (m.name(), m.fingerprint())
     };
     let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
@@ -160,23 +161,18 @@ pub(super) fn mdp_bounds(
         observation_policy: lower,
     };
     let start = std::time::Instant::now();
-    let sol = if let Ok(r) = model.downcast::<crate::robot::PyRobotPomdp>() {
-        let robot = r.get().robot.clone();
-        py.allow_threads(|| {
-            let mut report = |rep: adacorl_core::robot::LevelReport| {
-                if let Some(cb) = &progress {
-                    Python::with_gil(|py| {
-                        // A failing callback must not stop the solver: drop its error.
-                        let _ = cb.call1(py, (rep.done, rep.levels, rep.sweeps, rep.residual));
-                    });
-                }
-            };
-            adacorl_core::robot::solve_mdp(&robot, &opts, &interrupted, &mut report)
-        })
-    } else {
-        let m = args::pomdp("model", model)?;
-        py.allow_threads(|| value_iteration::value_iteration(m.as_ref(), &opts, &interrupted))
-    };
+    let m = models::pomdp("model", model)?;
+    let sol = py.allow_threads(|| {
+        let mut report = |rep: LevelReport| {
+            if let Some(cb) = &progress {
+                Python::with_gil(|py| {
+                    // A failing callback must not stop the solver: drop its error.
+                    let _ = cb.call1(py, (rep.done, rep.levels, rep.sweeps, rep.residual));
+                });
+            }
+        };
+        value_iteration::value_iteration_reporting(m.as_ref(), &opts, &interrupted, &mut report)
+    });
     let sol = core(sol)?;
     let values = Arc::new(sol.values);
     let upper = if sol.one_sided {
@@ -222,7 +218,7 @@ pub(super) fn value_iteration_table<'py>(
     tolerance: &Bound<'py, PyAny>,
     max_iterations: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = args::pomdp("model", model)?;
+    let m = models::pomdp("model", model)?;
     let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
     let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
     let opts = MdpOptions {
@@ -244,7 +240,7 @@ pub(super) fn py_value_iteration<'py>(
     max_iterations: &Bound<'py, PyAny>,
     policy: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = args::pomdp("model", model)?;
+    let m = models::pomdp("model", model)?;
     let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
     let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
     let opts = MdpOptions {

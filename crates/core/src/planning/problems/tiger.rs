@@ -7,6 +7,7 @@
 //! States: 0 tiger-left, 1 tiger-right, 2 done. Actions: 0 listen, 1 open-left, 2 open-right.
 //! Observations: 0 hear-left, 1 hear-right, 2 none.
 
+use crate::error::{CoreError, Result};
 use crate::planning::pomdp::{Explicit, MixedObservability, Obs, Pomdp, State, Step};
 use rand::{Rng, RngCore};
 
@@ -32,6 +33,27 @@ impl Default for Tiger {
 }
 
 impl Tiger {
+    /// Tiger with listening `accuracy` in [0, 1] and `discount` in (0, 1]; either `None`:
+    /// the classic value (0.85, 0.95).
+    pub fn new(accuracy: Option<f64>, discount: Option<f64>) -> Result<Self> {
+        let d = Tiger::default();
+        let accuracy = accuracy.unwrap_or(d.accuracy);
+        let discount = discount.unwrap_or(d.discount);
+        if !(0.0..=1.0).contains(&accuracy) {
+            return Err(CoreError::model(
+                "accuracy",
+                format!("must lie in [0, 1], got {accuracy}"),
+            ));
+        }
+        if !(discount > 0.0 && discount <= 1.0) {
+            return Err(CoreError::model(
+                "discount",
+                format!("must lie in (0, 1], got {discount}"),
+            ));
+        }
+        Ok(Tiger { accuracy, discount })
+    }
+
     fn open_reward(state: State, action: usize) -> f64 {
         // Opening the door the tiger is behind: state 0 (left) with action 1 (open-left).
         if state as usize + 1 == action {
@@ -155,6 +177,22 @@ impl MixedObservability for Tiger {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn new_checks_accuracy_and_discount_by_name() {
+        let t = Tiger::new(None, None).unwrap();
+        assert_eq!((t.accuracy, t.discount), (0.85, 0.95));
+        assert_eq!(Tiger::new(Some(1.0), Some(1.0)).unwrap().accuracy, 1.0);
+        for (a, d, name) in [
+            (Some(1.5), None, "accuracy"),
+            (Some(f64::NAN), None, "accuracy"),
+            (None, Some(0.0), "discount"),
+            (None, Some(f64::NAN), "discount"),
+        ] {
+            let e = Tiger::new(a, d).unwrap_err().to_string();
+            assert!(e.starts_with(name) && e.contains("got"), "{e}");
+        }
+    }
 
     #[test]
     fn listen_is_noisy_and_opening_ends() {
