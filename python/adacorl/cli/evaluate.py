@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from . import _report, app
+from ._app import _report, app
 
 evaluate_app = typer.Typer(no_args_is_help=True, help="Score the learners on real human data.")
 app.add_typer(evaluate_app, name="evaluate")

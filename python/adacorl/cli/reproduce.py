@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from . import _report, reproduce_app
+from ._app import _report, reproduce_app
 
 SCHEDULER = typer.Option(None, help="Run the jobs on Dask: 'dask' (a local cluster of "
                          "--workers processes) or a scheduler's address, e.g. tcp://host:8786.")

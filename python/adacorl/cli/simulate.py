@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from . import app
+from ._app import app
 
 _TASK = typer.Option(..., help="A task file (.toml, .yaml) or a built-in task: "
                      "shared_workspace, shared_workspace_small, handover, handover_small.")

@@ -10,19 +10,17 @@ from __future__ import annotations
 import re
 import tomllib
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import yaml
 
-from .._io import atomic_write_text
 from ..errors import InvalidTaskError
 from .model import Task
-from .spec import compile_spec, plain
+from .spec import compile_spec
+from .writer import file_format as _format
+from .writer import save_task
 
 __all__ = ["load_task", "save_task", "read_spec"]
-
-_SUFFIXES = (".toml", ".yaml", ".yml")
-
 
 class _Loader(yaml.SafeLoader):
     """YAML 1.1's safe loader with only ``true`` / ``false`` as booleans (as in YAML 1.2):
@@ -35,13 +33,6 @@ _Loader.yaml_implicit_resolvers = {
     for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
 _Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
                               list("tTfF"))
-
-
-def _format(path: Path) -> str:
-    suf = path.suffix.lower()
-    if suf not in _SUFFIXES:
-        raise InvalidTaskError(f"path: {str(path)!r} must end in .toml, .yaml or .yml")
-    return "toml" if suf == ".toml" else "yaml"
 
 
 def read_spec(path: str | Path) -> dict:
@@ -70,29 +61,3 @@ def load_task(path: str | Path) -> Task:
         return compile_spec(spec)
     except InvalidTaskError as exc:
         raise InvalidTaskError(f"{path.name}: {exc}") from None
-
-
-def save_task(task: Task | Mapping[str, Any], path: str | Path) -> Path:
-    """Write a task's specification (or a specification tree) to ``path``, atomically."""
-    path = Path(path)
-    fmt = _format(path)
-    spec = task.spec if isinstance(task, Task) else task
-    if spec is None:
-        raise InvalidTaskError("task: was not built from a specification; nothing to save")
-    tree = plain(spec)
-    if fmt == "toml":
-        import tomli_w
-
-        text = tomli_w.dumps(_toml_safe(tree))
-    else:
-        text = yaml.safe_dump(tree, sort_keys=False, default_flow_style=None, width=100)
-    return atomic_write_text(path, text)
-
-
-def _toml_safe(tree: Any) -> Any:
-    """TOML has no null: drop keys whose value is None."""
-    if isinstance(tree, dict):
-        return {k: _toml_safe(v) for k, v in tree.items() if v is not None}
-    if isinstance(tree, list):
-        return [_toml_safe(v) for v in tree]
-    return tree

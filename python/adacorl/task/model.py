@@ -21,6 +21,7 @@ import numpy as np
 
 from .. import _core
 from .factor import Factor
+from .writer import save_task
 
 __all__ = ["Task"]
 
@@ -116,8 +117,6 @@ class Task:
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
         """Write the task's specification to a TOML or YAML file (by suffix)."""
-        from .io import save_task
-
         return save_task(self, path)
 
     def __repr__(self) -> str:

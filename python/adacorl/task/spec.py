@@ -35,31 +35,13 @@ from ..errors import InvalidModelError, InvalidTaskError
 from .factor import NONE_EVENT, Factor, RowTable, resolve_one, resolve_states
 from .model import Task
 from .templates import FlagEnvironment, JointGrid, flags, grid, joint_grid
+from .writer import plain
 
 __all__ = ["compile_spec", "plain"]
 
 HERE = "="  # in ``next``: the row's own state
 
 TOP_KEYS = ("name", "discount", "horizon", "human", "robot", "environment", "safety", "reward")
-
-
-def plain(obj: Any) -> Any:
-    """A deep copy made of dicts, lists, str, int, float and bool only (what a file holds)."""
-    if isinstance(obj, Mapping):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return plain(obj.tolist())
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if obj is None or isinstance(obj, (str, int, float, bool)):
-        return obj
-    raise InvalidTaskError(f"specification: cannot store a {type(obj).__name__} ({obj!r})")
 
 
 def _keys(where: str, d: Any, allowed: Sequence[str], required: Sequence[str] = ()) -> dict:
