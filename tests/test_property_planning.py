@@ -72,7 +72,11 @@ def test_model_queries(name, a, b, c):
                      (m.initial_particles, (a, b))):
         r = outcome(fn, *args)
         if fn is m.initial_particles and r is not ERROR:
-            assert len(r) == a and all(m.step(int(s), 0, 0.5) for s in r[:3])
+            assert len(r) == a
+            for s in r[:3]:  # every drawn particle is a state the model steps from
+                nxt, obs, reward, done = m.step(int(s), 0, 0.5)
+                assert 0 <= s < m.num_states and 0 <= nxt < m.num_states
+                assert 0 <= obs < m.num_observations and np.isfinite(reward)
 
 
 @given(model_names, st.one_of(st.integers(1, 30), junk), st.one_of(st.integers(0, 9), junk),

@@ -202,9 +202,6 @@ class CommSpec:
     def names(self) -> list[str]:
         return [m.name for m in self.messages]
 
-    def of_kind(self, kind: str) -> list:
-        return [m for m in self.messages if m.kind == kind]
-
 
 def check_grounding(spec: CommSpec, intents: Sequence[str], human_groups: dict,
                     human_states: Sequence[str], robot_events: Sequence[str]) -> None:

@@ -49,10 +49,10 @@ class DespotConfig:
     time_margin : "auto" or float
         Seconds the search stops before ``time_budget`` so that the whole decision (belief
         sampling, search, releasing the tree) returns within it. ``"auto"`` (the default)
-        learns it from the overruns of the last 512 decisions that the clock ended: 1.5
-        times their largest, or from 511 decisions on their second largest (a new largest
-        overrun is seldom half as large again as the last), at most half the budget; 1 % of
-        the budget before the first. A float fixes it (0: stop at the budget).
+        learns it from the overruns of the last 512 decisions that the clock ended: 2
+        times their largest, or from 511 decisions on their second largest
+        (``MARGIN_FACTOR`` and ``margin_rank`` in ``crates/core/src/planning/despot/margin.rs``),
+        at most half the budget; 1 % of the budget before the first. A float fixes it (0: stop at the budget).
     upper_bound : "mdp", "reward_range", float, array of shape (num_states,) or MdpBounds
         Per-scenario upper bound: the MDP value (closed form where the model has one, else
         value iteration plus its error bound), ``r_max / (1 - gamma)``, a constant, the

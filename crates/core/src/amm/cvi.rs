@@ -7,9 +7,9 @@
 //! primal active-set Newton method of `python/adacorl/amm/cvi/fast.py`, which documents it
 //! (working set, low-rank Newton KKT system, the safe Hessian where the full one gives no
 //! ascent direction of negative curvature, ratio test, trust region on `lambda > 0`,
-//! Armijo backtracking, polish steps at the rounding floor), step for step per row: the
-//! numpy version runs every row in lockstep over masks, so the rows were always
-//! independent, and here each runs alone with no per-iteration array passes. The caller
+//! Armijo backtracking, polish steps at the rounding floor), step for step per row. The
+//! numpy version it replaced (issue 14) ran every row in lockstep over masks, so the rows
+//! were always independent; here each runs alone with no per-iteration array passes. The caller
 //! checks every answer ([`kkt_residual_rows`], feasibility, `L` not below the warm start)
 //! and hands the rows that fail to SLSQP.
 

@@ -9,7 +9,7 @@
   input of Tables 4.2/4.3.
 """
 
-from .problem import (FEAS_TOL, SUM_MAX, check_feasible, fisher, kkt_residual,
+from .problem import (FEAS_TOL, SUM_MAX, check_feasible, kkt_residual,
                       kkt_residual_rows, lp_center, row_gradient, row_objective,
                       trigamma_tetragamma, violation)
 from .self_transition import SelfTransitionSolver, self_transition_constraints
@@ -17,7 +17,7 @@ from .slsqp import RowSolution, solve_row
 from .solver import CallStats, CVIRowSolver
 
 __all__ = [
-    "FEAS_TOL", "SUM_MAX", "check_feasible", "fisher", "kkt_residual", "kkt_residual_rows",
+    "FEAS_TOL", "SUM_MAX", "check_feasible", "kkt_residual", "kkt_residual_rows",
     "lp_center", "row_gradient", "row_objective", "trigamma_tetragamma", "violation",
     "SelfTransitionSolver", "self_transition_constraints", "RowSolution", "solve_row",
     "CallStats", "CVIRowSolver",

@@ -28,7 +28,7 @@ from ...errors import InfeasibleConstraintsError, InvalidConfigError
 from ..constraints import CompiledConstraints, RowGroup
 
 __all__ = [
-    "FEAS_TOL", "SUM_MAX", "trigamma_tetragamma", "row_objective", "row_gradient", "fisher",
+    "FEAS_TOL", "SUM_MAX", "trigamma_tetragamma", "row_objective", "row_gradient",
     "per_row", "row_arrays", "violation", "lp_center", "check_feasible", "kkt_residual",
     "kkt_residual_rows",
 ]
@@ -101,12 +101,6 @@ def row_gradient(lam: np.ndarray, e: np.ndarray) -> np.ndarray:
     lam = np.asarray(lam, dtype=np.float64)
     d = np.asarray(e) - lam
     return _trigamma(lam) * d - (_trigamma(lam.sum(axis=-1)) * d.sum(axis=-1))[..., None]
-
-
-def fisher(lam: np.ndarray) -> np.ndarray:
-    """``H = grad^2 lnB(lambda)`` of one row ``(n,)``: shape ``(n, n)``, positive definite."""
-    lam = np.asarray(lam, dtype=np.float64)
-    return np.diag(_trigamma(lam)) - _trigamma(lam.sum())
 
 
 # --------------------------------------------------------------------------- feasibility
