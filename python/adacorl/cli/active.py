@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from . import app, reproduce_app
+from ._app import app, reproduce_app
 
 _TRACES = typer.Argument(..., help="Traces: a Parquet or CSV file (columns trace,s,a[,x]).")
 _LATENT = typer.Option(..., "--latent", "-K", help="Latent states K of the AMM.")
