@@ -170,7 +170,7 @@ def oc_forced():
 
 def test_loader_reads_caches_and_maps_old_names(data_dir, tmp_path):
     cache = tmp_path / "cache"
-    lay = oc.load("cramped_room", "train", data_dir=data_dir, cache_dir=cache)
+    lay = oc.load("cramped_room", "train", data_dir=data_dir, trust_data=True, cache_dir=cache)
     assert lay.split == "train" and lay.name == "cramped_room" and lay.grid == CRAMPED
     assert len(lay.traces) == 8 and lay.traces.n_steps == 8 * 40
     assert lay.games[:2] == ((0, 0, 0), (0, 0, 1))
@@ -180,30 +180,30 @@ def test_loader_reads_caches_and_maps_old_names(data_dir, tmp_path):
     files = sorted(p.name for p in cache.iterdir())
     assert any(f.startswith("cramped_room-train-cell-") for f in files)
     assert any(f.startswith("forced_coordination-train-cell-") for f in files)
-    again = oc.load("cramped_room", "train", data_dir=data_dir, cache_dir=cache)  # cached
+    again = oc.load("cramped_room", "train", data_dir=data_dir, trust_data=True, cache_dir=cache)  # cached
     np.testing.assert_array_equal(again.traces.s, lay.traces.s)
     np.testing.assert_array_equal(again.traces.x, lay.traces.x)
     assert again.games == lay.games
-    forced = oc.load("random0", "train", data_dir=data_dir, cache_dir=cache)
+    forced = oc.load("random0", "train", data_dir=data_dir, trust_data=True, cache_dir=cache)
     assert forced.name == "forced_coordination" and len(forced.traces) == 2
-    held = oc.load("cramped_room", "train", held_object=True, data_dir=data_dir,
+    held = oc.load("cramped_room", "train", held_object=True, data_dir=data_dir, trust_data=True,
                    cache_dir=cache)
     assert held.n_states == 96
     np.testing.assert_array_equal(held.traces.s // 4, lay.traces.s)
     T_s = lay.T_s()
     np.testing.assert_allclose(T_s.sum(axis=2), 1.0)
-    both = oc.load_layouts(("cramped_room", "random0"), "train", data_dir=data_dir,
+    both = oc.load_layouts(("cramped_room", "random0"), "train", data_dir=data_dir, trust_data=True,
                            use_cache=False)
     assert list(both) == ["cramped_room", "forced_coordination"]
 
 
 def test_damaged_cache_is_read_again(data_dir, tmp_path):
     cache = tmp_path / "cache"
-    lay = oc.load("cramped_room", "test", data_dir=data_dir, cache_dir=cache)
+    lay = oc.load("cramped_room", "test", data_dir=data_dir, trust_data=True, cache_dir=cache)
     (f,) = [p for p in cache.iterdir() if p.name.startswith("cramped_room-test")]
     f.write_bytes(b"PAR1 garbage")
     with pytest.warns(RuntimeWarning, match="reading the source again"):
-        again = oc.load("cramped_room", "test", data_dir=data_dir, cache_dir=cache)
+        again = oc.load("cramped_room", "test", data_dir=data_dir, trust_data=True, cache_dir=cache)
     np.testing.assert_array_equal(again.traces.a, lay.traces.a)
 
 
@@ -228,27 +228,27 @@ def test_corrupt_files_are_named(tmp_path):
     f = d / "clean_train_trials.pickle"
     f.write_bytes(b"\x80\x04 this is not a pickle")
     with pytest.raises(InvalidDataError, match=r"clean_train_trials\.pickle: cannot be read"):
-        oc.load("cramped_room", data_dir=d, use_cache=False)
+        oc.load("cramped_room", data_dir=d, use_cache=False, trust_data=True)
     f.write_bytes(pickle.dumps([1, 2, 3]))
     with pytest.raises(InvalidDataError, match="holds a list"):
-        oc.load("cramped_room", data_dir=d, use_cache=False)
+        oc.load("cramped_room", data_dir=d, use_cache=False, trust_data=True)
     pd.DataFrame({"layout_name": ["cramped_room"]}).to_pickle(f)
     with pytest.raises(InvalidDataError, match=r"lacks the column\(s\)"):
-        oc.load("cramped_room", data_dir=d, use_cache=False)
+        oc.load("cramped_room", data_dir=d, use_cache=False, trust_data=True)
     df = _frame([("cramped_room", CRAMPED, 1, 0, 5)], np.random.default_rng(0))
     df.loc[df.index[0], "state"] = "{'players': [ broken"
     df.to_pickle(f)
     with pytest.raises(InvalidDataError, match=r"worker 1, round 0.*state: cannot be read"):
-        oc.load("cramped_room", data_dir=d, use_cache=False)
+        oc.load("cramped_room", data_dir=d, use_cache=False, trust_data=True)
     df = _frame([("coordination_ring", CRAMPED, 1, 0, 5)], np.random.default_rng(0))
     df.to_pickle(f)
     with pytest.raises(InvalidDataError, match=r"no games of the layout\(s\) \['cramped_room'\]"):
-        oc.load("cramped_room", data_dir=d, use_cache=False)
+        oc.load("cramped_room", data_dir=d, use_cache=False, trust_data=True)
 
 
 # ---------------------------------------------------------------------- learners + evaluation
 def test_learners_on_the_fixture(data_dir, tmp_path):
-    lay = oc.load("cramped_room", data_dir=data_dir, cache_dir=tmp_path / "c")
+    lay = oc.load("cramped_room", data_dir=data_dir, trust_data=True, cache_dir=tmp_path / "c")
     learner = AMMLearner(5, constraints=lay.specs(), max_iter=5, random_state=0,
                          unlabelled_tail="infer").fit(lay.traces.keep_labels([0, 1]),
                                                       n_states=lay.n_states, n_actions=6)
@@ -260,7 +260,8 @@ def test_small_evaluation_run_resumes(data_dir, tmp_path):
     from adacorl.experiments import overcooked as ex
 
     cfg = ex.Config(layouts=("cramped_room",), n_draws=2, max_iter=4, max_traces=4,
-                    max_steps=30, data_dir=str(data_dir), cache_dir=str(tmp_path / "c"))
+                    max_steps=30, data_dir=str(data_dir), cache_dir=str(tmp_path / "c"),
+                    trust_data=True)
     out = tmp_path / "run"
     res = ex.run(cfg, out, verbose=0)
     for name in ("config.json", "overcooked.json", "overcooked.csv", "trials.csv",
@@ -279,7 +280,7 @@ def test_small_evaluation_run_resumes(data_dir, tmp_path):
     assert [r["fit_seconds"] for r in again.records] == [r["fit_seconds"] for r in res.records]
     with pytest.raises(InvalidConfigError, match="another configuration"):
         ex.run(ex.Config(layouts=("cramped_room",), n_draws=3, max_iter=4, max_traces=4,
-                         max_steps=30, data_dir=str(data_dir)), out, verbose=0)
+                         max_steps=30, data_dir=str(data_dir), trust_data=True), out, verbose=0)
     with pytest.raises(InvalidConfigError, match="columns"):
         ex.Config(columns=("BC", "Oracle"))
     with pytest.raises(InvalidConfigError, match="labelled_fraction"):
@@ -292,3 +293,42 @@ def test_behaviour_cloning_is_smoothed_counts():
 
     pi = behaviour_cloning(Trajectories.from_lists([[0, 0, 1]], [[1, 1, 0]]), 3, 2, rho=1.0)
     np.testing.assert_allclose(pi, [[1 / 4, 3 / 4], [2 / 3, 1 / 3], [1 / 2, 1 / 2]])
+
+
+# ---------------------------------------------------------------------- untrusted pickles
+def test_an_unknown_pickle_is_refused_before_it_is_unpickled(data_dir, tmp_path, monkeypatch):
+    import hashlib
+
+    import pandas as pd
+
+    ran = []
+    monkeypatch.setattr(pd, "read_pickle", lambda *a, **k: ran.append(a))
+    with pytest.raises(InvalidDataError, match=r"clean_train_trials\.pickle: not the known 2019 "
+                                               r"file \(its SHA-256 is [0-9a-f]{16}\.\.\., "
+                                               r"overcooked-ai 1\.1\.0's 28659cfd09ee033d"
+                                               r"\.\.\.\).*pass --trust-data"):
+        oc.load("cramped_room", data_dir=data_dir, use_cache=False)
+    assert ran == []  # nothing was unpickled
+    monkeypatch.undo()
+    # a file whose hash is the known one is read without being trusted by hand
+    digest = hashlib.sha256((data_dir / "clean_train_trials.pickle").read_bytes()).hexdigest()
+    monkeypatch.setitem(oc.KNOWN_SHA256, "clean_train_trials.pickle", digest)
+    assert oc.load("cramped_room", data_dir=data_dir, use_cache=False).traces.n_traces > 0
+    with pytest.raises(InvalidConfigError, match="trust_data: expected True or False"):
+        oc.load("cramped_room", data_dir=data_dir, trust_data="yes")
+
+
+def test_the_cli_names_its_options_as_typed(data_dir, tmp_path):
+    from typer.testing import CliRunner
+
+    from adacorl.cli import app
+
+    run = CliRunner()
+    base = ["evaluate", "overcooked", "--layouts", "cramped_room", "--out",
+            str(tmp_path / "o"), "--quiet"]
+    res = run.invoke(app, base + ["--data-dir", str(data_dir)])
+    assert res.exit_code == 2 and "pass --trust-data" in res.output
+    assert res.output.count("\n") == 1 and res.output.startswith("error: ")
+    res = run.invoke(app, base + ["--data-dir", str(tmp_path / "nowhere")])
+    assert res.exit_code == 2 and res.output.startswith("error: --data-dir: ")
+    assert "point --data-dir (data_dir= from Python) at the folder" in res.output

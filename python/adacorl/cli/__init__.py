@@ -124,6 +124,28 @@ def demo(out: Path = typer.Option(Path("runs/demo"), "--out", "-o",
     run_demo(out)
 
 
+class options_as_typed:
+    """``with options_as_typed(data_dir="--data-dir"): ...``: an adacorl error whose message
+    starts with a Python argument's name (``data_dir: ...``) names the option as the user
+    typed it on the command line (``--data-dir: ...``), same class."""
+
+    def __init__(self, **names: str):
+        self.names = names
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        from ..errors import AdacorlError
+
+        if isinstance(exc, AdacorlError):
+            msg = str(exc)
+            for name, option in self.names.items():
+                if msg.startswith(f"{name}:"):
+                    raise type(exc)(option + msg[len(name):]) from None
+        return False
+
+
 def _report(run, out: Path) -> None:
     """Check ``out`` (before any work), call ``run()`` (an experiment), print its table and
     where it wrote. Errors are reported by the group (module doc)."""

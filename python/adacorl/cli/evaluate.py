@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from . import _report, app
+from . import _report, app, options_as_typed
 
 evaluate_app = typer.Typer(no_args_is_help=True, help="Score the learners on real human data.")
 app.add_typer(evaluate_app, name="evaluate")
@@ -26,6 +26,10 @@ def evaluate_overcooked(
     seed: int = typer.Option(0, help="Master seed of the label draws and the fits."),
     data_dir: Path = typer.Option(None, help="Folder of the human-human trial files "
                                   "(default: the installed overcooked-ai package's)."),
+    trust_data: bool = typer.Option(False, "--trust-data", help="Read trial files that are "
+                                    "not the known 2019 ones (their SHA-256 differs): a "
+                                    "pickle runs the code it holds, so only for files you "
+                                    "trust."),
     out: Path = typer.Option(Path("results/overcooked"), help="Run folder (resumed)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
@@ -38,5 +42,7 @@ def evaluate_overcooked(
     config = overcooked.Config(
         layouts=tuple(s.strip() for s in layouts.split(",") if s.strip()),
         held_object=held_object, n_draws=draws, labelled_fraction=labelled_fraction,
-        max_iter=max_iter, seed=seed, data_dir=None if data_dir is None else str(data_dir))
-    _report(lambda: overcooked.run(config, out, verbose=0 if quiet else 1), out)
+        max_iter=max_iter, seed=seed, data_dir=None if data_dir is None else str(data_dir),
+        trust_data=trust_data)
+    with options_as_typed(data_dir="--data-dir", trust_data="--trust-data"):
+        _report(lambda: overcooked.run(config, out, verbose=0 if quiet else 1), out)

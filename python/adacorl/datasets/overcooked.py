@@ -58,7 +58,8 @@ file per layout and encoding into the cache folder (``cache_dir``; default
 file name carries a signature of the source file (size and modification time) and of the
 encoding, so a changed source is read again.
 
-Pickles run code when loaded: read only the files the package ships (or copies you trust).
+Pickles run code when loaded: only the files the package ships are read (their SHA-256 is
+checked first, :data:`KNOWN_SHA256`); another file needs ``trust_data=True``.
 """
 
 from __future__ import annotations
@@ -97,6 +98,16 @@ DATA_LAYOUT_NAMES = {"random0": "forced_coordination", "random3": "counter_circu
 
 SPLITS = {"train": "clean_train_trials.pickle", "test": "clean_test_trials.pickle"}
 
+KNOWN_SHA256 = {
+    "clean_train_trials.pickle":
+        "28659cfd09ee033d82b56bed905b239f078877e1b09d1f1b916e4bc0480ca4fa",
+    "clean_test_trials.pickle":
+        "59979552a053f1efe762de976f37dd83e269d70d19b67613c61e856c86705666",
+}
+"""SHA-256 of the 2019 study's two files as ``overcooked-ai`` 1.1.0 ships them. Reading a
+pickle runs whatever code it holds, so only these are read unless the caller says it
+trusts the file (``trust_data=True``, ``--trust-data``)."""
+
 ACTIONS = ("north", "south", "east", "west", "stay", "interact")
 ORIENTATIONS = ("north", "south", "east", "west")
 HELD = ("nothing", "onion", "dish", "soup")
@@ -115,8 +126,9 @@ INSTALL_HINT = (
     "The Overcooked-AI human-human games (Carroll et al., NeurIPS 2019) ship inside the "
     "'overcooked-ai' Python package: install it without its dependencies with "
     "`pip install --no-deps overcooked-ai==1.1.0` (adacorl never imports it, it only reads "
-    "its data files), or pass data_dir= the folder holding clean_train_trials.pickle and "
-    "clean_test_trials.pickle (pandas is needed to read them: `pip install adacorl[data]`)"
+    "its data files), or point --data-dir (data_dir= from Python) at the folder holding "
+    "clean_train_trials.pickle and clean_test_trials.pickle (pandas is needed to read them: "
+    "`pip install adacorl[data]`)"
 )
 
 
@@ -367,7 +379,24 @@ def _source(data_dir: Path, split: str) -> Path:
     return p
 
 
-def _read_frame(path: Path):
+def _check_known(path: Path, trust: bool) -> None:
+    """Refuse a pickle that is not one of :data:`KNOWN_SHA256` unless ``trust``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    digest = h.hexdigest()
+    if digest == KNOWN_SHA256.get(path.name) or trust:
+        return
+    raise InvalidDataError(
+        f"{path}: not the known 2019 file (its SHA-256 is {digest[:16]}..., overcooked-ai "
+        f"1.1.0's {KNOWN_SHA256.get(path.name, '?')[:16]}...); reading a pickle runs the code "
+        "it holds, so adacorl reads only the known files. If you trust this file, pass "
+        "--trust-data (trust_data=True from Python)")
+
+
+def _read_frame(path: Path, trust: bool = False):
+    _check_known(path, trust)
     try:
         import pandas as pd
     except ImportError:
@@ -572,15 +601,16 @@ def _check_layouts(layouts: Iterable[str] | str | None) -> tuple[str, ...]:
 
 def load_layouts(layouts: Iterable[str] | None = None, split: str = "train", *,
                  held_object: bool = False, data_dir: str | os.PathLike | None = None,
-                 cache_dir: str | os.PathLike | None = None, use_cache: bool = True
-                 ) -> dict[str, OvercookedLayout]:
+                 cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
+                 trust_data: bool = False) -> dict[str, OvercookedLayout]:
     """Several layouts of one ``split`` (``"train"`` or ``"test"``), by name (default: all
     five; the data's old names ``random0`` / ``random3`` are accepted too). See :func:`load`."""
     names = _check_layouts(layouts)
     if split not in SPLITS:
         raise InvalidConfigError(f"split: expected one of {sorted(SPLITS)}, got {split!r}")
-    if not isinstance(held_object, (bool, np.bool_)):
-        raise InvalidConfigError(f"held_object: expected True or False, got {held_object!r}")
+    for name, flag in (("held_object", held_object), ("trust_data", trust_data)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InvalidConfigError(f"{name}: expected True or False, got {flag!r}")
     source = _source(find_data_dir(data_dir), split)
     cache = _cache_dir(cache_dir)
     found: dict[str, OvercookedLayout] = {}
@@ -590,7 +620,8 @@ def load_layouts(layouts: Iterable[str] | None = None, split: str = "train", *,
             if hit is not None:
                 found[name] = hit
     if len(found) < len(names):
-        encoded = _encode_frame(_read_frame(source), source, bool(held_object), split)
+        encoded = _encode_frame(_read_frame(source, trust_data), source, bool(held_object),
+                                split)
         for name, lay in encoded.items():
             if use_cache:
                 _write_cache(lay, _cache_path(cache, source, split, name, bool(held_object)))
@@ -615,14 +646,16 @@ def _write_cache(lay: OvercookedLayout, path: Path) -> None:
 
 def load(layout: str, split: str = "train", *, held_object: bool = False,
          data_dir: str | os.PathLike | None = None, cache_dir: str | os.PathLike | None = None,
-         use_cache: bool = True) -> OvercookedLayout:
+         use_cache: bool = True, trust_data: bool = False) -> OvercookedLayout:
     """One layout's human-human games of ``split`` (``"train"`` or ``"test"``).
 
     ``held_object`` adds the held object to ``s`` (module doc); ``data_dir`` names the folder
     of the two pickles (default: :func:`find_data_dir`); ``cache_dir`` the Parquet cache
     (module doc); ``use_cache=False`` neither reads nor writes it. Missing or unreadable files
-    raise :class:`InvalidDataError` naming the file and saying how to get it.
+    raise :class:`InvalidDataError` naming the file and saying how to get it. A pickle that
+    is not one of the 2019 files (:data:`KNOWN_SHA256`) is refused before it is unpickled
+    (unpickling runs its code) unless ``trust_data=True``.
     """
     return load_layouts((layout,), split, held_object=held_object, data_dir=data_dir,
-                        cache_dir=cache_dir, use_cache=use_cache)[
+                        cache_dir=cache_dir, use_cache=use_cache, trust_data=trust_data)[
         _check_layouts((layout,))[0]]

@@ -72,7 +72,8 @@ _RECORD_KEYS = ("layout", "column", "draw", "loglik", "accuracy", "hamming")
 @dataclass(frozen=True)
 class Config:
     """Everything that fixes a run (stored as ``config.json``; ``data_dir`` / ``cache_dir``
-    say where the files are, not what is computed, and may differ on a resumed run).
+    say where the files are, not what is computed, and may differ on a resumed run, as may
+    ``trust_data``: read pickles that are not the known 2019 files).
 
     ``layouts``: names from :data:`adacorl.datasets.overcooked.LAYOUTS`; ``held_object``: the
     state encoding; ``n_draws``: label draws; ``labelled_fraction``: share of training
@@ -100,6 +101,7 @@ class Config:
     columns: tuple[str, ...] = COLUMNS
     data_dir: str | None = field(default=None, compare=False)
     cache_dir: str | None = field(default=None, compare=False)
+    trust_data: bool = field(default=False, compare=False)
 
     def __post_init__(self) -> None:
         from ..datasets.overcooked import _check_layouts
@@ -111,9 +113,10 @@ class Config:
             raise InvalidConfigError(f"columns: expected distinct names among {COLUMNS}, "
                                      f"got {self.columns!r}")
         object.__setattr__(self, "columns", tuple(c for c in COLUMNS if c in cols))
-        if not isinstance(self.held_object, (bool, np.bool_)):
-            raise InvalidConfigError(f"held_object: expected True or False, got "
-                                     f"{self.held_object!r}")
+        for name in ("held_object", "trust_data"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise InvalidConfigError(f"{name}: expected True or False, got "
+                                         f"{getattr(self, name)!r}")
         positive_int("n_draws", self.n_draws)
         positive_int("seed", self.seed, minimum=0)
         positive_int("max_iter", self.max_iter)
@@ -144,6 +147,7 @@ class Config:
         d = self.to_dict()
         d.pop("data_dir")
         d.pop("cache_dir")
+        d.pop("trust_data")
         return d
 
 
@@ -408,7 +412,7 @@ def _load(config: Config):
     from ..datasets.overcooked import load_layouts
 
     kw = dict(held_object=config.held_object, data_dir=config.data_dir,
-              cache_dir=config.cache_dir)
+              cache_dir=config.cache_dir, trust_data=config.trust_data)
     train = load_layouts(config.layouts, "train", **kw)
     test = load_layouts(config.layouts, "test", **kw)
     return train, test
