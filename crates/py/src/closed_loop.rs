@@ -243,7 +243,7 @@ fn despot_policy(
     listen: bool,
     rules: Option<&PyCommRules>,
 ) -> PyResult<PyPolicy> {
-    let m = args::pomdp("model", model)?;
+    let m = crate::planning::pomdp("model", model)?;
     let own = planner.bind(py).borrow().inner.model().clone();
     if !std::ptr::eq(Arc::as_ptr(&m) as *const u8, Arc::as_ptr(&own) as *const u8) {
         return err(CoreError::data(
@@ -400,7 +400,7 @@ impl PyLoop {
                     }
                 }
                 None => {
-                    let m = args::pomdp("model", model)?;
+                    let m = crate::planning::pomdp("model", model)?;
                     let kind = match belief {
                         "exact" => BeliefKind::Exact,
                         "particle" => BeliefKind::Particle {

@@ -10,6 +10,7 @@ mod solve;
 
 use belief::{PyExactBelief, PyParticleBelief};
 pub use despot::PyDespot;
+pub(crate) use models::pomdp;
 pub use models::PyPomdp;
 use models::{rock_sample, tabular_pomdp, tabular_pomdp_sparse, tag, tiger};
 use solve::{

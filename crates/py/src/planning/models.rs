@@ -283,7 +283,7 @@ pub(super) fn tabular_pomdp_sparse(
 }
 
 /// A model argument: any `Pomdp` (robot POMDPs included).
-pub(super) fn pomdp(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn Pomdp>> {
+pub(crate) fn pomdp(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn Pomdp>> {
     match obj.downcast::<PyPomdp>() {
         Ok(m) => Ok(m.get().inner.clone()),
         Err(_) => Err(args::error(
