@@ -135,6 +135,8 @@ def test_suggest_labels_command(traces, tmp_path):
     assert all(r["trace"] >= 2 for r in got["picked"])  # traces 0, 1 are labelled
     assert json.loads((tmp_path / "s.json").read_text()) == got
     assert json.loads(_run(args).stdout) == got  # same seed, same answer
+    table = _run([a for a in args if a not in ("--json",)][:-2])  # the table, no file
+    assert table.exit_code == 0 and "label next (eig, segments)" in table.stdout
 
 
 @pytest.mark.parametrize("extra,needle", [
@@ -160,3 +162,16 @@ def test_suggest_specs_command_writes_accepted_statements(traces, tmp_path):
     assert [repr(s) for s in read_spec_file(spec)] == [cands[0]["spec"]]
     res = _run(["suggest-specs", traces / "traces.csv", "-K", 2, "--accept", "1"])
     assert res.exit_code == 2 and res.stderr.startswith("error: specs: give the spec file")
+
+
+def test_suggest_specs_interactive_asks_about_each(traces, tmp_path):
+    spec = tmp_path / "asked.yaml"
+    res = CliRunner().invoke(app, [str(a) for a in (
+        "suggest-specs", traces / "traces.csv", "-K", 2, "--top", 2, "--interactive",
+        "--specs", spec, "--max-iter", 20)], input="n\ny\n")
+    assert res.exit_code == 0, res.output
+    assert res.output.count("accept?") == 2
+    got = read_spec_file(spec)
+    assert len(got) == 1  # the second candidate, accepted
+    assert "statements to confirm" in res.output and "evidence" in res.output
+

@@ -109,10 +109,11 @@ def suggest_specs(
         print(json.dumps([c.to_dict() for c in cands], indent=2))
     else:
         t = Table(title="statements to confirm (largest change of the fit first)")
-        for col in ("rank", "statement", "posterior", "support", "change", "mean", "count"):
+        for col in ("rank", "statement", "the data", "evidence (nats)", "change",
+                    "posterior mean", "expected count"):
             t.add_column(col, justify="left" if col == "statement" else "right")
         for k, c in enumerate(cands):
-            t.add_row(str(k + 1), c.text, c.status, f"{c.support:.3f}", f"{c.change:.4g}",
+            t.add_row(str(k + 1), c.text, c.status, f"{c.evidence:.1f}", f"{c.change:.4g}",
                       f"{c.mean:.3f}", f"{c.expected_count:.1f}")
         Console().print(t)
     if interactive:
