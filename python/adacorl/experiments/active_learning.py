@@ -39,7 +39,6 @@ there), False where it fails for certain, None where the rounds cannot tell.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import subprocess
