@@ -112,6 +112,18 @@ def test_bad_config():
         al.run(al.Config(**SMALL), "unused", scheduler="nowhere", verbose=0)
 
 
+def test_missing_overcooked_data_is_refused_before_any_work(tmp_path, monkeypatch):
+    from adacorl.errors import InvalidDataError
+
+    monkeypatch.setenv("ADACORL_OVERCOOKED_DATA", str(tmp_path / "nowhere"))
+    cfg = al.Config(**{**SMALL, "domains": ("sandwich", "overcooked"),
+                       "n_train": (("sandwich", 3), ("overcooked", 3)),
+                       "n_test": (("sandwich", 2), ("overcooked", 2))})
+    with pytest.raises(InvalidDataError, match="data_dir: .* is not a folder"):
+        al.run(cfg, tmp_path / "run", verbose=0)
+    assert not (tmp_path / "run").exists()
+
+
 # ------------------------------------------------------------------ the commands
 @pytest.fixture(scope="module")
 def traces(tmp_path_factory):
@@ -175,3 +187,22 @@ def test_suggest_specs_interactive_asks_about_each(traces, tmp_path):
     assert len(got) == 1  # the second candidate, accepted
     assert "statements to confirm" in res.output and "evidence" in res.output
 
+
+
+def test_an_overcooked_curve(tmp_path, monkeypatch):
+    """The human data path: subtask annotations as labels, wKL against the Sup fit."""
+    import importlib.util
+
+    if importlib.util.find_spec("overcooked_ai_py") is None:
+        pytest.skip("the overcooked-ai package (the human data) is not installed")
+    monkeypatch.setenv("ADACORL_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = al.Config(domains=("overcooked",), n_train=(("overcooked", 3),),
+                    n_test=(("overcooked", 2),), max_steps=60, rounds=2, max_iter=10,
+                    n_samples=4, n_seeds=1)
+    rec = al.run_job(cfg, "overcooked", "segment", "entropy", 0)
+    assert [p["n_traces"] for p in rec["points"]][0] == 1
+    steps = [p["n_steps"] for p in rec["points"]]
+    assert steps == sorted(steps) and steps[-1] > steps[0]
+    assert all(0 <= p["hamming_test"] <= 1 and p["wkl_T_x"] >= 0 for p in rec["points"])
+    sup = al.run_job(cfg, "overcooked", "trace", "Sup", 0)
+    assert sup["points"][0]["wkl_T_x"] == pytest.approx(0.0, abs=1e-12)  # its own reference

@@ -417,6 +417,10 @@ def run(config: Config | None = None, out: str | Path = "results/active-learning
                                  f"{type(config).__name__}")
     scheduler = check_scheduler(scheduler)
     positive_int("workers", workers)
+    if "overcooked" in config.domains:  # the data are there, before any work
+        from ..datasets.overcooked import find_data_dir
+
+        find_data_dir()
     ident = {"experiment": "active-learning", **config.to_dict()}
     folder = open_run_folder(out, ident, ident)
     jobs, records = [], []
