@@ -43,7 +43,22 @@ def _shot(page, tmp_path, name):
 
 
 def _kind(page, kind, timeout=60_000):
-    page.wait_for_function(f"document.body.dataset.kind === '{kind}'", timeout=timeout)
+    page.wait_for_selector(f"body[data-kind={kind}]", state="attached", timeout=timeout)
+
+
+def _attr(page, name):
+    v = page.get_attribute("body", f"data-{name}")
+    return None if v is None else (int(v) if v.lstrip("-").isdigit() else v)
+
+
+def _until(page, pred, timeout=60.0):
+    """Poll the page's data attributes (the page's CSP forbids evaluating strings)."""
+    end = time.time() + timeout
+    while time.time() < end:
+        if pred():
+            return
+        page.wait_for_timeout(50)
+    raise AssertionError("the page did not get there in time")
 
 
 def _questionnaire(page, tmp_path, shots):
@@ -98,10 +113,13 @@ def test_whole_session_in_chromium(browser, tmp_path):
     srv = ServerProc(study, db, free_port(), tmp_path / "server.log").start()
     try:
         page = browser.new_page(viewport={"width": 800, "height": 760})
+        errors: list = []  # a CSP violation or a script error would land here
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(srv.url + "/join")
         _consent_and_demographics(page, tmp_path, True)
         _kind(page, "episode")
-        page.wait_for_function("window.__study.t >= 1")
+        _until(page, lambda: (_attr(page, "t") or 0) >= 1)
         page.keyboard.press("ArrowUp")
         _shot(page, tmp_path, "game")
         for _ in range(2):  # each condition: its one repetition, then the questionnaire
@@ -111,6 +129,7 @@ def test_whole_session_in_chromium(browser, tmp_path):
         page.click("#submit")
         _kind(page, "done")
         assert "Thank you" in page.inner_text("#thanks")
+        assert errors == []
         _shot(page, tmp_path, "done")
         _huge_frame_is_cut_off(srv, page.url.rsplit("/", 1)[1], db)
         admin = browser.new_page()
@@ -149,21 +168,19 @@ def test_kill9_mid_episode_then_restart_and_reload_resume(browser, tmp_path):
         page.goto(srv.url + "/join")
         _consent_and_demographics(page, tmp_path, False)
         _kind(page, "episode")  # the training trial (2 steps), then trial 1 (40 steps)
-        page.wait_for_function("window.__study.stage === 3 && window.__study.t >= 5",
-                               timeout=60_000)
+        _until(page, lambda: _attr(page, "stage") == 3 and (_attr(page, "t") or 0) >= 5)
         srv.kill9()
-        t_killed = page.evaluate("window.__study.t")
-        page.wait_for_function("document.getElementById('status').textContent"
-                               ".startsWith('Connection lost')", timeout=10_000)
+        t_killed = _attr(page, "t")
+        _until(page, lambda: _attr(page, "connected") == "no", timeout=10)
         srv.start()
-        page.wait_for_function(f"window.__study.t >= {t_killed + 3}", timeout=60_000)
-        t_before = page.evaluate("window.__study.t")
+        _until(page, lambda: _attr(page, "t") >= t_killed + 3)
+        t_before = _attr(page, "t")
         page.reload()
         _kind(page, "episode")
-        page.wait_for_function("window.__study.t !== null", timeout=30_000)
-        assert page.evaluate("window.__study.stage") == 3
-        assert page.evaluate("window.__study.t") >= t_before
-        page.wait_for_function(f"window.__study.t >= {t_before + 2}", timeout=60_000)
+        _until(page, lambda: _attr(page, "t") is not None, timeout=30)
+        assert _attr(page, "stage") == 3
+        assert _attr(page, "t") >= t_before
+        _until(page, lambda: _attr(page, "t") >= t_before + 2)
         page.close()
         time.sleep(0.3)
     finally:

@@ -45,6 +45,9 @@ def test_whole_session_is_committed_and_exported(study, tmp_path):
     c, server = _client(study, tmp_path / "db.sqlite")
     token = _join(c)
     assert len(token) >= 32
+    headers = c.get(f"/s/{token}").headers
+    assert "default-src 'self'" in headers["content-security-policy"]
+    assert headers["x-frame-options"] == "DENY"
     with c.websocket_connect(f"/ws/{token}") as ws:
         seen = play(ws)
     assert seen[-1]["kind"] == "done"

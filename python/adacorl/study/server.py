@@ -38,6 +38,11 @@ __all__ = ["StudyServer", "create_app"]
 
 log = logging.getLogger("adacorl.study")
 STATIC = Path(__file__).parent / "static"
+#: The page loads only its own script and style and talks only to its own server.
+PAGE_HEADERS = {"Cache-Control": "no-store", "X-Frame-Options": "DENY",
+                "Referrer-Policy": "no-referrer",
+                "Content-Security-Policy": "default-src 'self'; connect-src 'self'; "
+                                           "frame-ancestors 'none'"}
 
 
 @dataclass
@@ -242,7 +247,10 @@ class StudyServer:
             raise Refused("bad said")
         received = time.time()
         if g.plan is not None:
-            await g.plan  # normally done: it ran while the person played the step
+            try:
+                await g.plan  # normally done: it ran while the person played the step
+            except Exception:  # the step below plans again
+                log.exception("session %s: planning failed; planning again", row.token)
         try:
             out = await g.game.step(HUMAN_ACTIONS.index(msg["action"]), said)
             h, r, e = out["before"]
@@ -304,6 +312,12 @@ def create_app(server: StudyServer):
         return _html("Study", f"<h1>{server.study.name}</h1><p>Welcome. "
                               "<a id='join' href='/join'>Start the study</a></p>")
 
+    @app.get("/favicon.ico")
+    async def favicon():
+        from fastapi.responses import Response
+
+        return Response(status_code=204)
+
     @app.get("/join")
     async def join():
         token = await server.join()
@@ -319,7 +333,7 @@ def create_app(server: StudyServer):
         row = await server._db(server.db.session, token) if len(token) <= 64 else None
         if row is None:
             return _html("Not found", "<h1>This link is not valid</h1>", 404)
-        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        return FileResponse(STATIC / "index.html", headers=PAGE_HEADERS)
 
     @app.get("/admin")
     async def admin(request: Request, key: str = ""):

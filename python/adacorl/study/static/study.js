@@ -19,11 +19,13 @@
     const ws = new WebSocket(`${proto}://${location.host}/ws/${token}`);
     S.ws = ws;
     ws.onopen = () => { S.retry = 250; $("status").textContent = "Connected";
+                        document.body.dataset.connected = "yes";
                         send({ type: "hello", stage: 0 }); };
     ws.onmessage = (ev) => onMessage(JSON.parse(ev.data));
     ws.onclose = () => {
       clearTimeout(S.timer); S.timer = null;
       $("status").textContent = "Connection lost; reconnecting…";
+      document.body.dataset.connected = "no";
       setTimeout(connect, S.retry); S.retry = Math.min(S.retry * 2, 4000);
     };
   }
@@ -37,6 +39,7 @@
   // ------------------------------------------------------------------ pages
   function showStage(m) {
     S.stage = m.stage; S.kind = m.kind; clearTimeout(S.timer); S.timer = null;
+    document.body.dataset.stage = String(m.stage);
     const c = $("content");
     $("game").hidden = m.kind !== "episode";
     c.hidden = m.kind === "episode";
@@ -118,6 +121,7 @@
   // ------------------------------------------------------------------ the game
   function showState(m) {
     S.t = m.t; S.view = m; S.states += 1;
+    document.body.dataset.t = String(m.t);
     $("step").textContent = `step ${m.t}`;
     $("stop").hidden = !m.stop;
     draw(m);
