@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,9 +13,8 @@ import pytest
 from adacorl import _core
 from adacorl.comm import Ask, Command, CommSpec, CostModel, Inform, Responses, message_cost
 from adacorl.comm.compile import NONE
-from adacorl.comm.policies import _choose
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
-from adacorl.errors import InvalidModelError
+from adacorl.errors import InvalidConfigError, InvalidModelError
 from adacorl.planning import ExactBelief, bounds
 
 H = 3  # a short interruption interval keeps the tiny model small
@@ -234,13 +232,12 @@ def test_structured_bounds_equal_table_value_iteration_on_the_joint_pomdp(tiny):
     assert np.max(np.abs(b.values - tv["values"])[reach]) < 1e-6
 
 
-class _Belief:
-    def __init__(self, probs):
-        self.probs = probs
-
-
-def _world(state, stop=False):
-    return SimpleNamespace(state=state, stop_engaged=stop)
+def _choose(rules, cm, state, probs, last, informed, t, stop=False):
+    """The hand-crafted rules' message name at ``state``, through the loop's Rust rules."""
+    tables = rules.tables(cm)
+    said = [cm.message_action(n) for n in informed]
+    a = tables.choose(state, probs, t, None if last < 0 else last, said, stop)
+    return None if a is None else cm.message_table()[a][1]
 
 
 def test_hand_crafted_rules_fire_where_they_should(tiny):
@@ -253,24 +250,23 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     pantry = int(k.human.station_states[0])
     home = task.robot.state_index["q2.0.0"]
     at_cup2 = [r for r, n in enumerate(task.robot.states) if n.startswith("pour_cup2@")][0]
-    sure = _Belief([0.0, 0.0, 0.0, 0.9, 0.1])
-    unsure = _Belief([0.2, 0.2, 0.2, 0.2, 0.2])
+    sure = [0.0, 0.0, 0.0, 0.9, 0.1]
+    unsure = [0.2, 0.2, 0.2, 0.2, 0.2]
     # Silent within h of the last message, and while the safety stop holds.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), unsure, 5, set(), 6) is None
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e), stop=True), unsure, -99, set(),
-                   6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, 5, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, -99, set(), 6, stop=True) is None
     # Inform when the arm is at an unfilled cup, once.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, set(), 6) == \
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, set(), 6) == \
         "inform_cup2"
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, {"inform_cup2"},
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, {"inform_cup2"},
                    6) is None
     # Ask when no intent is likely enough.
-    assert _choose(rules, cm, _world((far_cell, home, e)), unsure, -99, set(), 6) == "ask"
-    assert _choose(rules, cm, _world((far_cell, home, e)), sure, -99, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, home, e), unsure, -99, set(), 6) == "ask"
+    assert _choose(rules, cm, (far_cell, home, e), sure, -99, set(), 6) is None
     # Command at the pantry when the likely next station blocks the next cup and the
     # command's station does not: cup 2 is blocked by both cooking stations here, so none.
-    fetching = _Belief([0.9, 0.0, 0.0, 0.05, 0.05])
-    assert _choose(rules, cm, _world((pantry, at_cup2, e)), fetching, -99, {"inform_cup2"},
+    fetching = [0.9, 0.0, 0.0, 0.05, 0.05]
+    assert _choose(rules, cm, (pantry, at_cup2, e), fetching, -99, {"inform_cup2"},
                    6) is None
     assert rules.blocks[STATION_NAMES.index("cook_ketchup")] == [1, 2]
     # With a third cup, which the mustard station blocks and the ketchup one does not, the
@@ -281,11 +277,32 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     at_cup3 = [r for r, n in enumerate(cm3.task.robot.states) if n.startswith("pour_cup3@")][0]
     e3 = (k3.task.environment.state_index["-|pitcher=1"] * cm3.n_comm
           + cm3.comm_index(NONE, cm3.h))
-    assert _choose(r3, cm3, _world((pantry, at_cup3, e3)), fetching, -99, set(), 6) == \
+    assert _choose(r3, cm3, (pantry, at_cup3, e3), fetching, -99, set(), 6) == \
         "command_cook_ketchup"
     # Not at the pantry: no command (the inform comes first instead).
-    assert _choose(r3, cm3, _world((far_cell, at_cup3, e3)), fetching, -99, set(), 6) == \
+    assert _choose(r3, cm3, (far_cell, at_cup3, e3), fetching, -99, set(), 6) == \
         "inform_cup3"
+
+
+def test_rules_know_messages_by_kind_not_name(tiny):
+    """A message listed under another kind than its own is refused; a message named like
+    an inform but of kind ask is an ask."""
+    from dataclasses import replace
+
+    from adacorl.errors import InvalidConfigError
+
+    k, cm = tiny
+    rules = k.comm_rules(cm)
+    wrong = replace(rules, inform_at={"ask": 1})
+    with pytest.raises(InvalidConfigError, match=r"^rules.inform_at: 'ask' is not a message of kind 'inform'"):
+        wrong.tables(cm)
+    spec = k.comm_spec(cost=CostModel(h=H))
+    renamed = replace(spec, messages=tuple(replace(m, name="inform_where") if m.kind == "ask"
+                                           else m for m in spec.messages))
+    cm2 = k.compile_comm(k.hand_crafted(), renamed)
+    t = k.comm_rules(cm2).tables(cm2)
+    assert t.asks == (cm2.message_action("inform_where"),)
+    assert cm2.message_action("inform_where") not in [a for a, _ in t.informs]
 
 
 def test_bad_specifications_name_the_part(tiny):
@@ -318,6 +335,23 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     a = table_6_1.run(cfg, out=tmp_path / "a", verbose=0)
     assert set(a.rows) == {"silent", "hand-crafted", "pomdp"}
     assert a.rows["silent"]["messages"] == (0.0, 0.0)
+    assert set(a.rows["pomdp"]) == {"reward", "time_s", "messages", "safety_stops"}
+    # The population is the documented one of the run's seed, recorded in the folder.
+    pop = json.loads((tmp_path / "a" / "population.json").read_text())
+    assert pop["seed"] == cfg.population_seed
+    assert pop["participants"] == [p.to_dict() for p in table_6_1.participants(cfg)]
+    for e in a.episodes:   # the thesis's team reward: -1 a step, -10 a step in the radius
+        assert e["reward"] == -e["steps"] - 10 * e["safety_stops"]
+        assert e["participant_params"] == pop["participants"][e["participant"]]
+        if e["condition"] == "pomdp":   # every message said carries the planner's values
+            said = {m["t"] for m in e["said_messages"]}
+            logged = {d["t"] for d in e["decisions"] if d["said"]}
+            assert said == logged
+            for d in e["decisions"]:
+                assert set(d["messages_q"]) == {"inform_cup1", "inform_cup2", "ask",
+                                                "command_cook_ketchup", "command_cook_mustard"}
+                for lo, up in list(d["messages_q"].values()) + [d["best_silent_q"]]:
+                    assert lo <= up + 1e-9
     assert len(a.episodes) == 2 * 3
     # Counterbalanced: the two participants see the conditions in different orders.
     orders = [[e["condition"] for e in a.episodes if e["participant"] == p] for p in (0, 1)]
@@ -333,3 +367,30 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     assert b.rows == a.rows
     saved = json.loads((tmp_path / "b" / "table-6.1.json").read_text())
     assert saved["thesis"]["pomdp"]["reward"] == [-236.4, 11.2]
+    # The HTML report shows the table's numbers and one reward box per condition.
+    from adacorl.viz.report import report_run
+
+    html = report_run(tmp_path / "b", replays=0).read_text()
+    for c in ("silent", "hand-crafted", "pomdp"):
+        assert html.count(f"series:{c}") >= 1, c
+    mean = b.rows["silent"]["time_s"][0]
+    assert f"{mean:.1f}" in html or f"{mean:.2f}" in html or f"{mean:.3g}" in html
+
+
+def test_the_study_task_has_the_thesis_counts():
+    # Sec. 6.11.1 (docs/comm.md derives each): 39,936 task states (thesis 39,816), 6 arm
+    # actions + 7 messages = 13, s_RC = 8 x 4 x 5 = 160 at h = 3 s / 0.75 s = 4 steps, so
+    # 39,936 x 160 x 5 = 31,948,800 joint states (thesis about 31 M).
+    from adacorl.domains.kitchen import STUDY_H_RC, STUDY_STEP_SECONDS
+
+    k = SharedWorkspace.study()
+    assert k.task.sizes == (12, 104, 32) and k.task.n_states == 39_936
+    spec = k.comm_spec(cost=CostModel(h=STUDY_H_RC))
+    assert k.task.n_actions[1] + len(spec.messages) == 13
+    assert STUDY_H_RC * STUDY_STEP_SECONDS == pytest.approx(3.0)
+    informs = len(spec.of_kind("inform"))
+    n_comm = (1 + len(spec.messages)) * STUDY_H_RC * (1 + informs)
+    assert n_comm == 160 and k.task.n_states * n_comm * k.human.n_latent == 31_948_800
+    # The same formula is what compile_comm builds (checked on the tiny kitchen above).
+    with pytest.raises(InvalidConfigError, match="joints"):
+        SharedWorkspace.study(joints=(16,))
