@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from . import app
+from ._app import app
 
 study_app = typer.Typer(no_args_is_help=True, help="Run a study with people: serve, export, "
                         "analyze.")
