@@ -1,7 +1,10 @@
 """Record the reference episodes of the closed loop (tests/data/loop_reference.npz).
 
-Run once at commit 535d85f, before the loops were merged into one (issue 28), with
-``.venv/bin/python tests/data/make_loop_reference.py``; tests/test_sim_loop_regression.py
+Run at commit 535d85f, before the loops were merged into one (issue 28), with
+``.venv/bin/python tests/data/make_loop_reference.py``, and again at 2d1c589 (still the old
+runners) after the communication state changed (slots x steps x announced intents): of its
+104 arrays only the POMDP robot's actions of one communication episode moved, with the
+model; the file holds the 2d1c589 recording. tests/test_sim_loop_regression.py
 replays the same scenarios through today's loop and demands identical states, actions and
 rewards. Every planner is trial-capped (no time budget), so the episodes are a function of
 the seeds alone. The file holds, per scenario ``name``, arrays ``name/field``.
