@@ -66,12 +66,13 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
     """One episode of the POMDP robot with the value records of the module docs; ``sample``
     is the share of silent decisions recorded (seeded by ``seed``); ``force`` makes the
     robot say that message at its first decision (what saying it earns in the world)."""
-    from ..comm.policies import _asks
     from ..planning import ExactBelief
+    from ..sim import ExternalPolicy, Loop
 
     m = cm.pomdp
     rng = np.random.default_rng(seed)
-    world = _core.World(cm.task.core, human, seed, True, _asks(cm), cm.g)
+    # The closed loop with the robot's action given from here (the probe forces one).
+    world = Loop(m, ExternalPolicy(), human, max_steps=max_steps, random_state=seed, g=cm.g)
     belief = ExactBelief(m, seed=seed)
     K = m.human.n_latent
     msgs = [cm.message_action(n) for n in cm.spec.names()]
@@ -93,7 +94,9 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
                 "best_silent_q": [float(ql[best_silent]), float(qu[best_silent])],
                 "messages_q": {cm.actions[i]: [float(ql[i]), float(qu[i])] for i in msgs},
                 "vpi": v["vpi"]})
-        executed, stopped, _ah, said, reward, terminal = world.step(a)
+        out = world.step(robot_action=a)
+        executed, stopped, said, reward, terminal = (out.executed, out.stopped, out.said,
+                                                     out.reward, out.terminal)
         ep.reward += reward
         ep.steps += 1
         ep.safety_stops += int(stopped)
@@ -101,10 +104,10 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
         ep.answers += int(said is not None)
         ep.actions.append(cm.actions[executed])
         try:
-            belief.update(executed, m.observation(world.observed,
+            belief.update(executed, m.observation(world.state_index,
                                                   None if said is None else int(said)))
         except InvalidDataError:  # impossible under the robot's model: start afresh
-            belief = _core.ExactBelief(m, world.observed, [1.0 / K] * K)
+            belief = _core.ExactBelief(m, world.state_index, [1.0 / K] * K)
             ep.belief_resets += 1
         if terminal:
             ep.done = True

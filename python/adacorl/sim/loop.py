@@ -132,6 +132,11 @@ class Loop:
         return self._inner.state
 
     @property
+    def state_index(self) -> int:
+        """The joint index of :attr:`state` (what the robot observes of the task)."""
+        return self._inner.state_index
+
+    @property
     def human_view(self) -> int | None:
         """The observable state the human acts on, ``s_A = g(s, a_R)`` with the pending
         robot action (the no-op before :meth:`plan`)."""
