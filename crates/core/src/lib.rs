@@ -13,6 +13,7 @@ mod bigbuf;
 pub mod error;
 mod par;
 pub mod planning;
+pub mod prob;
 pub mod robot;
 pub mod sim;
 pub mod task;

@@ -7,11 +7,9 @@ use rayon::prelude::*;
 
 use super::rng::{categorical, trace_rng};
 use crate::error::{CoreError, Result};
+use crate::prob::{self, Kind};
 
 const PURPOSE_SAMPLE: u64 = 1;
-
-/// Tolerance on row sums, as at the Python boundary.
-const ROW_ATOL: f64 = 1e-6;
 
 /// Probability parameters of an AMM (linear domain, rows sum to 1), row-major.
 #[derive(Debug, Clone, Copy)]
@@ -49,26 +47,9 @@ fn check_table(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
             ),
         ));
     }
-    if let Some(i) = v.iter().position(|x| !x.is_finite() || *x < 0.0) {
-        return Err(CoreError::model(
-            name,
-            format!(
-                "entry {i} is {} (probabilities must be finite and >= 0)",
-                v[i]
-            ),
-        ));
-    }
-    let width = shape[shape.len() - 1];
-    for (r, row) in v.chunks(width).enumerate() {
-        let sum: f64 = row.iter().sum();
-        if (sum - 1.0).abs() > ROW_ATOL {
-            return Err(CoreError::model(
-                name,
-                format!("row {r} (flat) sums to {sum:.9}, not 1"),
-            ));
-        }
-    }
-    Ok(())
+    prob::check_rows(Kind::Model, name, v, shape[shape.len() - 1], |r| {
+        format!("row {r} (flat)")
+    })
 }
 
 impl ModelParams<'_> {

@@ -19,6 +19,7 @@
 
 use super::pomdp::{check_action, check_obs, draw_with_rest, Obs, Pomdp, State};
 use crate::error::{CoreError, Result};
+use crate::prob::{self, Kind};
 use rand::{Rng, RngCore};
 
 /// The most particles a belief holds (and the most states a planner draws): 2^24, so that
@@ -275,17 +276,7 @@ impl ExactBelief {
                 ),
             ));
         }
-        if let Some((i, p)) = probs
-            .iter()
-            .enumerate()
-            .find(|(_, p)| !p.is_finite() || **p < 0.0)
-        {
-            return Err(CoreError::data("probs", format!("entry {i} is {p}")));
-        }
-        let z: f64 = probs.iter().sum();
-        if (z - 1.0).abs() > 1e-6 {
-            return Err(CoreError::data("probs", format!("sums to {z:.9}, not 1")));
-        }
+        prob::check_distribution(Kind::Data, "probs", &probs)?;
         // Every hidden value the belief gives mass must make a state with `observed`.
         if let Some(x) = (0..probs.len())
             .find(|&x| probs[x] > 0.0 && !model.contains_state(mixed.join(observed, x)))

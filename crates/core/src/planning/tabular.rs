@@ -7,9 +7,8 @@
 
 use super::pomdp::{draw_with_rest, Explicit, MixedObservability, Obs, Pomdp, State, Step};
 use crate::error::{CoreError, Result};
+use crate::prob::{self, Kind};
 use rand::{Rng, RngCore};
-
-const ATOL: f64 = 1e-6;
 
 /// An explicit POMDP over `num_states` states, `num_actions` actions, `num_obs` observations.
 #[derive(Debug, Clone)]
@@ -42,24 +41,7 @@ fn check_table(name: &str, values: &[f64], row: usize, dims: &[usize]) -> Result
             ),
         ));
     }
-    for (i, &v) in values.iter().enumerate() {
-        if !v.is_finite() || v < 0.0 {
-            return Err(CoreError::model(
-                name,
-                format!("entry {i} is {v}; probabilities must be finite and >= 0"),
-            ));
-        }
-    }
-    for (r, chunk) in values.chunks(row).enumerate() {
-        let s: f64 = chunk.iter().sum();
-        if (s - 1.0).abs() > ATOL {
-            return Err(CoreError::model(
-                name,
-                format!("row {r} sums to {s:.9}, not 1 (tolerance {ATOL:e})"),
-            ));
-        }
-    }
-    Ok(())
+    prob::check_rows(Kind::Model, name, values, row, |r| format!("row {r}"))
 }
 
 /// Check sparse rows: `want` rows, indices below `width` and strictly increasing,
@@ -86,20 +68,19 @@ fn check_rows(name: &str, rows: &[Vec<(u64, f64)>], want: usize, width: usize) -
                     format!("row {r}: columns must be strictly increasing (column {i})"),
                 ));
             }
-            if !p.is_finite() || p < 0.0 {
-                return Err(CoreError::model(
+            if !prob::is_probability(p) {
+                return Err(prob::bad_entry(
+                    Kind::Model,
                     name,
-                    format!("row {r}, column {i} is {p}; probabilities must be finite and >= 0"),
+                    &format!("row {r}, column {i}"),
+                    p,
                 ));
             }
             last = Some(i);
         }
         let sum: f64 = row.iter().map(|x| x.1).sum();
-        if (sum - 1.0).abs() > ATOL {
-            return Err(CoreError::model(
-                name,
-                format!("row {r} sums to {sum:.9}, not 1 (tolerance {ATOL:e})"),
-            ));
+        if !prob::sums_to_one(sum) {
+            return Err(prob::bad_sum(Kind::Model, name, &format!("row {r}"), sum));
         }
     }
     Ok(())

@@ -7,7 +7,7 @@
 //!   size 1 (broadcast), the default being `s_A = s_H`.
 
 use crate::error::{CoreError, Result};
-use crate::task::factor::ATOL;
+use crate::prob::{self, Kind};
 
 /// A validated AMM with full-shape tables, row-major.
 #[derive(Debug, Clone)]
@@ -30,34 +30,10 @@ pub(crate) fn check_rows(name: &str, v: &[f64], shape: &[usize]) -> Result<()> {
             format!("expected shape {shape:?} ({want} entries), got {}", v.len()),
         ));
     }
-    if let Some(i) = v.iter().position(|x| !x.is_finite() || *x < 0.0) {
-        return Err(CoreError::model(
-            name,
-            format!(
-                "entry {i} is {}; probabilities must be finite and >= 0",
-                v[i]
-            ),
-        ));
-    }
-    let width = shape[shape.len() - 1];
-    for (r, row) in v.chunks(width).enumerate() {
-        let z: f64 = row.iter().sum();
-        if (z - 1.0).abs() > ATOL {
-            // Name the row by its multi-index, not its flat position.
-            let mut idx = Vec::with_capacity(shape.len() - 1);
-            let mut rest = r;
-            for &d in shape[..shape.len() - 1].iter().rev() {
-                idx.push(rest % d);
-                rest /= d;
-            }
-            idx.reverse();
-            return Err(CoreError::model(
-                name,
-                format!("row {idx:?} sums to {z:.9}, not 1 (tolerance {ATOL:e})"),
-            ));
-        }
-    }
-    Ok(())
+    // Rows named by their multi-index, not their flat position.
+    prob::check_rows(Kind::Model, name, v, shape[shape.len() - 1], |r| {
+        format!("row {}", prob::row_index(r, shape))
+    })
 }
 
 impl HumanAmm {

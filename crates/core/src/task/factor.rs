@@ -9,9 +9,7 @@
 //! `|S| x |A| x |S|` (thesis Sec. 5.2.1).
 
 use crate::error::{CoreError, Result};
-
-/// Tolerance on row sums, as everywhere in adacorl.
-pub const ATOL: f64 = 1e-6;
+use crate::prob::{self, Kind};
 
 /// Names used in error messages: the factor and, when known, its states and actions.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -89,7 +87,7 @@ pub struct FactorTable {
 impl FactorTable {
     /// Validate and build. `next`, `prob`, `event` are flat, row-major over
     /// `(context, state, action, entry)`; every row's probabilities sum to 1 within
-    /// [`ATOL`], successors lie in `0..states` and events in `0..num_events`. Errors name
+    /// [`prob::ROW_SUM_TOL`], successors lie in `0..states` and events in `0..num_events`. Errors name
     /// the factor, the state, the action (and context) at fault.
     pub fn new(
         names: Names,
@@ -162,10 +160,12 @@ impl FactorTable {
             let mut sum = 0.0;
             for i in lo..lo + d.width {
                 let p = self.prob[i];
-                if !p.is_finite() || p < 0.0 {
-                    return Err(CoreError::model(
+                if !prob::is_probability(p) {
+                    return Err(prob::bad_entry(
+                        Kind::Model,
                         f,
-                        format!("{}: probability {p} is not finite and >= 0", at()),
+                        &format!("{}: probability", at()),
+                        p,
                     ));
                 }
                 if p > 0.0 {
@@ -194,13 +194,12 @@ impl FactorTable {
                 }
                 sum += p;
             }
-            if (sum - 1.0).abs() > ATOL {
-                return Err(CoreError::model(
+            if !prob::sums_to_one(sum) {
+                return Err(prob::bad_sum(
+                    Kind::Model,
                     f,
-                    format!(
-                        "{}: successor probabilities sum to {sum:.9}, not 1 (tolerance {ATOL:e})",
-                        at()
-                    ),
+                    &format!("{}: the successors' row", at()),
+                    sum,
                 ));
             }
         }
@@ -323,7 +322,7 @@ mod tests {
         assert!(msg.starts_with("human:"), "{msg}");
         assert!(msg.contains("state 0 (\"left\")"), "{msg}");
         assert!(msg.contains("action 1 (\"move\")"), "{msg}");
-        assert!(msg.contains("sum to 0.9"), "{msg}");
+        assert!(msg.contains("the successors' row sums to 0.9"), "{msg}");
         let err = FactorTable::new(
             names(),
             dims(1, 2, 2, 1),

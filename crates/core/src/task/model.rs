@@ -17,8 +17,9 @@
 //! Joint states are indexed `s = s_H + S_H * (s_R + S_R * s_E)` (the human fastest, so the
 //! states that one robot configuration shares sit together).
 
-use super::factor::{FactorTable, ATOL};
+use super::factor::FactorTable;
 use crate::error::{CoreError, Result};
+use crate::prob::{self, Kind};
 use rand::{Rng, RngCore};
 
 /// The reward tables; shapes as in the module docs, row-major.
@@ -107,24 +108,7 @@ fn check_finite(name: &str, v: &[f64]) -> Result<()> {
 
 fn check_distribution(name: &str, v: &[f64], n: usize) -> Result<()> {
     check_len(name, v.len(), &[n])?;
-    if let Some((i, x)) = v
-        .iter()
-        .enumerate()
-        .find(|(_, x)| !x.is_finite() || **x < 0.0)
-    {
-        return Err(CoreError::model(
-            name,
-            format!("entry {i} is {x}; probabilities must be finite and >= 0"),
-        ));
-    }
-    let z: f64 = v.iter().sum();
-    if (z - 1.0).abs() > ATOL {
-        return Err(CoreError::model(
-            name,
-            format!("sums to {z:.9}, not 1 (tolerance {ATOL:e})"),
-        ));
-    }
-    Ok(())
+    prob::check_distribution(Kind::Model, name, v)
 }
 
 fn min_max(v: &[f64]) -> (f64, f64) {
