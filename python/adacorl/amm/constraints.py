@@ -21,6 +21,9 @@ one shared row, so knowledge about ``s = 3`` constrains the row every ``s`` shar
 Exact zeros (``value`` with ``b = 0``, ``upper`` with ``b = 0``) cannot hold for a Dirichlet,
 whose mean is strictly positive (DESIGN.md erratum): they compile to ``theta_i <= zero_eps``.
 Likewise ``value``/``lower`` with ``b = 1`` compile to ``theta_i >= 1 - zero_eps``.
+
+Each kind is one :class:`ConstraintKind` in :data:`KINDS` (its label, text, linear form,
+value check and relaxation); nothing else matches kind names.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -45,11 +48,84 @@ __all__ = [
     "upper",
     "lower",
     "KINDS",
+    "ConstraintKind",
     "PARAMS",
     "DEFAULT_ZERO_EPS",
 ]
 
-KINDS = {"ratio": "C1", "value": "C2", "upper": "C3", "lower": "C4"}
+
+
+@dataclass(frozen=True)
+class ConstraintKind:
+    """One kind of constraint on a row ``theta`` (a Dirichlet mean, thesis Sec. 4.7): its
+    label, whether it relates ``theta_i`` to a second element ``theta_j``, how it reads and
+    its linear form in ``lambda`` (homogeneous, so it holds for ``theta = lambda / sum``).
+
+    ``relation(i, j, b) -> str`` is the text of the relation (``b`` already formatted);
+    ``linear(i, j, b, n) -> (is_equality, c)`` the row ``c`` of ``c @ lambda == 0`` (an
+    equality) or ``c @ lambda >= 0``; ``check_b(where, b)`` refuses a value ``b`` the kind
+    cannot take (an ``InvalidConfigError`` naming ``where``); ``relax(b, zero_eps)``, where
+    given, the kind and value imposed instead (the DESIGN.md erratum for exact zeros and
+    ones, see the module docstring), or ``None`` to impose it as written.
+    """
+
+    label: str
+    pairs: bool
+    relation: Callable[[int, int | None, str], str]
+    linear: Callable[[int, int | None, float, int], tuple[bool, np.ndarray]]
+    check_b: Callable[[str, float], None]
+    relax: Callable[[float, float], tuple[str, float] | None] | None = None
+
+
+def _unit(n: int, i: int, scale: float, shift: float) -> np.ndarray:
+    """``scale * e_i + shift * 1`` of length ``n``."""
+    c = np.full(n, shift)
+    c[i] += scale
+    return c
+
+
+def _probability(where: str, b: float) -> None:
+    if not 0.0 <= b <= 1.0:
+        raise InvalidConfigError(f"{where}.b: a probability bound must lie in [0, 1], got {b!r}")
+
+
+def _positive_ratio(where: str, b: float) -> None:
+    if b <= 0:
+        raise InvalidConfigError(
+            f"{where}.b: a ratio theta_i = b * theta_j needs b > 0, got {b!r}")
+
+
+def _ratio_linear(i: int, j: int | None, b: float, n: int) -> tuple[bool, np.ndarray]:
+    c = np.zeros(n)
+    c[i] += 1.0
+    c[j] -= b
+    return True, c
+
+
+def _zero_one(b: float, eps: float) -> tuple[str, float] | None:
+    """An exact 0 is imposed as ``<= eps`` and an exact 1 as ``>= 1 - eps``."""
+    if b == 0.0:
+        return "upper", eps
+    if b == 1.0:
+        return "lower", 1.0 - eps
+    return None
+
+
+#: The kinds a :class:`Constraint` may have, by name: C1-C4 of thesis Sec. 4.7. A new kind
+#: is one entry (see docs/architecture.md, "A constraint kind").
+KINDS: dict[str, ConstraintKind] = {
+    "ratio": ConstraintKind("C1", True, lambda i, j, b: f"theta[{i}] = {b} * theta[{j}]",
+                            _ratio_linear, _positive_ratio),
+    "value": ConstraintKind("C2", False, lambda i, j, b: f"theta[{i}] = {b}",
+                            lambda i, j, b, n: (True, _unit(n, i, 1.0, -b)), _probability,
+                            _zero_one),
+    "upper": ConstraintKind("C3", False, lambda i, j, b: f"theta[{i}] <= {b}",
+                            lambda i, j, b, n: (False, _unit(n, i, -1.0, b)), _probability,
+                            lambda b, eps: ("upper", eps) if b == 0.0 else None),
+    "lower": ConstraintKind("C4", False, lambda i, j, b: f"theta[{i}] >= {b}",
+                            lambda i, j, b, n: (False, _unit(n, i, 1.0, -b)), _probability,
+                            lambda b, eps: ("lower", 1.0 - eps) if b == 1.0 else None),
+}
 PARAMS = ("T_x", "pi")
 DEFAULT_ZERO_EPS = 1e-3
 
@@ -122,7 +198,7 @@ class Constraint:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise InvalidConfigError(f"{name}: expected an element index, got {v!r}")
             object.__setattr__(self, name, int(v))
-        if (self.kind == "ratio") != (self.j is not None):
+        if KINDS[self.kind].pairs != (self.j is not None):
             raise InvalidConfigError(
                 f"j: a ratio (C1) needs j and the other kinds must not have one "
                 f"(kind={self.kind!r}, j={self.j!r})"
@@ -143,14 +219,10 @@ class Constraint:
         return f"{self.param}[{', '.join(sels)}]"
 
     def relation_text(self) -> str:
-        b = f"{self.b:g}"
-        if self.kind == "ratio":
-            return f"theta[{self.i}] = {b} * theta[{self.j}]"
-        op = {"value": "=", "upper": "<=", "lower": ">="}[self.kind]
-        return f"theta[{self.i}] {op} {b}"
+        return KINDS[self.kind].relation(self.i, self.j, f"{self.b:g}")
 
     def __repr__(self) -> str:
-        return f"{KINDS[self.kind]} {self.row_text()}: {self.relation_text()}"
+        return f"{KINDS[self.kind].label} {self.row_text()}: {self.relation_text()}"
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:
@@ -187,28 +259,12 @@ class Constraint:
         Applies the DESIGN.md erratum for exact zeros/ones (see the module docstring);
         ``text`` shows the relation actually imposed.
         """
-        c = np.zeros(n)
-        i, b = self.i, self.b
-        kind = self.kind
-        if kind in ("value", "upper") and b == 0.0:
-            kind, b = "upper", zero_eps
-        elif kind in ("value", "lower") and b == 1.0:
-            kind, b = "lower", 1.0 - zero_eps
-        if kind == "ratio":
-            c[i] += 1.0
-            c[self.j] -= b
-            return True, c, f"theta[{i}] = {b:g} * theta[{self.j}]"
-        if kind == "value":
-            c -= b
-            c[i] += 1.0
-            return True, c, f"theta[{i}] = {b:g}"
-        if kind == "upper":
-            c += b
-            c[i] -= 1.0
-            return False, c, f"theta[{i}] <= {b:g}"
-        c -= b
-        c[i] += 1.0
-        return False, c, f"theta[{i}] >= {b:g}"
+        kind, b = self.kind, self.b
+        relaxed = KINDS[kind].relax(b, zero_eps) if KINDS[kind].relax else None
+        if relaxed is not None:
+            kind, b = relaxed
+        is_eq, c = KINDS[kind].linear(self.i, self.j, b, n)
+        return is_eq, c, KINDS[kind].relation(self.i, self.j, f"{b:g}")
 
 
 def _make(kind: str, param: str, i: int, b: float, j: int | None = None, *,
@@ -473,18 +529,10 @@ class ConstraintSet:
     def _check_values(where: str, c: Constraint) -> None:
         if not np.isfinite(c.b):
             raise InvalidConfigError(f"{where}.b: must be finite, got {c.b!r}")
-        if c.kind == "ratio":
-            if c.b <= 0:
-                raise InvalidConfigError(
-                    f"{where}.b: a ratio theta_i = b * theta_j needs b > 0, got {c.b!r}"
-                )
-            if c.i == c.j and c.b != 1.0:
-                raise InvalidConfigError(
-                    f"{where}.j: theta_{c.i} = {c.b:g} * theta_{c.j} forces a zero element"
-                )
-        elif not 0.0 <= c.b <= 1.0:
+        KINDS[c.kind].check_b(where, c.b)
+        if KINDS[c.kind].pairs and c.i == c.j and c.b != 1.0:
             raise InvalidConfigError(
-                f"{where}.b: a probability bound must lie in [0, 1], got {c.b!r}"
+                f"{where}.j: theta_{c.i} = {c.b:g} * theta_{c.j} forces a zero element"
             )
 
 
