@@ -63,10 +63,10 @@ def main(argv: list[str]) -> int:
     # Unreachable progress keeps the relaxed upper bound: compare where the task can go.
     reach = np.repeat(np.array(small.task.core.reachable_progress()),
                       sm.num_states // small.task.sizes[2])
-    gap = float(np.max(np.abs(sb.values - tv["values"])[reach]))
+    gap = float(np.max(np.abs(sb.values - tv.values)[reach]))
     # The structured values approach V* from above; the table's lie within its error bound of
     # V* on either side, so the upper bound must not fall below table - that bound.
-    assert np.all(sb.values >= tv["values"] - tv["error_bound"] - 1e-9), \
+    assert np.all(sb.values >= tv.values - tv.error_bound - 1e-9), \
         "structured values must bound V* above"
 
     rows.append((f"small task ({sm.num_states:,} states), tolerance 1e-6: structured",

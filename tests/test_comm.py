@@ -168,8 +168,8 @@ def test_structured_bounds_equal_table_value_iteration_on_the_joint_pomdp(tiny):
     tv = _core.value_iteration_table(cm.pomdp, 1e-9, 100_000)
     reach = np.repeat(np.array(cm.task.core.reachable_progress()),
                       cm.pomdp.num_states // cm.task.sizes[2])
-    assert np.all(b.values >= tv["values"] - 1e-6)
-    assert np.max(np.abs(b.values - tv["values"])[reach]) < 1e-6
+    assert np.all(b.values >= tv.values - 1e-6)
+    assert np.max(np.abs(b.values - tv.values)[reach]) < 1e-6
 
 
 class _Belief:

@@ -39,8 +39,10 @@ class MdpSolution:
 def _solve(model, tolerance, max_iterations, policy: bool) -> MdpSolution:
     tol = positive_float("tolerance", tolerance)
     its = positive_int("max_iterations", max_iterations)
-    d = _core.value_iteration(model, tol, its, policy)
-    return MdpSolution(**d)
+    s = _core.value_iteration(model, tol, its, policy)
+    return MdpSolution(values=s.values, policy=s.policy, upper_bound=s.upper_bound,
+                       iterations=s.iterations, residual=s.residual,
+                       error_bound=s.error_bound, one_sided=s.one_sided)
 
 
 def value_iteration(model, tolerance: float = 1e-8,

@@ -13,7 +13,8 @@ pub use despot::PyDespot;
 pub use models::PyPomdp;
 use models::{rock_sample, tabular_pomdp, tabular_pomdp_sparse, tag, tiger};
 use solve::{
-    mdp_bounds, py_value_iteration, value_iteration_table, PyMdpBounds, PyTabulatedPolicy,
+    mdp_bounds, py_value_iteration, value_iteration_table, PyMdpBounds, PyMdpSolution,
+    PyTabulatedPolicy,
 };
 
 use crate::errors::core;
@@ -35,6 +36,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyExactBelief>()?;
     m.add_class::<PyDespot>()?;
     m.add_class::<PyMdpBounds>()?;
+    m.add_class::<PyMdpSolution>()?;
     m.add_class::<PyTabulatedPolicy>()?;
     m.add_function(wrap_pyfunction!(mdp_bounds, m)?)?;
     m.add_function(wrap_pyfunction!(tiger, m)?)?;

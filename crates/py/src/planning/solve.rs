@@ -8,26 +8,70 @@ use adacorl_core::planning::value_iteration::{self, LevelReport, MdpOptions, Mdp
 use adacorl_core::CoreError;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use std::sync::Arc;
 
-pub(super) fn solution_dict<'py>(py: Python<'py>, s: MdpSolution) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("upper_bound", s.upper_bound().into_pyarray(py))?;
-    d.set_item("values", s.values.into_pyarray(py))?;
-    d.set_item(
-        "policy",
-        s.policy
-            .into_iter()
-            .map(|a| a as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item("iterations", s.iterations)?;
-    d.set_item("residual", s.residual)?;
-    d.set_item("error_bound", s.error_bound)?;
-    d.set_item("one_sided", s.one_sided)?;
-    Ok(d)
+/// A policy's actions as numpy's int64 (a copy).
+fn actions<'py>(py: Python<'py>, policy: &[u32]) -> Bound<'py, PyArray1<i64>> {
+    policy
+        .iter()
+        .map(|&a| a as i64)
+        .collect::<Vec<_>>()
+        .into_pyarray(py)
+}
+
+/// A value or policy iteration's answer (`MdpSolution` of the core): arrays of shape
+/// `(num_states,)` (each read a copy).
+#[pyclass(name = "MdpSolution", module = "adacorl._core", frozen)]
+pub struct PyMdpSolution {
+    values: Arc<Vec<f64>>,
+    upper: Arc<Vec<f64>>,
+    policy: Arc<Vec<u32>>,
+    #[pyo3(get)]
+    iterations: usize,
+    #[pyo3(get)]
+    residual: f64,
+    #[pyo3(get)]
+    error_bound: f64,
+    #[pyo3(get)]
+    one_sided: bool,
+}
+
+impl PyMdpSolution {
+    fn new(s: MdpSolution) -> Self {
+        PyMdpSolution {
+            upper: Arc::new(s.upper_bound()),
+            values: Arc::new(s.values),
+            policy: Arc::new(s.policy),
+            iterations: s.iterations,
+            residual: s.residual,
+            error_bound: s.error_bound,
+            one_sided: s.one_sided,
+        }
+    }
+}
+
+#[pymethods]
+impl PyMdpSolution {
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.values.as_ref().clone().into_pyarray(py)
+    }
+    #[getter]
+    fn upper_bound<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.upper.as_ref().clone().into_pyarray(py)
+    }
+    #[getter]
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        actions(py, &self.policy)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "MdpSolution({} states, {} iterations, residual {:e})",
+            self.values.len(),
+            self.iterations,
+            self.residual
+        )
+    }
 }
 
 /// The MDP bounds of a model, computed once and shared by every planner given them.
@@ -73,11 +117,7 @@ impl PyTabulatedPolicy {
     /// The policy's action per state, shape `(num_states,)` (a copy).
     #[getter]
     fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        self.policy
-            .iter()
-            .map(|&a| a as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py)
+        actions(py, &self.policy)
     }
     fn __repr__(&self) -> String {
         format!("TabulatedPolicy({} states)", self.values.len())
@@ -108,11 +148,7 @@ impl PyMdpBounds {
     /// The greedy MDP policy, shape `(num_states,)` (a copy).
     #[getter]
     fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        self.policy
-            .iter()
-            .map(|&a| a as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py)
+        actions(py, &self.policy)
     }
     /// The value and action of one state.
     fn at(&self, state: &Bound<'_, PyAny>) -> PyResult<(f64, f64, usize)> {
@@ -217,7 +253,7 @@ pub(super) fn value_iteration_table<'py>(
     model: &Bound<'py, PyAny>,
     tolerance: &Bound<'py, PyAny>,
     max_iterations: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyMdpSolution> {
     let m = models::pomdp("model", model)?;
     let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
     let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
@@ -228,7 +264,7 @@ pub(super) fn value_iteration_table<'py>(
     };
     let sol = py
         .allow_threads(|| value_iteration::value_iteration_table(m.as_ref(), &opts, &interrupted));
-    solution_dict(py, core(sol)?)
+    Ok(PyMdpSolution::new(core(sol)?))
 }
 
 #[pyfunction]
@@ -239,7 +275,7 @@ pub(super) fn py_value_iteration<'py>(
     tolerance: &Bound<'py, PyAny>,
     max_iterations: &Bound<'py, PyAny>,
     policy: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyMdpSolution> {
     let m = models::pomdp("model", model)?;
     let tolerance = args::real("tolerance", tolerance, Kind::Config)?;
     let max_iterations = args::size("max_iterations", max_iterations, Kind::Config)?;
@@ -255,5 +291,5 @@ pub(super) fn py_value_iteration<'py>(
             value_iteration::value_iteration(m.as_ref(), &opts, &interrupted)
         }
     });
-    solution_dict(py, core(sol)?)
+    Ok(PyMdpSolution::new(core(sol)?))
 }
