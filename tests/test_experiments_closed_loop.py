@@ -151,8 +151,13 @@ def test_cli_runs_table_5_2_small_and_refuses_a_bad_size(tmp_path):
         "--approaches", "Hand-crafted", "--out", str(out), "--quiet"])
     assert res.exit_code == 0, res.output
     assert "handovers" in res.output and (out / "table-5.2.csv").exists()
-    rows = json.loads((out / "table-5.2.json").read_text())["rows"]
-    assert 0 <= rows["Hand-crafted"]["metric"] <= 3
+    doc = json.loads((out / "table-5.2.json").read_text())
+    rows = doc["rows"]  # the column is named for what it holds; the thesis's reward is the
+    assert 0 <= rows["Hand-crafted"]["handovers"] <= 3 and "metric" not in rows["Hand-crafted"]
+    assert set(doc["thesis"]["Hand-crafted"]) >= {"team_reward", "handovers"}  # team reward
+    assert "handover task" not in doc["notes"]["task"] and "small" in doc["notes"]["task"]
+    assert "a handover" in doc["notes"]["reward"] and "handovers" in doc["notes"]["columns"]
+    assert "reward: " in res.output  # the printout says what reward it ran with
     res = CliRunner().invoke(app, ["reproduce", "table-5.1", "--size", "huge", "--out",
                                    str(tmp_path / "x"), "--quiet"])
     assert res.exit_code == 2 and "size" in res.output

@@ -63,9 +63,11 @@ def simulate(
                      workers)
     check_inputs(config)
     with Progress(disable=quiet) as bar:
-        tid = bar.add_task("episodes (the first builds the bounds)", total=episodes)
+        tid = bar.add_task("episodes", total=episodes)
         m = run_simulate(config, out, scheduler=scheduler,
-                         on_episode=lambda s: bar.advance(tid))
+                         on_episode=lambda s: bar.advance(tid),
+                         on_status=lambda line: bar.update(tid, description=(
+                             f"episodes ({line})" if line else "episodes")))
     Console().print(f"{m['episodes']} episodes: reward {m['reward']:.2f} ± {m['reward_se']:.2f}"
                     f", {m['steps']:.1f} steps, done {m['done']:.2f}, safety stops "
                     f"{m['safety_stops']:.1f}; run folder: {out}/ (adacorl report {out})")
@@ -75,13 +77,16 @@ def simulate(
 def plan(
     task: str = _TASK,
     human: Path = _HUMAN,
-    state: str = typer.Option("", help="The task state s_H,s_R,s_E as indices (default: a "
-                              "draw of the initial state)."),
+    state: str = typer.Option("", help="The task state s_H,s_R,s_E, each an index or a state "
+                              "name of its factor, e.g. r1c2,q0.1.0,- (default: a draw of "
+                              "the initial state)."),
     budget: float = _BUDGET,
     max_trials: int = _TRIALS,
     K: int = _K,
     seed: int = typer.Option(0, help="Seed of the planner (and of the initial state)."),
     out: Path = typer.Option(None, "--out", "-o", help="Run folder for decision.json."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar (the MDP bounds take "
+                               "seconds to a minute before the decision)."),
 ) -> None:
     """One decision of the robot from a task state.
 
@@ -95,13 +100,12 @@ def plan(
         check_output_dir(out, "out")
     parsed = None
     if state:
-        try:
-            parsed = tuple(int(v) for v in state.split(","))
-        except ValueError:
-            raise InvalidConfigError(f"state: expected three indices s_H,s_R,s_E, got "
-                                     f"{state!r}") from None
+        parsed = tuple(v.strip() for v in state.split(","))
+        if len(parsed) != 3 or not all(parsed):
+            raise InvalidConfigError(f"state: expected s_H,s_R,s_E (three indices or state "
+                                     f"names), got {state!r}")
     config = _config(task, human, "auto", 1, budget, max_trials, K, 0, seed, 1)
-    print(json.dumps(plan_once(config, parsed, out), indent=2))
+    print(json.dumps(plan_once(config, parsed, out, verbose=0 if quiet else 1), indent=2))
 
 
 @app.command()

@@ -173,7 +173,7 @@ def print_table(table: Any, console: Any = None, min_width: int = 100) -> None:
 
 # Files a run writes before (or besides) any result: a folder holding only these never
 # produced anything, so another configuration may take it over.
-_BOOKKEEPING = frozenset({"config.json", "log.txt", "report.html"})
+_BOOKKEEPING = frozenset({"config.json", "log.txt", "report.html", ".progress"})
 
 
 def config_differences(old: dict[str, Any], new: dict[str, Any], *, limit: int = 4) -> str:

@@ -56,6 +56,27 @@ def print_notes(notes: TableNotes, console: Any = None) -> None:
     """The notes under a printed table (dim, one item a line)."""
     from rich.console import Console
 
-    console = console or Console()
+    if console is None:
+        console = Console()
+        console = Console(width=max(console.width, 100))  # as wide as the tables
     for line in notes.lines():
         console.print(line, style="dim", markup=False, highlight=False)
+
+
+# The learning tables (4.2-4.4) score models, not rewards: what their metric rows mean.
+LEARNING_METRICS = ("rows: Hamming distance of the Viterbi intents to the true ones on the "
+                    "training and test traces (Munkres-matched, Sec. 4.9), weighted KL of "
+                    "T_x, pi and b_x to the true model (Eq. 4.37-4.38); lower is better; "
+                    "mean ± sd over trials, the thesis's value beside")
+
+
+def learning_notes(name: str, domain, n_train: int, n_test: int, n_trials: int, columns,
+                   thesis: str = "") -> TableNotes:
+    """The notes of a learning table: ``domain`` (an object with ``n_states``, ``n_actions``,
+    ``n_latent``), the traces per trial, the columns (``Column`` objects with a
+    description)."""
+    task = (f"{name}: {domain.n_states} states, "
+            f"{domain.n_actions} actions, {domain.n_latent} latent states; {n_train} "
+            f"training and {n_test} test traces a trial, {n_trials} trials")
+    return TableNotes(task=task, reward=LEARNING_METRICS,
+                      columns={c.name: c.description for c in columns}, thesis=thesis)

@@ -283,7 +283,10 @@ def _robot(config: Config, out: Path, approach: str):
         domain = config.domain_object()
         human = AgentMarkovModel.load(out / "models" / f"{_slug(approach)}.npz")
         model = compile(domain.task, human)
-        b = bounds(model, tolerance=config.bounds_tolerance, verbose=0)
+        from ._progress import job_status
+
+        b = bounds(model, tolerance=config.bounds_tolerance, verbose=0,
+                   progress=job_status(out, f"MDP bounds of {approach}"))
         _CACHE.clear()  # one approach at a time per process: bounds are large
         _CACHE[key] = (domain, model, b)
     return _CACHE[key]
@@ -327,6 +330,7 @@ def run_episodes(config: Config, out: Path, verbose: int = 1,
     from rich.progress import Progress
 
     from ._parallel import map_jobs
+    from ._progress import watch
 
     jobs = [(a, j) for a in config.approaches for j in range(config.episodes)]
     todo = [(config.to_dict(), str(out), a, j) for a, j in jobs
@@ -340,8 +344,10 @@ def run_episodes(config: Config, out: Path, verbose: int = 1,
             if on_done:
                 on_done(s)
 
-        map_jobs(run_job, todo, workers=config.workers or os.cpu_count() or 1,
-                 scheduler=scheduler, on_done=done)
+        with watch(out, lambda line: bar.update(task_id, description=(
+                f"episodes ({line})" if line else "episodes"))):
+            map_jobs(run_job, todo, workers=config.workers or os.cpu_count() or 1,
+                     scheduler=scheduler, on_done=done)
     return [read_json(out / "episodes" / _slug(a) / f"{j:03d}.json") for a, j in jobs]
 
 
@@ -357,13 +363,46 @@ class ClosedLoopResult:
     thesis: dict[str, dict[str, float]]
     seconds: float
     out: Path = field(default=Path("."))
+    metric_key: str = "metric"
+
+    def notes(self):
+        """What the table ran with (task size, reward definition, columns)."""
+        from ._notes import TableNotes
+
+        c = self.config
+        dom = c.domain_object()
+        budget = (f"{c.budget} s a decision" if c.budget else f"{c.max_trials} trials a "
+                  "decision")
+        task = (f"{c.domain} ({c.size}: {dom.task.n_states:,} task states), {c.episodes} "
+                f"episodes an approach, best of {c.n_models} models, R-DESPOT K = {c.K}, "
+                f"{budget}")
+        return TableNotes(task=task, reward=dom.reward_description(), columns={
+            "wKL(T_x)": "weighted KL of the model's T_x to the hand-crafted one (Eq. 4.37)",
+            "wKL(pi_H)": "weighted KL of the model's pi to the hand-crafted one (Eq. 4.38)",
+            "reward": "mean ± s.e. of the planner's own reward (ours only: the thesis's "
+                      "is defined differently)",
+            "team reward": "mean ± s.e. of the thesis's measure, its figure in brackets",
+            self.metric_name: f"mean {self.metric_name} an episode, the thesis's in brackets",
+            "steps": "mean steps an episode", "done": "share of episodes that finished"},
+            thesis="the full task, 32 episodes an approach, best of 10 models, 0.3 s a "
+                   "decision, team reward without the planner's bonus")
 
     def to_dict(self) -> dict[str, Any]:
         from ._common import clean
 
+        key = self.metric_key
+
+        def named(d: dict) -> dict:  # a column named for what it holds, not "metric"
+            return {(key if k == "metric" else k): v for k, v in d.items()}
+
+        # the thesis's reward is the team reward: it sits beside ours of the same definition
+        thesis = {a: {({"reward": "team_reward", "reward_se": "team_reward_se"}.get(k)
+                       or (key if k == "metric" else k)): v for k, v in t.items()}
+                  for a, t in self.thesis.items()}
         return clean({"experiment": self.slug, "config": self.config.to_dict(),
-                      "metric": self.metric_name, "rows": self.rows, "thesis": self.thesis,
-                      "seconds": self.seconds})
+                      "metric": self.metric_name, "metric_key": key,
+                      "rows": {a: named(r) for a, r in self.rows.items()}, "thesis": thesis,
+                      "seconds": self.seconds, "notes": self.notes().to_dict()})
 
     def table(self):
         from rich.table import Table
@@ -390,8 +429,10 @@ class ClosedLoopResult:
 
     def print(self, console=None) -> None:
         from ._common import print_table
+        from ._notes import print_notes
 
         print_table(self.table(), console)
+        print_notes(self.notes(), console)
 
     def csv(self) -> str:
         import csv
@@ -401,7 +442,9 @@ class ClosedLoopResult:
         w = csv.writer(buf, lineterminator="\n")
         keys = ["wkl_T_x", "wkl_pi", "test_error", "reward", "reward_se", "team_reward",
                 "team_reward_se", "metric", "steps", "done", "episodes"]
-        w.writerow(["approach"] + keys + ["thesis_reward", "thesis_metric"])
+        m = self.metric_key
+        w.writerow(["approach"] + [m if k == "metric" else k for k in keys]
+                   + ["thesis_team_reward", f"thesis_{m}"])
         for a, r in self.rows.items():
             th = self.thesis.get(a, {})
             w.writerow([a] + [r[k] for k in keys] + [th.get("reward"), th.get("metric")])
@@ -440,7 +483,8 @@ def run(config: Config, out: str | Path, *, slug: str, metric: str, metric_name:
                    "metric": float(np.mean([e[metric] for e in eps])),
                    "steps": float(np.mean([e["steps"] for e in eps])),
                    "done": float(np.mean([e["done"] for e in eps])), "episodes": len(eps)}
-    res = ClosedLoopResult(config, slug, metric_name, rows, thesis, time.perf_counter() - t0, out)
+    res = ClosedLoopResult(config, slug, metric_name, rows, thesis, time.perf_counter() - t0, out,
+                           metric_key=metric)
     atomic_write_text(out / f"{slug}.json",
                       json.dumps(res.to_dict(), indent=2, sort_keys=True, allow_nan=False) + "\n")
     atomic_write_text(out / f"{slug}.csv", res.csv())

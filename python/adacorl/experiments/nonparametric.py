@@ -347,13 +347,19 @@ class TableResult:
     records: tuple[dict[str, Any], ...]
     summary: dict[str, dict[str, dict[str, float | None]]]
     seconds: float
+    notes: Any = None
 
     @classmethod
     def from_records(cls, config: Config, domain: Domain, columns: Sequence[str],
                      records: Sequence[dict[str, Any]], seconds: float) -> "TableResult":
+        from ._notes import learning_notes
+
         summary = summarise(columns, records, METRICS, domain.thesis)
+        cols = [c for c in COLUMNS if c.name in columns]
+        notes = learning_notes(domain.name, domain.make(), config.n_train, config.n_test,
+                               config.n_trials, cols, thesis=f"{domain.reference} (25 trials)")
         return cls(config, domain.name, domain.reference, tuple(columns), tuple(records),
-                   summary, seconds)
+                   summary, seconds, notes)
 
     @property
     def slug(self) -> str:
@@ -367,6 +373,7 @@ class TableResult:
             "orderings": {"ours": orderings(self.summary, "mean"),
                           "thesis": orderings(self.summary, "thesis")},
             "trials": list(self.records), "seconds": self.seconds,
+            "notes": None if self.notes is None else self.notes.to_dict(),
         })
 
     def summary_csv(self) -> str:
@@ -403,7 +410,11 @@ class TableResult:
         return t
 
     def print(self, console=None) -> None:
+        from ._notes import print_notes
+
         print_table(self.rich_table(), console, min_width=120)
+        if self.notes is not None:
+            print_notes(self.notes, console)
 
 
 def _select(columns: Sequence[Column | str] | None) -> list[Column]:

@@ -293,6 +293,7 @@ class OvercookedResult:
             "config": self.config.to_dict(), "metrics": [k for k, _ in METRICS],
             "summary": self.summary, "goals": self.goals(), "goal_text": GOALS,
             "records": list(self.records), "seconds": self.seconds,
+            "notes": self.notes().to_dict(),
         })
 
     def summary_csv(self) -> str:
@@ -351,8 +352,32 @@ class OvercookedResult:
                 lines.append(f"| {lay} | {key} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
+    def notes(self):
+        """What the evaluation ran with (data, encoding, metrics, columns)."""
+        from ._notes import TableNotes
+
+        c = self.config
+        cut = "" if c.max_traces is None and c.max_steps is None else (
+            f", the first {c.max_traces or 'all'} traces of {c.max_steps or 'all'} steps")
+        return TableNotes(
+            task=f"Overcooked-AI human-human games (Carroll et al. 2019), {len(c.layouts)} "
+                 f"layouts, train / test split{cut}; s = "
+                 + ("cell x orientation x held object" if c.held_object else
+                    "cell x orientation") + f"; {c.n_draws} label draws",
+            reward="rows: test log-likelihood per step (nat), top-1 action accuracy, "
+                   "filtered subtask Hamming (no reward: a learning evaluation)",
+            columns={"BC": "behaviour cloning, pi(a | s) by smoothed counts",
+                     "Sup": "AMM with every training label",
+                     "Semi-Sup": f"AMM with {c.labelled_fraction:.0%} of the training traces "
+                                 "labelled",
+                     "Hybrid": "Semi-Sup plus the task-order specs (PS1)",
+                     "Unsup": "AMM without labels"})
+
     def print(self, console=None) -> None:
+        from ._notes import print_notes
+
         print_table(self.rich_table(), console, min_width=100)
+        print_notes(self.notes(), console)
 
     def figure(self):
         """Per layout, one point per learner with the spread over label draws as error bars:

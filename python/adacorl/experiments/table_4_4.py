@@ -276,8 +276,17 @@ class Table44Result:
         summary = summarise(columns, records, METRICS, THESIS_TABLE_4_4)
         return cls(config, tuple(columns), tuple(records), summary, seconds)
 
+    def notes(self):
+        from ._notes import learning_notes
+
+        return learning_notes("sandwich task", self.config.task, self.config.n_train, self.config.n_test,
+                              self.config.n_trials, [c for c in COLUMNS if c.name in
+                                                     self.columns],
+                              thesis="Unhelkar (2020), Table 4.4: 10 trials, 16 + 16 traces")
+
     def to_dict(self) -> dict[str, Any]:
         return clean({
+            "notes": self.notes().to_dict(),
             "experiment": "table-4.4",
             "reference": "Unhelkar (2020), MIT PhD thesis, Sec. 4.9.3, Table 4.4",
             "config": self.config.to_dict(), "columns": list(self.columns),
@@ -320,8 +329,12 @@ class Table44Result:
         return t
 
     def print(self, console=None) -> None:
-        """Print :meth:`rich_table` (at least 100 columns wide, so a 4th column fits)."""
+        """Print :meth:`rich_table` (at least 100 columns wide, so a 4th column fits) and
+        what the table ran with (task size, metrics, columns)."""
+        from ._notes import print_notes
+
         print_table(self.rich_table(), console, min_width=100)
+        print_notes(self.notes(), console)
 
 
 def _select(columns: Sequence[Column | str] | None) -> list[Column]:

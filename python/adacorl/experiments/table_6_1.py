@@ -169,7 +169,7 @@ def _values(config: Config):
     return _VALUES[key]
 
 
-def _models(config: Config):
+def _models(config: Config, out: str | Path | None = None):
     key = json.dumps(config.identity(), sort_keys=True)
     if key not in _CACHE:
         from ..amm.learners import AMMLearner
@@ -186,10 +186,17 @@ def _models(config: Config):
 
         cm = k.compile_comm(interim, k.comm_spec(cost=CostModel(h=config.h)))
         silent = compile(k.task, interim)
+        from ._progress import job_status
+
+        def status(label):  # shown on the parent's bar (experiments._progress)
+            return None if out is None else job_status(out, label)
+
         _CACHE.clear()
-        _CACHE[key] = (k, cm, silent, bounds(cm.pomdp, tolerance=config.bounds_tolerance,
-                                             verbose=0),
-                       bounds(silent, tolerance=config.bounds_tolerance, verbose=0))
+        _CACHE[key] = (k, cm, silent, bounds(
+            cm.pomdp, tolerance=config.bounds_tolerance, verbose=0,
+            progress=status("MDP bounds of the communicating robot")),
+            bounds(silent, tolerance=config.bounds_tolerance, verbose=0,
+                   progress=status("MDP bounds of the silent robot")))
     return _CACHE[key]
 
 
@@ -204,7 +211,7 @@ def run_job(config_dict: dict, out: str, p: int, slot: int, cond: str, rep: int)
     done = cached_json(path, _EPISODE_KEYS)
     if done is not None:
         return done
-    k, cm, silent, b_comm, b_silent = _models(config)
+    k, cm, silent, b_comm, b_silent = _models(config, out)
     params = participants(config)[p]
     human = participant_human(k, cm, params)
     model, b = (cm.pomdp, b_comm) if cond == "pomdp" else (silent, b_silent)
@@ -250,6 +257,28 @@ class Table61Result:
     episodes: list
     seconds: float
 
+    def notes(self):
+        """What the table ran with (task size, reward definition, columns)."""
+        from ._notes import TableNotes
+
+        c = self.config
+        k = c.kitchen()
+        reward = getattr(k, "reward_description", lambda: "the kitchen task's reward")()
+        return TableNotes(
+            task=f"the {c.size} shared workspace ({k.task.n_states:,} task states), "
+                 f"{c.participants} simulated participants x {c.repetitions} repetitions, "
+                 f"{c.step_seconds} s a step",
+            reward=f"{reward}; each robot message also costs Eq. 6.1's -rho_a exp((1 - t/h) "
+                   f"ln rho_b), h = {c.h} steps",
+            columns={"reward": "mean ± s.e. over participants of the episode reward "
+                               "(the thesis's in brackets, marked *)",
+                     "task time (s), time_s": "steps x the step's seconds",
+                     "robot messages, messages": "robot messages an episode",
+                     "safety stops, safety_stops": "steps with the robot's safety stop "
+                                                   "engaged"},
+            thesis="15 human participants in the lab; its reward counts its own task's steps "
+                   "and messages, so compare orderings rather than values")
+
     def to_dict(self) -> dict:
         from ._common import clean
 
@@ -257,7 +286,8 @@ class Table61Result:
                       "rows": self.rows, "tests": self.tests, "thesis": {
                           c: {k: list(v) for k, v in d.items()}
                           for c, d in THESIS_TABLE_6_1.items()},
-                      "thesis_friedman": THESIS_FRIEDMAN, "seconds": self.seconds})
+                      "thesis_friedman": THESIS_FRIEDMAN, "seconds": self.seconds,
+                      "notes": self.notes().to_dict()})
 
     def print(self, console=None) -> None:
         from rich.table import Table
@@ -281,6 +311,9 @@ class Table61Result:
                                                                  "messages")],
                       f"{r['safety_stops'][0]:.1f} ± {r['safety_stops'][1]:.1f}")
         print_table(t, console)
+        from ._notes import print_notes
+
+        print_notes(self.notes(), console)
         f = self.tests["friedman_reward"]
         w = self.tests["wilcoxon_reward"]
         print(f"Friedman on reward: chi2 = {f['chi2']:.2f}, p = {f['p']:.3g} (thesis*: chi2 = "
@@ -342,9 +375,13 @@ def run(config: Config | None = None, out: str | Path = "results/table-6.1",
 
     with Progress(disable=not verbose) as bar:
         tid = bar.add_task("Table 6.1 episodes", total=len(jobs), completed=len(jobs) - len(todo))
-        map_jobs(run_job, [(asdict(config), str(out), *j) for j in todo],
-                 workers=config.workers or os.cpu_count() or 1, scheduler=scheduler,
-                 on_done=lambda _r: bar.advance(tid))
+        from ._progress import watch
+
+        with watch(out, lambda line: bar.update(tid, description=(
+                f"Table 6.1 episodes ({line})" if line else "Table 6.1 episodes"))):
+            map_jobs(run_job, [(asdict(config), str(out), *j) for j in todo],
+                     workers=config.workers or os.cpu_count() or 1, scheduler=scheduler,
+                     on_done=lambda _r: bar.advance(tid))
     episodes = [read_json(out / "episodes" / f"p{p:02d}_s{s}_{c}_{r}.json")
                 for p, s, c, r in jobs]
     rows, tests = _stats(episodes, config.participants)

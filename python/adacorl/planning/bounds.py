@@ -13,6 +13,8 @@ the planner a lookup instead of a rollout.
 
 from __future__ import annotations
 
+from typing import Callable
+
 from .. import _core
 from .._validate import flag, positive_float, positive_int
 
@@ -23,7 +25,8 @@ TabulatedPolicy = _core.TabulatedPolicy
 
 
 def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
-           lower: bool | None = None, verbose: int = 1) -> MdpBounds:
+           lower: bool | None = None, verbose: int = 1,
+           progress: Callable[[int, int, int, float], None] | None = None) -> MdpBounds:
     """Solve ``model``'s MDP once for the planner's bounds.
 
     Parameters
@@ -42,7 +45,12 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
         rolling the default policy out (``bounds.observation_policy``). ``None``: yes for a
         robot POMDP.
     verbose : int
-        1: a progress bar over the progress levels of a robot POMDP; 0: silent.
+        1: a progress bar (on stderr) over the progress levels of a robot POMDP; 0: silent.
+    progress : callable or None
+        ``progress(done, levels, sweeps, residual)`` after each progress level of a robot
+        POMDP (the Rust solver calls it between sweeps, with the GIL); replaces the bar.
+        Solving takes seconds for the small kitchen and about a minute for the thesis's
+        1.8 M-state one on two cores.
 
     Returns
     -------
@@ -60,13 +68,18 @@ def bounds(model, *, tolerance: float = 1e-3, max_iterations: int = 10_000,
 
         raise InvalidConfigError("lower: an observation-only policy needs a robot POMDP "
                                  f"(its structured solver), got {type(model).__name__}")
-    if not verbose or not robot:
-        return _core.mdp_bounds(model, tol, its, None, bool(lower))
+    if progress is not None and not callable(progress):
+        from ..errors import InvalidConfigError
+
+        raise InvalidConfigError(f"progress: expected a callable or None, got {progress!r}")
+    if progress is not None or not verbose or not robot:
+        return _core.mdp_bounds(model, tol, its, progress if robot else None, bool(lower))
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("MDP bounds"), BarColumn(), TextColumn("{task.completed}/"
                   "{task.total} levels"), TextColumn("{task.fields[info]}"),
-                  TimeElapsedColumn(), transient=True) as bar:
+                  TimeElapsedColumn(), transient=True, console=Console(stderr=True)) as bar:
         job = bar.add_task("bounds", total=None, info="")
 
         def report(done, levels, sweeps, residual):

@@ -127,7 +127,10 @@ def _robot(config: SimulateConfig, out: str):
         task, domain, _, world = _setup(config)
         human = AgentMarkovModel.load(Path(out) / "models" / "human.npz")
         model = compile(task, human)
-        b = bounds(model, tolerance=config.bounds_tolerance, verbose=0)
+        from ..experiments._progress import job_status
+
+        b = bounds(model, tolerance=config.bounds_tolerance, verbose=0,
+                   progress=job_status(out, "MDP bounds"))
         _CACHE.clear()
         _CACHE[key] = (task, domain, human, world, model, b)
     return _CACHE[key]
@@ -187,10 +190,13 @@ def _mean_se(v) -> tuple[float, float]:
 
 
 def simulate(config: SimulateConfig, out: str | Path, *, scheduler: str | None = None,
-             on_episode: Callable[[dict], None] | None = None) -> dict[str, Any]:
+             on_episode: Callable[[dict], None] | None = None,
+             on_status: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the episodes of ``config`` into the run folder ``out`` (module docs); returns
-    the metrics (also written to ``metrics.json``)."""
+    the metrics (also written to ``metrics.json``). ``on_episode(summary)`` per finished
+    episode; ``on_status(line)`` while a job solves its MDP bounds (``""`` when none is)."""
     from ..experiments._parallel import check_scheduler, map_jobs
+    from ..experiments._progress import watch
 
     if not isinstance(config, SimulateConfig):
         raise InvalidConfigError(f"config: expected a SimulateConfig, got "
@@ -219,7 +225,8 @@ def simulate(config: SimulateConfig, out: str | Path, *, scheduler: str | None =
             on_episode(s)
 
     workers = config.workers or __import__("os").cpu_count() or 1
-    map_jobs(run_episode_job, jobs, workers=workers, scheduler=scheduler, on_done=done)
+    with watch(run, on_status or (lambda _line: None)):
+        map_jobs(run_episode_job, jobs, workers=workers, scheduler=scheduler, on_done=done)
     results.sort(key=lambda s: s["episode"])
     reward, reward_se = _mean_se([s["reward"] for s in results])
     metrics = {"episodes": len(results), "reward": reward, "reward_se": reward_se,
@@ -232,11 +239,29 @@ def simulate(config: SimulateConfig, out: str | Path, *, scheduler: str | None =
     return metrics
 
 
+def _state_index(task, factor: str, v: Any) -> int:
+    """A factor's state given as an index (int or digits) or by name."""
+    names = getattr(task, factor).states
+    if isinstance(v, str) and not v.lstrip("-").isdigit():
+        if v not in names:
+            near = [n for n in names if n.startswith(v[:2])][:5] or list(names[:5])
+            raise InvalidConfigError(f"state: {v!r} is no {factor} state (e.g. "
+                                     f"{', '.join(near)}; {len(names)} in all)")
+        return names.index(v)
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer, str)):
+        raise InvalidConfigError(f"state: expected an index or a {factor} state name, got {v!r}")
+    i = int(v)
+    if not 0 <= i < len(names):
+        raise InvalidConfigError(f"state: {factor} index {i} is outside 0..{len(names) - 1}")
+    return i
+
+
 def plan_once(config: SimulateConfig, state: tuple[int, int, int] | None = None,
-              out: str | Path | None = None) -> dict[str, Any]:
+              out: str | Path | None = None, *, verbose: int = 0) -> dict[str, Any]:
     """One decision of the robot from ``state`` = ``(s_H, s_R, s_E)`` (default: a draw of
     the task's initial state) with the prior belief over the human's intent: the action,
-    its name and the search statistics (written to ``out/decision.json`` when given)."""
+    its name and the search statistics (written to ``out/decision.json`` when given).
+    ``verbose=1`` shows the MDP bounds' progress on stderr (seconds to a minute)."""
     from ..planning import DespotConfig, ExactBelief, bounds, solve
     from ..robot import compile
 
@@ -250,8 +275,10 @@ def plan_once(config: SimulateConfig, state: tuple[int, int, int] | None = None,
         state = tuple(int(rng.choice(len(p), p=p)) for p in task.initial)
     if len(state) != 3:
         raise InvalidConfigError(f"state: expected (s_H, s_R, s_E), got {state!r}")
-    observed = task.core.join(*[int(v) for v in state])
-    b = bounds(model, tolerance=config.bounds_tolerance, verbose=0)
+    state = tuple(_state_index(task, f, v) for f, v in zip(("human", "robot", "environment"),
+                                                           state))
+    observed = task.core.join(*state)
+    b = bounds(model, tolerance=config.bounds_tolerance, verbose=verbose)
     planner = solve(DespotConfig(K=config.K, D=config.D, time_budget=config.budget,
                                  max_trials=config.max_trials, random_state=config.seed),
                     model, bounds=b)
