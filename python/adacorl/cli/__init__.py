@@ -41,6 +41,28 @@ def _given(exc: Exception, args: Sequence[str] | None) -> str:
     return ""
 
 
+def _no_flag_placeholders(cmd: Any) -> None:
+    """A flag takes no value, so its help shows none (typer would print ``<bool>``, which
+    reads as if ``--json true`` were accepted): every flag of every command, ``--help``
+    included, gets an empty placeholder."""
+    for p in getattr(cmd, "params", []):
+        if getattr(p, "is_flag", False):
+            p.metavar = ""
+    if not getattr(cmd, "_adacorl_help_patched", False):
+        original = cmd.get_help_option
+
+        def get_help_option(ctx: Any, original=original) -> Any:
+            opt = original(ctx)
+            if opt is not None:
+                opt.metavar = ""
+            return opt
+
+        cmd.get_help_option = get_help_option
+        cmd._adacorl_help_patched = True
+    for sub in getattr(cmd, "commands", {}).values():
+        _no_flag_placeholders(sub)
+
+
 # Commands whose run folder keeps what finished, so that the same command resumes.
 _RESUMABLE = ("learn", "simulate", "reproduce", "evaluate")
 
@@ -70,6 +92,7 @@ class _Cli(TyperGroup):
         from ..errors import AdacorlError
 
         self._words = [str(w) for w in (sys.argv[1:] if args is None else args)]
+        _no_flag_placeholders(self)
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click_exc.NoArgsIsHelpError as exc:  # `adacorl` alone: the help, as usual
@@ -153,10 +176,17 @@ def _report(run, out: Path) -> None:
 
     from .._io import check_output_dir
 
+    import time
+
     check_output_dir(out, "out")
+    t0, c0 = time.perf_counter(), time.process_time()
     result = run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     result.print()
-    Console().print(f"{result.seconds:.1f} s; results written to {out}/")
+    # the command's own wall time (loading, fits, episodes, writing; a resumed run's reuse
+    # included), and this process's CPU time (worker processes not counted)
+    Console().print(f"{wall:.1f} s wall time ({cpu:.1f} s CPU in this process); results "
+                    f"written to {out}/ (adacorl report {out})")
 
 
 from . import active as _active  # noqa: E402,F401

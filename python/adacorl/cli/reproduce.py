@@ -247,9 +247,13 @@ def reproduce_all(
         "table-6.1": lambda o: table_6_1.run(table_6_1.Config(workers=workers), o, v,
                                              scheduler=scheduler),
     }
+    import time
+
     console = Console()
     for name in names:
         console.rule(name)
+        t0 = time.perf_counter()
         result = runs[name](out / name)
         result.print()
-        console.print(f"{result.seconds:.1f} s; results written to {out / name}/")
+        console.print(f"{time.perf_counter() - t0:.1f} s wall time; results written to "
+                      f"{out / name}/ (adacorl report {out / name})")

@@ -162,12 +162,15 @@ def write_results(out: str | Path, slug: str, result_dict: dict[str, Any], summa
 
 
 def print_table(table: Any, console: Any = None, min_width: int = 100) -> None:
-    """Print a rich ``table`` on ``console`` (default: a console at least ``min_width`` wide)."""
+    """Print a rich ``table`` on ``console`` (default: a console at least ``min_width`` wide
+    and as wide as the table needs: a number is never cut to an ellipsis)."""
     from rich.console import Console
 
     if console is None:
         console = Console()
-        console = Console(width=max(console.width, min_width))
+        wide = Console(width=10_000)
+        need = wide.measure(table).maximum
+        console = Console(width=max(console.width, min_width, need))
     console.print(table)
 
 

@@ -473,9 +473,7 @@ def run(config: Config | None = None, out: str | Path = "results/overcooked", *,
             bar.advance(task)
     # draw-free columns count once per draw in the spread: their value is the same
     result = OvercookedResult.from_records(config, records, time.perf_counter() - t0)
-    result.write(out)
-    if verbose:
-        result.print()
+    result.write(out)  # the caller prints it (the CLI does, once)
     return result
 
 
