@@ -24,9 +24,20 @@ $(STAMP): pyproject.toml constraints.txt | $(PY)
 install: $(STAMP)
 
 # Build the extension in release mode and install the package in editable form.
-build: $(STAMP)
-	$(VENV)/bin/maturin develop --release --quiet
+# Rebuilt only when a Rust source, a manifest or the dependencies changed (so `make demo`
+# twice builds once); maturin's and pip's output goes to .venv/build.log unless it fails.
+BUILT   := $(VENV)/.build-stamp
+SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml Cargo.lock pyproject.toml
+
+$(BUILT): $(STAMP) $(SOURCES)
+	@echo "building the Rust extension (release; log in $(VENV)/build.log)"
+	@$(VENV)/bin/maturin develop --release --quiet >$(VENV)/build.log 2>&1 || \
+	  { cat $(VENV)/build.log; exit 1; }
 	@$(PY) -c "import adacorl._core" || (echo "the extension did not build"; exit 1)
+	@touch $(BUILT)
+
+build: $(BUILT)
+	@$(PY) -c "import adacorl._core" 2>/dev/null || { rm -f $(BUILT); $(MAKE) --no-print-directory $(BUILT); }
 
 demo: build
 	$(VENV)/bin/adacorl demo
