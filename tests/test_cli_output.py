@@ -39,3 +39,22 @@ def test_flags_show_no_bool_placeholder():
                                                                "--help"]):
         out = RUN.invoke(app, cmd, terminal_width=200).output
         assert "<bool>" not in out and "BOOLEAN" not in out, cmd
+
+
+def test_every_long_command_takes_workers_and_scheduler():
+    for cmd in (["reproduce", "table-4.2"], ["reproduce", "table-4.3"],
+                ["reproduce", "table-4.4"], ["reproduce", "table-5.1"],
+                ["reproduce", "table-5.2"], ["reproduce", "table-6.1"], ["reproduce", "all"],
+                ["simulate"]):
+        out = RUN.invoke(app, cmd + ["--help"], terminal_width=200).output
+        assert "--workers" in out and "--scheduler" in out, cmd
+
+
+def test_table_trials_on_two_processes_equal_the_serial_ones(tmp_path):
+    from adacorl.experiments import table_4_4
+
+    kw = dict(columns=["Unsup"], max_iter=2)
+    serial = table_4_4.run(2, 4, 2, 0, **kw)
+    pooled = table_4_4.run(2, 4, 2, 0, workers=2, **kw)
+    strip = [{k: v for k, v in r.items() if k != "fit_seconds"} for r in serial.records]
+    assert [{k: v for k, v in r.items() if k != "fit_seconds"} for r in pooled.records] == strip

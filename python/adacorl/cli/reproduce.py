@@ -11,6 +11,8 @@ from . import _report, reproduce_app
 
 SCHEDULER = typer.Option(None, help="Run the jobs on Dask: 'dask' (a local cluster of "
                          "--workers processes) or a scheduler's address, e.g. tcp://host:8786.")
+WORKERS = typer.Option(1, help="Worker processes for the trials (0: every core); the same "
+                       "numbers on any number.")
 
 
 # --- reproduce table-4.4 (h/sandwich) ---------------------------------------------------
@@ -31,6 +33,8 @@ def reproduce_table_4_4(
                                   "goes on (0: every restart runs to the end)."),
     columns: str = typer.Option("", help="Comma-separated column names (default: all)."),
     seed: int = typer.Option(0, help="Master seed; the same seed gives the same table."),
+    workers: int = WORKERS,
+    scheduler: str = SCHEDULER,
     out: Path = typer.Option(Path("results/table-4.4"), help="Output folder (JSON + CSV)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
@@ -39,6 +43,7 @@ def reproduce_table_4_4(
 
     _report(lambda: table_4_4.run(
         n_trials, n_train, n_test, seed, out=out, verbose=0 if quiet else 1,
+        workers=workers, scheduler=scheduler,
         columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
         n_labelled=n_labelled, max_iter=max_iter, tol=tol, alpha=alpha, rho=rho,
         init=init, n_init=n_init, init_iter=init_iter or None,
@@ -51,14 +56,15 @@ def _reproduce_nonparametric(module: str, n_trials: int, truncation: int, max_it
                              tol: float, n_init: int, alpha: float, gamma: float, rho: float,
                              kappa: float, merge_moves: bool, no_switch_bound: float,
                              beta: str | None, p_c: float, p_c_learner: float | None,
-                             columns: str, seed: int, out: Path, quiet: bool) -> None:
+                             columns: str, seed: int, out: Path, quiet: bool,
+                             workers: int = 1, scheduler: str | None = None) -> None:
     import importlib
 
     mod = importlib.import_module(f"adacorl.experiments.{module}")
     extra = {} if beta is None else {"beta": beta}  # None: the table's own default
     _report(lambda: mod.run(
-        n_trials, seed, out=out, verbose=0 if quiet else 1,
-        columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
+        n_trials, seed, out=out, verbose=0 if quiet else 1, workers=workers,
+        scheduler=scheduler, columns=[c.strip() for c in columns.split(",") if c.strip()] or None,
         truncation=truncation, max_iter=max_iter, tol=tol, n_init=n_init, alpha=alpha,
         gamma=gamma, rho=rho, kappa=kappa, merge_moves=merge_moves,
         no_switch_bound=no_switch_bound, p_c=p_c, p_c_learner=p_c_learner, **extra,
@@ -111,12 +117,13 @@ def _nonparametric_command(name: str, module: str, doc: str):
         beta: Optional[str] = _NP_OPTS["beta"], p_c: float = _NP_OPTS["p_c"],
         p_c_learner: Optional[float] = _NP_OPTS["p_c_learner"],
         columns: str = _NP_OPTS["columns"], seed: int = _NP_OPTS["seed"],
+        workers: int = WORKERS, scheduler: str = SCHEDULER,
         out: Path = typer.Option(Path(f"results/{name}"), help="Output folder (JSON + CSV)."),
         quiet: bool = _NP_OPTS["quiet"],
     ) -> None:
         _reproduce_nonparametric(module, n_trials, truncation, max_iter, tol, n_init, alpha,
                                  gamma, rho, kappa, merge_moves, no_switch_bound, beta, p_c,
-                                 p_c_learner, columns, seed, out, quiet)
+                                 p_c_learner, columns, seed, out, quiet, workers, scheduler)
 
     command.__name__ = command.__qualname__ = f"reproduce_{module}"
     command.__doc__ = doc
@@ -237,9 +244,12 @@ def reproduce_all(
         check_output_dir(out / name, "out")
     v = 0 if quiet else 1
     runs = {
-        "table-4.4": lambda o: table_4_4.run(10, 16, 16, 0, out=o, verbose=v),
-        "table-4.2": lambda o: table_4_2.run(25, 0, out=o, verbose=v),
-        "table-4.3": lambda o: table_4_3.run(25, 0, out=o, verbose=v),
+        "table-4.4": lambda o: table_4_4.run(10, 16, 16, 0, out=o, verbose=v, workers=workers,
+                                             scheduler=scheduler),
+        "table-4.2": lambda o: table_4_2.run(25, 0, out=o, verbose=v, workers=workers,
+                                             scheduler=scheduler),
+        "table-4.3": lambda o: table_4_3.run(25, 0, out=o, verbose=v, workers=workers,
+                                             scheduler=scheduler),
         "table-5.1": lambda o: table_5_1.run(Config(domain="shared_workspace", workers=workers),
                                              o, v, scheduler=scheduler),
         "table-5.2": lambda o: table_5_2.run(Config(domain="handover", workers=workers), o, v,

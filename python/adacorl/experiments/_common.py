@@ -57,9 +57,33 @@ def select_columns(columns: Sequence[Any] | None, defaults: Sequence[Any], colum
     return chosen
 
 
+def _record_path(records_dir: Path | None, i: int, col: Any) -> Path | None:
+    return None if records_dir is None else (
+        Path(records_dir) / f"trial-{i:03d}-{col.name.replace(' ', '_')}.json")
+
+
+def trial_records(make_trial: Callable[[int], Any], run_trial: Callable[[Any, Any], dict],
+                  cols: Sequence[Any], i: int, records_dir: Path | None) -> list[dict]:
+    """Trial ``i``'s record of every column (a job of :func:`run_trials`): those on disk are
+    read back, the others computed and written at once."""
+    out, trial = [], None
+    for col in cols:
+        path = _record_path(records_dir, i, col)
+        rec = None if path is None else cached_json(path, ("trial", "column"))
+        if rec is None:
+            if trial is None:
+                trial = make_trial(i)
+            rec = run_trial(trial, col)
+            if path is not None:
+                atomic_write_json(path, clean(rec))
+        out.append(rec)
+    return out
+
+
 def run_trials(label: str, n_trials: int, cols: Sequence[Any], make_trial: Callable[[int], Any],
                run_trial: Callable[[Any, Any], dict[str, Any]],
-               verbose: int, records_dir: Path | None = None) -> tuple[list[dict[str, Any]], float]:
+               verbose: int, records_dir: Path | None = None, *, workers: int = 1,
+               scheduler: str | None = None) -> tuple[list[dict[str, Any]], float]:
     """Every column on every trial (trial-major), with an optional progress bar; returns the
     records and the wall-clock seconds.
 
@@ -67,7 +91,10 @@ def run_trials(label: str, n_trials: int, cols: Sequence[Any], make_trial: Calla
     file per trial and column) and a rerun reuses what it finds, so an interrupted run of
     hours resumes where it stopped (the caller checks that the folder holds the same
     configuration, :func:`open_run_folder`). Without a terminal, ``verbose`` prints one line
-    per finished record instead of the bar."""
+    per finished record instead of the bar. ``workers > 1`` or a ``scheduler`` runs the
+    trials as jobs (:func:`adacorl.experiments._parallel.map_jobs`; ``make_trial`` and
+    ``run_trial`` must then be picklable, e.g. ``functools.partial`` of module functions):
+    each trial seeds itself, so the records are the same on every backend."""
     import sys
 
     from rich.progress import Progress
@@ -75,13 +102,31 @@ def run_trials(label: str, n_trials: int, cols: Sequence[Any], make_trial: Calla
     records: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     lines = bool(verbose) and not sys.stdout.isatty()
+    if workers > 1 or scheduler is not None:
+        from ._parallel import map_jobs
+
+        by_trial: dict[int, list[dict]] = {}
+        with Progress(disable=not verbose or lines, transient=False) as bar:
+            task_id = bar.add_task(label, total=n_trials * len(cols))
+
+            def done(recs: list[dict]) -> None:
+                by_trial[int(recs[0]["trial"])] = recs
+                bar.advance(task_id, len(recs))
+                if lines:
+                    print(f"{label}: trial {int(recs[0]['trial']) + 1}/{n_trials} done",
+                          flush=True)
+
+            map_jobs(trial_records, [(make_trial, run_trial, list(cols), i, records_dir)
+                                     for i in range(n_trials)],
+                     workers=workers, scheduler=scheduler, on_done=done)
+        records = [r for i in range(n_trials) for r in by_trial[i]]
+        return records, time.perf_counter() - t0
     with Progress(disable=not verbose or lines, transient=False) as bar:
         task_id = bar.add_task(label, total=n_trials * len(cols))
         for i in range(n_trials):
             trial = None
             for col in cols:
-                path = None if records_dir is None else (
-                    Path(records_dir) / f"trial-{i:03d}-{col.name.replace(' ', '_')}.json")
+                path = _record_path(records_dir, i, col)
                 rec = None if path is None else cached_json(path, ("trial", "column"))
                 if rec is None:
                     bar.update(task_id, description=f"{label}: trial {i + 1}/{n_trials} {col.name}")

@@ -25,6 +25,7 @@ training traces (the test traces reuse it), and wKL of ``T_x``, ``pi``, ``b_x``
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -422,10 +423,18 @@ def _select(columns: Sequence[Column | str] | None) -> list[Column]:
 
 
 def run(domain: Domain, config: Config, *, columns: Sequence[Column | str] | None = None,
-        out: str | Path | None = None, verbose: int = 0) -> TableResult:
+        out: str | Path | None = None, verbose: int = 0, workers: int = 1,
+        scheduler: str | None = None) -> TableResult:
     """Run every trial and column; the same config gives the same numbers. With ``out``
     every finished (trial, column) is kept under ``out/records/`` and a rerun with the same
-    configuration resumes from there (another configuration is refused)."""
+    configuration resumes from there (another configuration is refused). ``workers`` /
+    ``scheduler``: trials on processes or Dask (the same numbers)."""
+    import functools
+
+    from ._parallel import check_scheduler
+
+    check_scheduler(scheduler)
+    positive_int("workers", workers, minimum=0)
     cols = _select(columns)
     records_dir = None
     if out is not None:  # before any work, not after it; a rerun resumes (_common.run_trials)
@@ -433,8 +442,9 @@ def run(domain: Domain, config: Config, *, columns: Sequence[Column | str] | Non
                     "columns": [c.name for c in cols]}
         records_dir = open_run_folder(out, identity, identity, ignore=()) / "records"
     records, seconds = run_trials(config.table, config.n_trials, cols,
-                                  lambda i: make_trial(config, domain, i), run_trial, verbose,
-                                  records_dir)
+                                  functools.partial(make_trial, config, domain), run_trial,
+                                  verbose, records_dir,
+                                  workers=workers or os.cpu_count() or 1, scheduler=scheduler)
     result = TableResult.from_records(config, domain, [c.name for c in cols], records, seconds)
     if out is not None:
         result.write(out)

@@ -43,10 +43,11 @@ DOMAIN = npx.Domain("Line World", LineWorld, THESIS_TABLE_4_2, _no_switch_rows,
 
 
 def run(n_trials: int = 25, seed: int = 0, *, columns=None, out=None, verbose: int = 0,
-        **config: Any) -> npx.TableResult:
+        workers: int = 1, scheduler: str | None = None, **config: Any) -> npx.TableResult:
     """Run Table 4.2; ``config`` holds the other :class:`~adacorl.experiments.nonparametric.
     Config` fields (``truncation``, ``max_iter``, ``tol``, ``n_init``, ...). By default
     (``max_iter=None``) VI runs until the relative ELBO change falls below ``tol`` (1e-6), as
     the thesis does; ``max_iter=50`` gives the capped runs of earlier versions."""
     cfg = npx.Config(table="table-4.2", n_trials=n_trials, seed=seed, **config)
-    return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose)
+    return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose, workers=workers,
+                   scheduler=scheduler)

@@ -60,10 +60,11 @@ DOMAIN = npx.Domain("Highway", Highway, THESIS_TABLE_4_3, _no_switch_rows,
 
 
 def run(n_trials: int = 25, seed: int = 0, *, columns=None, out=None, verbose: int = 0,
-        **config: Any) -> npx.TableResult:
+        workers: int = 1, scheduler: str | None = None, **config: Any) -> npx.TableResult:
     """Run Table 4.3; ``config`` as for :func:`adacorl.experiments.table_4_2.run`
     (``max_iter=None``, the default: VI until the relative ELBO change is below ``tol``),
     except that ``beta`` defaults to ``"prior-mean"`` (module doc)."""
     config.setdefault("beta", DEFAULT_BETA)
     cfg = npx.Config(table="table-4.3", n_trials=n_trials, seed=seed, **config)
-    return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose)
+    return npx.run(DOMAIN, cfg, columns=columns, out=out, verbose=verbose, workers=workers,
+                   scheduler=scheduler)

@@ -343,7 +343,8 @@ def _select(columns: Sequence[Column | str] | None) -> list[Column]:
 
 def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, *,
         columns: Sequence[Column | str] | None = None, out: str | Path | None = None,
-        verbose: int = 0, **config: Any) -> Table44Result:
+        verbose: int = 0, workers: int = 1, scheduler: str | None = None,
+        **config: Any) -> Table44Result:
     """Run the experiment; the same arguments give the same numbers.
 
     ``config`` holds the other :class:`Config` fields (``n_labelled``, ``max_iter``, ``tol``,
@@ -352,12 +353,20 @@ def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, 
     :data:`COLUMNS`). With ``out`` the results are written there (see :meth:`Table44Result.write`). ``verbose >= 1`` shows a
     progress bar.
     """
+    import functools
+    import os
+
+    from ._parallel import check_scheduler
+
     cfg = Config(n_trials=n_trials, n_train=n_train, n_test=n_test, seed=seed, **config)
     cols = _select(columns)
+    check_scheduler(scheduler)
+    positive_int("workers", workers, minimum=0)
     if out is not None:  # before any work, not after it
         check_output_dir(out, "out")
-    records, seconds = run_trials("Table 4.4", cfg.n_trials, cols, lambda i: make_trial(cfg, i),
-                                  run_trial, verbose)
+    records, seconds = run_trials("Table 4.4", cfg.n_trials, cols,
+                                  functools.partial(make_trial, cfg), run_trial, verbose,
+                                  workers=workers or os.cpu_count() or 1, scheduler=scheduler)
     result = Table44Result.from_records(cfg, [c.name for c in cols], records, seconds)
     if out is not None:
         result.write(out)
