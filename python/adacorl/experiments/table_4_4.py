@@ -276,8 +276,17 @@ class Table44Result:
         summary = summarise(columns, records, METRICS, THESIS_TABLE_4_4)
         return cls(config, tuple(columns), tuple(records), summary, seconds)
 
+    def notes(self):
+        from ._notes import learning_notes
+
+        return learning_notes("sandwich task", self.config.task, self.config.n_train, self.config.n_test,
+                              self.config.n_trials, [c for c in COLUMNS if c.name in
+                                                     self.columns],
+                              thesis="Unhelkar (2020), Table 4.4: 10 trials, 16 + 16 traces")
+
     def to_dict(self) -> dict[str, Any]:
         return clean({
+            "notes": self.notes().to_dict(),
             "experiment": "table-4.4",
             "reference": "Unhelkar (2020), MIT PhD thesis, Sec. 4.9.3, Table 4.4",
             "config": self.config.to_dict(), "columns": list(self.columns),
@@ -320,8 +329,12 @@ class Table44Result:
         return t
 
     def print(self, console=None) -> None:
-        """Print :meth:`rich_table` (at least 100 columns wide, so a 4th column fits)."""
+        """Print :meth:`rich_table` (at least 100 columns wide, so a 4th column fits) and
+        what the table ran with (task size, metrics, columns)."""
+        from ._notes import print_notes
+
         print_table(self.rich_table(), console, min_width=100)
+        print_notes(self.notes(), console)
 
 
 def _select(columns: Sequence[Column | str] | None) -> list[Column]:
@@ -330,7 +343,8 @@ def _select(columns: Sequence[Column | str] | None) -> list[Column]:
 
 def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, *,
         columns: Sequence[Column | str] | None = None, out: str | Path | None = None,
-        verbose: int = 0, **config: Any) -> Table44Result:
+        verbose: int = 0, workers: int = 1, scheduler: str | None = None,
+        **config: Any) -> Table44Result:
     """Run the experiment; the same arguments give the same numbers.
 
     ``config`` holds the other :class:`Config` fields (``n_labelled``, ``max_iter``, ``tol``,
@@ -339,12 +353,20 @@ def run(n_trials: int = 10, n_train: int = 16, n_test: int = 16, seed: int = 0, 
     :data:`COLUMNS`). With ``out`` the results are written there (see :meth:`Table44Result.write`). ``verbose >= 1`` shows a
     progress bar.
     """
+    import functools
+    import os
+
+    from ._parallel import check_scheduler
+
     cfg = Config(n_trials=n_trials, n_train=n_train, n_test=n_test, seed=seed, **config)
     cols = _select(columns)
+    check_scheduler(scheduler)
+    positive_int("workers", workers, minimum=0)
     if out is not None:  # before any work, not after it
         check_output_dir(out, "out")
-    records, seconds = run_trials("Table 4.4", cfg.n_trials, cols, lambda i: make_trial(cfg, i),
-                                  run_trial, verbose)
+    records, seconds = run_trials("Table 4.4", cfg.n_trials, cols,
+                                  functools.partial(make_trial, cfg), run_trial, verbose,
+                                  workers=workers or os.cpu_count() or 1, scheduler=scheduler)
     result = Table44Result.from_records(cfg, [c.name for c in cols], records, seconds)
     if out is not None:
         result.write(out)
