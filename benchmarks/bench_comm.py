@@ -13,7 +13,10 @@ compliance and responses:
   episodes against simulated participants: p50 / p99 / max latency, the share over budget,
   trials per decision, root gap, messages said.
 
-Run: ``.venv/bin/python benchmarks/bench_comm.py [--decisions 1000] [--budget 0.3]
+The search of a decision runs on one thread (the calling one); ``--busy`` keeps the other
+core busy with a spinning process while the decisions are timed (the issue's condition).
+
+Run: ``.venv/bin/python benchmarks/bench_comm.py [--decisions 1000] [--budget 0.3] [--busy]
 [--write]``; ``--write`` replaces this benchmark's section of ``benchmarks/RESULTS.md``.
 """
 
@@ -25,7 +28,8 @@ from _results import bench_args, commit, decisions, machine, peak_mb, table, tim
 
 
 def main(argv: list[str]) -> int:
-    args = bench_args(__doc__, argv)
+    busy = "--busy" in argv
+    args = bench_args(__doc__, [a for a in argv if a != "--busy"])
 
     from adacorl.comm import CostModel
     from adacorl.domains.kitchen import STUDY_H_RC, SharedWorkspace
@@ -65,7 +69,18 @@ def main(argv: list[str]) -> int:
         said.append(sum(cm.is_message(int(a)) for a in rec.robot_executed))
         return f"{said[-1]} messages"
 
-    rows += decisions(episode, args.decisions, args.budget, messages)
+    spinner = None
+    if busy:  # the other core busy while decisions are timed
+        import subprocess
+
+        spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        rows += decisions(episode, args.decisions, args.budget, messages)
+    finally:
+        if spinner is not None:
+            spinner.kill()
+            spinner.wait()
+    rows.append(("other core", "busy (a spinning process)" if busy else "not loaded by us"))
     rows.append(("messages said", f"{sum(said)} in {len(said)} episodes"))
     text = table(rows)
     print(text)
@@ -76,7 +91,7 @@ def main(argv: list[str]) -> int:
             "at 0.3 s with p99 <= 0.31 s on the ~31 M-state model.",
             f"Machine: {machine()}. Commit {commit()}. Command: "
             f"`.venv/bin/python benchmarks/bench_comm.py --decisions {args.decisions} "
-            f"--budget {args.budget} --write`.", "", text, "",
+            f"--budget {args.budget}{' --busy' if busy else ''} --write`.", "", text, "",
             "Notes: the joint model is the study's (docs/comm.md: 39,936 task states x 160 "
             "communication states x 5 intents; the thesis about 31 M). Decisions are full "
             "searches (`interleaved=False`), each timed against the budget. The host's 2 cores "

@@ -20,11 +20,45 @@ import sys
 import numpy as np
 
 
+def issue_setting(kitchen, cm, b) -> int:
+    """The issue's runs at this commit: the POMDP and the silent robot, six world seeds, and
+    the bounds and VPI at each first belief."""
+    from adacorl.comm.policies import run_comm_episode
+    from adacorl.experiments.comm_values import root_values
+    from adacorl.planning import DespotConfig, ExactBelief, bounds, solve
+    from adacorl.robot import compile as compile_robot
+
+    silent = compile_robot(kitchen.task, kitchen.hand_crafted())
+    bs = bounds(silent, verbose=0)
+    U, L = np.asarray(b.upper_bound), np.asarray(b.observation_policy.values)
+    for cond, m, bb in (("pomdp", cm.pomdp, b), ("silent", silent, bs)):
+        out = []
+        for s in range(6):
+            pl = solve(DespotConfig(K=200, time_budget=None, max_trials=300, random_state=s), m,
+                       bounds=bb)
+            human = kitchen.participant(cm, speed=1.2, p_command=1.0, p_inform=1.0, p_r=0.9)
+            ep = run_comm_episode(cond, cm, planner=pl, silent=silent, human=human,
+                                  random_state=s)
+            out.append(f"{ep.reward:.2f} ({ep.messages} messages, {ep.steps} steps)")
+        print(f"{cond}: " + "; ".join(out), flush=True)
+    for s in range(6):
+        be = ExactBelief(cm.pomdp, seed=s)
+        v = root_values(cm.pomdp, be, U, L)
+        n = len(kitchen.task.robot.actions)
+        print(f"seed {s}: first belief {np.round(be.probs, 3).tolist()}, VPI {v['vpi']:.4f}, "
+              f"best message Q_U {max(v['q_upper'][n:]):.3f}, best silent Q_L "
+              f"{max(v['q_lower'][:n]):.3f}", flush=True)
+    return 0
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=6)
     ap.add_argument("--trials", type=int, default=2000)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--issue-setting", action="store_true",
+                    help="only the issue's own runs: docs/comm.md's participant (speed 1.2), "
+                         "run_comm_episode, world seeds 0-5, 300 trials")
     args = ap.parse_args(argv)
 
     from _results import commit, machine, write_section
@@ -39,6 +73,8 @@ def main(argv: list[str]) -> int:
     cm = kitchen.compile_comm(kitchen.hand_crafted(), spec)
     b = bounds(cm.pomdp, tolerance=1e-6, verbose=0)
     U = np.asarray(b.upper_bound)
+    if args.issue_setting:
+        return issue_setting(kitchen, cm, b)
     from adacorl.comm.policies import run_comm_episode
     from adacorl.robot import compile as compile_robot
 
