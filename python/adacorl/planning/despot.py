@@ -49,10 +49,10 @@ class DespotConfig:
     time_margin : "auto" or float
         Seconds the search stops before ``time_budget`` so that the whole decision (belief
         sampling, search, releasing the tree) returns within it. ``"auto"`` (the default)
-        learns it from the overruns of the last 512 decisions that the clock ended: 1.5
-        times their largest, or from 511 decisions on their second largest (a new largest
-        overrun is seldom half as large again as the last), at most half the budget; 1 % of
-        the budget before the first. A float fixes it (0: stop at the budget).
+        learns it from the overruns of the last 512 decisions that the clock ended: 2
+        times their largest, or from 511 decisions on their second largest
+        (``MARGIN_FACTOR`` and ``margin_rank`` in ``crates/core/src/planning/despot/margin.rs``),
+        at most half the budget; 1 % of the budget before the first. A float fixes it (0: stop at the budget).
     upper_bound : "mdp", "reward_range", float, array of shape (num_states,) or MdpBounds
         Per-scenario upper bound: the MDP value (closed form where the model has one, else
         value iteration plus its error bound), ``r_max / (1 - gamma)``, a constant, the
@@ -100,8 +100,8 @@ class DespotConfig:
         """The keyword arguments of the Rust planner.
 
         Each rule is checked once: the Rust core checks every number it receives (ranges,
-        budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot.rs``)
-        and the binding every type and every bound (``crates/py/src/planning.rs``: one
+        budgets, sizes: ``DespotConfig::validate`` in ``crates/core/src/planning/despot/config.rs``)
+        and the binding every type and every bound (``crates/py/src/planning/despot.rs``: one
         parser for ``upper_bound``, one for ``default_policy``), each error naming the
         option as ``name: ...``. Python converts only what Rust never sees:
         ``time_margin="auto"`` (``None`` there) and ``random_state`` (a seed).

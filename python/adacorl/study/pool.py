@@ -33,9 +33,18 @@ class GameCore:
     def __init__(self, study: Study, condition: str, seed: int, max_steps: int,
                  steps: Sequence[dict] = ()):
         self.study = study
-        self.loop = new_loop(study, study.condition(condition), seed, max_steps)
+        self.condition = study.condition(condition)
+        self.loop = new_loop(study, self.condition, seed, max_steps)
         self.loop.restore(steps)
-        self.task = None
+        self._released = False
+
+    def close(self) -> None:
+        """The episode ended: its planner serves the next one."""
+        from .robots import release_planner
+
+        if not self._released:
+            self._released = True
+            release_planner(self.study, self.condition, self.loop.policy.planner)
 
     def initial(self) -> tuple:
         return self.loop.state
@@ -56,11 +65,12 @@ class GameCore:
                 "terminal": out.terminal, "done": self.loop.done,
                 "message": None if out.message is None else out.message[1],
                 "belief": [float(v) for v in self.loop.belief],
-                "decision_s": self.loop.last_decision_s, "trials": self.loop.last_trials}
+                "decision_s": self.loop.last_decision_s, "search_s": self.loop.last_search_s,
+                "trials": self.loop.last_trials}
 
     def snapshot(self) -> dict:
         return {"t": self.loop.t, "state": list(self.loop.state), "done": self.loop.done,
-                "stop": self.loop.stop_engaged}
+                "stop": self.loop.stop_engaged, "pid": os.getpid()}
 
 
 class LocalPlanners:
@@ -103,7 +113,7 @@ class _LocalGame:
         return self.core.snapshot()
 
     async def close(self) -> None:
-        return None
+        self.core.close()
 
 
 class GameActor:
@@ -124,6 +134,7 @@ class GameActor:
         return self.core.snapshot()
 
     def close(self) -> None:
+        self.core.close()
         self.executor.shutdown(wait=False)
 
 
@@ -137,11 +148,12 @@ class DaskPlanners:
         self.cluster = None
         if address.startswith("local:"):
             n = int(address.split(":", 1)[1])
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=4, processes=True,
-                                        dashboard_address=None)
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=max(1, cores() // n),
+                                        processes=True, dashboard_address=None)
             address = self.cluster.scheduler_address
         self.client = Client(address)
         self.executor = ThreadPoolExecutor(32, thread_name_prefix="dask-call")
+        self.pids: set[int] = set()  # the processes games ran in
 
     async def call(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self.executor, fn, *args)
@@ -150,7 +162,9 @@ class DaskPlanners:
         fut = self.client.submit(GameActor, study, condition, seed, max_steps, list(steps),
                                  actor=True)
         actor = await self.call(fut.result)
-        return _DaskGame(self, actor)
+        game = _DaskGame(self, actor)
+        self.pids.add((await game.snapshot())["pid"])
+        return game
 
     def warm(self, study: Study) -> None:
         from .robots import robot_for
@@ -163,6 +177,14 @@ class DaskPlanners:
 
     def workers(self) -> list[str]:
         return list(self.client.scheduler_info()["workers"])
+
+    def cores(self) -> int:
+        """The cores the cluster's workers offer (their threads)."""
+        return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"]
+                   .values())
+
+    def worker_pids(self) -> set[int]:
+        return set(self.client.run(os.getpid).values())
 
     def close(self) -> None:
         self.client.close()
