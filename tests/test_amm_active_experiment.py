@@ -112,6 +112,18 @@ def test_bad_config():
         al.run(al.Config(**SMALL), "unused", scheduler="nowhere", verbose=0)
 
 
+def test_missing_overcooked_data_is_refused_before_any_work(tmp_path, monkeypatch):
+    from adacorl.errors import InvalidDataError
+
+    monkeypatch.setenv("ADACORL_OVERCOOKED_DATA", str(tmp_path / "nowhere"))
+    cfg = al.Config(**{**SMALL, "domains": ("sandwich", "overcooked"),
+                       "n_train": (("sandwich", 3), ("overcooked", 3)),
+                       "n_test": (("sandwich", 2), ("overcooked", 2))})
+    with pytest.raises(InvalidDataError, match="data_dir: .* is not a folder"):
+        al.run(cfg, tmp_path / "run", verbose=0)
+    assert not (tmp_path / "run").exists()
+
+
 # ------------------------------------------------------------------ the commands
 @pytest.fixture(scope="module")
 def traces(tmp_path_factory):
@@ -135,6 +147,8 @@ def test_suggest_labels_command(traces, tmp_path):
     assert all(r["trace"] >= 2 for r in got["picked"])  # traces 0, 1 are labelled
     assert json.loads((tmp_path / "s.json").read_text()) == got
     assert json.loads(_run(args).stdout) == got  # same seed, same answer
+    table = _run([a for a in args if a not in ("--json",)][:-2])  # the table, no file
+    assert table.exit_code == 0 and "label next (eig, segments)" in table.stdout
 
 
 @pytest.mark.parametrize("extra,needle", [
@@ -160,3 +174,35 @@ def test_suggest_specs_command_writes_accepted_statements(traces, tmp_path):
     assert [repr(s) for s in read_spec_file(spec)] == [cands[0]["spec"]]
     res = _run(["suggest-specs", traces / "traces.csv", "-K", 2, "--accept", "1"])
     assert res.exit_code == 2 and res.stderr.startswith("error: specs: give the spec file")
+
+
+def test_suggest_specs_interactive_asks_about_each(traces, tmp_path):
+    spec = tmp_path / "asked.yaml"
+    res = CliRunner().invoke(app, [str(a) for a in (
+        "suggest-specs", traces / "traces.csv", "-K", 2, "--top", 2, "--interactive",
+        "--specs", spec, "--max-iter", 20)], input="n\ny\n")
+    assert res.exit_code == 0, res.output
+    assert res.output.count("accept?") == 2
+    got = read_spec_file(spec)
+    assert len(got) == 1  # the second candidate, accepted
+    assert "statements to confirm" in res.output and "evidence" in res.output
+
+
+
+def test_an_overcooked_curve(tmp_path, monkeypatch):
+    """The human data path: subtask annotations as labels, wKL against the Sup fit."""
+    import importlib.util
+
+    if importlib.util.find_spec("overcooked_ai_py") is None:
+        pytest.skip("the overcooked-ai package (the human data) is not installed")
+    monkeypatch.setenv("ADACORL_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = al.Config(domains=("overcooked",), n_train=(("overcooked", 3),),
+                    n_test=(("overcooked", 2),), max_steps=60, rounds=2, max_iter=10,
+                    n_samples=4, n_seeds=1)
+    rec = al.run_job(cfg, "overcooked", "segment", "entropy", 0)
+    assert [p["n_traces"] for p in rec["points"]][0] == 1
+    steps = [p["n_steps"] for p in rec["points"]]
+    assert steps == sorted(steps) and steps[-1] > steps[0]
+    assert all(0 <= p["hamming_test"] <= 1 and p["wkl_T_x"] >= 0 for p in rec["points"])
+    sup = al.run_job(cfg, "overcooked", "trace", "Sup", 0)
+    assert sup["points"][0]["wkl_T_x"] == pytest.approx(0.0, abs=1e-12)  # its own reference
