@@ -388,7 +388,7 @@ def test_the_study_task_has_the_thesis_counts():
     spec = k.comm_spec(cost=CostModel(h=STUDY_H_RC))
     assert k.task.n_actions[1] + len(spec.messages) == 13
     assert STUDY_H_RC * STUDY_STEP_SECONDS == pytest.approx(3.0)
-    informs = len(spec.of_kind("inform"))
+    informs = sum(m.kind == "inform" for m in spec.messages)
     n_comm = (1 + len(spec.messages)) * STUDY_H_RC * (1 + informs)
     assert n_comm == 160 and k.task.n_states * n_comm * k.human.n_latent == 31_948_800
     # The same formula is what compile_comm builds (checked on the tiny kitchen above).

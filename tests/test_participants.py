@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from adacorl import _core
 from adacorl.comm import CostModel
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
 from adacorl.domains.participants import (INFORM_SPREAD, POPULATION, draw_population,
@@ -56,16 +55,18 @@ def test_bad_population_sizes_name_the_argument():
 def _next_after_pantry(k, cm, person, runs=300, seed=0):
     """How often the person, finishing at the pantry with no message in effect, goes to
     each intent next (counted from the world's episodes with the robot waiting)."""
+    from adacorl.sim import ExternalPolicy, Loop
+
     human = participant_human(k, cm, person)
     counts = np.zeros(len(STATION_NAMES))
     wait = cm.task.robot_wait
     for r in range(runs):
-        world = _core.World(cm.task.core, human, seed + r, True, [False] * cm.pomdp.num_actions,
-                            cm.g)
+        loop = Loop(cm.pomdp, ExternalPolicy(), human, max_steps=60, random_state=seed + r,
+                    g=cm.g)
         prev = None
-        for _ in range(60):
-            world.step(wait)
-            x = int(world.latent)
+        while not loop.done:
+            loop.step(robot_action=wait)
+            x = int(loop.latent)
             if prev == 0 and x != 0:
                 counts[x] += 1
                 break

@@ -12,7 +12,7 @@ has ``Q_U`` below the chosen action's ``Q_L`` (not worth searching) or was searc
 what an ask can earn.
 
 :func:`run_pomdp_episode` runs one episode of the POMDP robot (full searches each step, in
-the same world as :func:`adacorl.comm.policies.run_comm_episode`) and records these values
+the closed loop of :func:`adacorl.comm.policies.run_comm_episode`) and records these values
 for every message said and for a seeded sample of silent decisions.
 """
 
@@ -22,8 +22,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _core
-from ..errors import InvalidDataError
 
 __all__ = ["root_values", "run_pomdp_episode", "PomdpEpisode"]
 
@@ -56,28 +54,31 @@ class PomdpEpisode:
     messages: int
     answers: int
     safety_stops: int
-    belief_resets: int = 0
     actions: list = field(default_factory=list)
     decisions: list = field(default_factory=list)
 
 
 def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
                       sample: float = 0.1, force: str | None = None) -> PomdpEpisode:
-    """One episode of the POMDP robot with the value records of the module docs; ``sample``
-    is the share of silent decisions recorded (seeded by ``seed``); ``force`` makes the
-    robot say that message at its first decision (what saying it earns in the world)."""
-    from ..comm.policies import _asks
+    """One episode of the POMDP robot in the closed loop (:class:`adacorl.sim.Loop`, the
+    participant as its teammate) with the value records of the module docs: the robot
+    searches on the loop's own belief each step (full searches); ``sample`` is the share of
+    silent decisions recorded (seeded by ``seed``); ``force`` makes the robot say that
+    message at its first decision (what saying it earns in the world)."""
     from ..planning import ExactBelief
+    from ..sim import ExternalPolicy, Loop
 
     m = cm.pomdp
     rng = np.random.default_rng(seed)
-    world = _core.World(cm.task.core, human, seed, True, _asks(cm), cm.g)
-    belief = ExactBelief(m, seed=seed)
-    K = m.human.n_latent
+    loop = Loop(m, ExternalPolicy(), human, max_steps=max_steps, random_state=seed, g=cm.g,
+                messages=cm.message_table())
     msgs = [cm.message_action(n) for n in cm.spec.names()]
     silent = [a for a in range(m.num_actions) if a not in msgs]
     ep = PomdpEpisode(0.0, 0, False, 0, 0, 0)
-    for t in range(max_steps):
+    while not loop.done:
+        t = loop.t
+        belief = ExactBelief(m, observed=cm.task.core.join(*loop.state),
+                             probs=list(loop.belief))
         a = planner.plan(belief)
         info = planner.action_info()
         if force is not None and t == 0:
@@ -93,20 +94,13 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
                 "best_silent_q": [float(ql[best_silent]), float(qu[best_silent])],
                 "messages_q": {cm.actions[i]: [float(ql[i]), float(qu[i])] for i in msgs},
                 "vpi": v["vpi"]})
-        executed, stopped, _ah, said, reward, terminal = world.step(a)
-        ep.reward += reward
+        out = loop.step(robot_action=a)
+        ep.reward += out.reward
         ep.steps += 1
-        ep.safety_stops += int(stopped)
-        ep.messages += int(cm.is_message(executed))
-        ep.answers += int(said is not None)
-        ep.actions.append(cm.actions[executed])
-        try:
-            belief.update(executed, m.observation(world.observed,
-                                                  None if said is None else int(said)))
-        except InvalidDataError:  # impossible under the robot's model: start afresh
-            belief = _core.ExactBelief(m, world.observed, [1.0 / K] * K)
-            ep.belief_resets += 1
-        if terminal:
+        ep.safety_stops += int(out.stopped)
+        ep.messages += int(cm.is_message(out.executed))
+        ep.answers += int(out.said is not None)
+        ep.actions.append(cm.actions[out.executed])
+        if out.terminal:
             ep.done = True
-            break
     return ep
