@@ -1,6 +1,7 @@
-"""The study's closed loop with a person (the stand-in for sim.Loop): the world steps as
-the task says, the safety stop holds the robot, a loop restored from committed steps is the
-live loop (state, step, belief), and bad inputs name the argument."""
+"""A condition's robot with a person in the closed loop (sim.Loop, the robot's decision
+given from outside): each step is one of the task's outcomes, the safety stop holds the
+robot, a loop restored from committed steps is the live loop (state, step, belief), the
+POMDP robot's belief is the loop's own, and bad inputs name the argument."""
 
 from __future__ import annotations
 
@@ -34,30 +35,49 @@ def _play(core: GameCore, n: int, seed: int) -> list[dict]:
     return out
 
 
+def _committed(steps):
+    return [{"planned": s["planned"], "human_action": s["human_action"], "said": s["said"],
+             "terminal": s["terminal"], "next": s["state"]} for s in steps]
+
+
 @pytest.mark.parametrize("cond", ["Silent", "Hand-crafted", "POMDP-based"])
 def test_world_steps_as_the_task_and_restore_is_the_live_loop(study, cond):
-    from adacorl.study._loop import _step_u
-
     core = GameCore(study, cond, seed=5, max_steps=12)
     task = robot_for(study, study.condition(cond)).world_task.core
     wait = task.robot_wait
     steps = _play(core, 12, seed=1)
     assert steps and steps[-1]["t"] == len(steps) - 1
-    for s in steps:  # the world is the task's own step with the step's random number
+    for s in steps:  # each step is one of the task's outcomes, with its reward
         h, r, e = s["before"]
         assert s["stopped"] == bool(task.near(h, r))
         assert s["executed"] == (wait if s["stopped"] else s["planned"])
-        nxt = task.step(h, r, e, s["human_action"], s["executed"], _step_u(core.loop._seed,
-                                                                          s["t"]))
-        assert list(nxt[:3]) == s["state"] and nxt[3] == s["reward"]
+        H, R, E, P, _ = task.successors(h, r, e, s["human_action"], s["executed"])
+        assert any((H[i], R[i], E[i]) == tuple(s["state"]) and P[i] > 0 for i in range(len(P)))
+        assert s["reward"] == task.reward(h, r, e, s["human_action"], s["executed"])
         assert abs(sum(s["belief"]) - 1.0) < 1e-9
-    fresh = GameCore(study, cond, seed=5, max_steps=12, steps=[
-        {"executed": s["executed"], "stopped": s["stopped"], "human_action": s["human_action"],
-         "said": s["said"], "reward": s["reward"], "terminal": s["terminal"],
-         "next": s["state"]} for s in steps])
+    fresh = GameCore(study, cond, seed=5, max_steps=12, steps=_committed(steps))
     assert fresh.loop.state == core.loop.state and fresh.loop.t == core.loop.t
     assert fresh.loop.done == core.loop.done
     np.testing.assert_allclose(fresh.loop.belief, core.loop.belief, atol=1e-12)
+
+
+def test_a_diverging_replay_is_refused(study):
+    from adacorl.errors import InternalError
+
+    core = GameCore(study, "Silent", seed=5, max_steps=6)
+    steps = _committed(_play(core, 3, seed=2))
+    steps[1] = dict(steps[1], next=(0, 0, 0) if tuple(steps[1]["next"]) != (0, 0, 0)
+                    else (1, 0, 0))
+    with pytest.raises(InternalError, match="left the committed episode at step 1"):
+        GameCore(study, "Silent", seed=5, max_steps=6, steps=steps)
+
+
+def test_the_pomdp_robots_belief_is_the_loops_own(study):
+    core = GameCore(study, "POMDP-based", seed=4, max_steps=10)
+    for _ in _play(core, 10, seed=6):
+        own = core.loop.world.belief
+        assert own is not None
+        np.testing.assert_allclose(core.loop.belief, own, atol=1e-9)
 
 
 def test_messages_are_named_in_the_communication_conditions(study):
@@ -72,11 +92,11 @@ def test_messages_are_named_in_the_communication_conditions(study):
 def test_bad_inputs_name_the_argument(study):
     core = GameCore(study, "Silent", seed=0, max_steps=3)
     core.plan()
-    with pytest.raises(InvalidDataError, match="human_action"):
+    with pytest.raises(ValueError, match="human_action"):
         core.step(9, None)
-    with pytest.raises(InvalidDataError, match="human_action"):
+    with pytest.raises(ValueError, match="human_action"):
         core.step(True, None)
-    with pytest.raises(InvalidDataError, match="said"):
+    with pytest.raises(ValueError, match="said"):
         core.step(0, 7)
     for _ in range(3):
         core.step(0, None)
@@ -87,10 +107,10 @@ def test_bad_inputs_name_the_argument(study):
 def test_an_ended_episodes_planner_serves_the_next(study):
     a = GameCore(study, "Silent", seed=0, max_steps=3)
     b = GameCore(study, "Silent", seed=1, max_steps=3)
-    assert a.loop.policy.planner is not b.loop.policy.planner
+    assert a.loop.planner is not b.loop.planner
     a.close()
     a.close()  # once only
     c = GameCore(study, "Silent", seed=2, max_steps=3)
-    assert c.loop.policy.planner is a.loop.policy.planner
+    assert c.loop.planner is a.loop.planner
     d = GameCore(study, "Silent", seed=3, max_steps=3)
-    assert d.loop.policy.planner not in (a.loop.policy.planner, b.loop.policy.planner)
+    assert d.loop.planner not in (a.loop.planner, b.loop.planner)

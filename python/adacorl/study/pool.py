@@ -44,7 +44,7 @@ class GameCore:
 
         if not self._released:
             self._released = True
-            release_planner(self.study, self.condition, self.loop.policy.planner)
+            release_planner(self.study, self.condition, self.loop.planner)
 
     def initial(self) -> tuple:
         return self.loop.state
@@ -56,14 +56,14 @@ class GameCore:
 
     def step(self, human_action: int, said) -> dict:
         before = self.loop.state
-        planned = self.loop.pending_action
         out = self.loop.step(human_action, said)
         return {"t": self.loop.t - 1, "before": list(before), "state": list(self.loop.state),
-                "planned": planned if planned is not None else out.executed,
+                "planned": self.loop.last_robot_action,
                 "executed": out.executed, "stopped": out.stopped,
                 "human_action": out.human_action, "said": out.said, "reward": out.reward,
                 "terminal": out.terminal, "done": self.loop.done,
                 "message": None if out.message is None else out.message[1],
+                "message_kind": None if out.message is None else out.message[0],
                 "belief": [float(v) for v in self.loop.belief],
                 "decision_s": self.loop.last_decision_s, "search_s": self.loop.last_search_s,
                 "trials": self.loop.last_trials}

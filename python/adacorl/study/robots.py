@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from .studyfile import Condition, Study
-from ._loop import DespotPolicy, ExternalTeammate, Loop, RulesPolicy
 
 __all__ = ["kitchen_of", "Robot", "robot_for", "new_loop", "world_task_of", "Layout", "layout_of",
            "HUMAN_ACTIONS"]
@@ -57,7 +56,7 @@ class Robot:
     plan_model: Any
     bounds: Any
     comm: Any = None
-    rules: Any = None
+    rules: Any = None  # the hand-crafted rules' tables (adacorl.sim.CommRules)
 
 
 _LOCK = threading.Lock()
@@ -91,7 +90,7 @@ def robot_for(study: Study, cond: Condition) -> Robot:
                 robot = Robot(cond, cm.pomdp, cm.task, cm.pomdp,
                               bounds(cm.pomdp, verbose=0), cm)
             else:
-                rules = k.comm_rules(cm) if cond.robot == "hand-crafted" else None
+                rules = k.comm_rules(cm).tables(cm) if cond.robot == "hand-crafted" else None
                 robot = Robot(cond, cm.pomdp, cm.task, silent, bounds(silent, verbose=0), cm,
                               rules)
         else:
@@ -120,11 +119,6 @@ def world_task_of(study: Study):
         return _TASKS[study.digest]
 
 
-def _initial(task, seed: int) -> tuple[int, int, int]:
-    rng = np.random.default_rng([seed, 1])
-    return tuple(int(rng.choice(len(b), p=np.asarray(b) / np.sum(b))) for b in task.initial)
-
-
 _IDLE: dict = {}  # (study, condition) -> planners whose episode ended
 
 
@@ -151,18 +145,13 @@ def release_planner(study: Study, cond: Condition, planner) -> None:
 
 
 def new_loop(study: Study, cond: Condition, seed: int, max_steps: int):
-    """A fresh closed loop of ``cond``'s robot with a person (an external teammate)."""
+    """A fresh episode of ``cond``'s robot with a person in the closed loop
+    (:class:`~adacorl.study.robot_loop.StudyLoop`)."""
+    from .robot_loop import StudyLoop
+
     robot = robot_for(study, cond)
-    planner = _planner(study, cond, robot, seed)
-    if robot.rules is not None:
-        policy = RulesPolicy(robot.rules, planner, robot.comm)
-    elif cond.robot == "silent" and robot.comm is not None:
-        # The silent robot plans on the model without messages, in the world with them.
-        policy = RulesPolicy(None, planner, robot.comm)
-    else:
-        policy = DespotPolicy(planner)
-    return Loop(robot.world_model, policy, ExternalTeammate(), max_steps=max_steps,
-                random_state=seed, initial=_initial(robot.world_task, seed), comm=robot.comm)
+    return StudyLoop(robot, _planner(study, cond, robot, seed), seed=seed,
+                     max_steps=max_steps)
 
 
 # ---------------------------------------------------------------------- the picture

@@ -143,9 +143,9 @@ class StudyServer:
         max_steps = self.study.training_steps if st.repetition < 0 else self.study.max_steps
         ep = await self._db(self.db.episode, row.id, stage)
         committed = [] if ep is None else await self._db(self.db.steps_of, ep.id)
-        steps = [{"executed": s.executed, "stopped": s.stopped, "human_action": s.human_action,
-                  "said": s.said, "reward": s.reward, "terminal": s.terminal,
-                  "next": (s.next_human, s.next_robot, s.next_env)} for s in committed]
+        steps = [{"planned": s.robot_action, "human_action": s.human_action, "said": s.said,
+                  "terminal": s.terminal, "next": (s.next_human, s.next_robot, s.next_env)}
+                 for s in committed]
         game = await self.planners.open(self.study, st.condition, seed, max_steps, steps)
         if ep is None:
             snap = await game.snapshot()
@@ -283,7 +283,7 @@ class StudyServer:
             name = out["message"]
             extra["message"] = {"name": name, "text": message_text(self.study, name,
                                                                    self.layout),
-                                "ask": name.startswith("ask")}
+                                "ask": out["message_kind"] == "ask"}
         await ws.send_text(json.dumps(await self._state_msg(row, lv, g, extra)))
 
 
