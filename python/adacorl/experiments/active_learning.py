@@ -54,6 +54,7 @@ from .._validate import positive_int
 from ..amm.active import ACQUISITIONS, UNITS
 from ..errors import InvalidConfigError
 from ._common import cached_json, clean, open_run_folder
+from .active_reach import reach_cell
 
 __all__ = ["DOMAINS", "CRITERIA", "Config", "run", "run_job", "summarise", "labels_to_reach",
            "GOAL", "print_summary", "results_markdown", "reach_cell"]
@@ -479,14 +480,6 @@ def _curves_csv(summary: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
-def reach_cell(v: dict[str, Any], key: str) -> str:
-    """``"618 (goal met)"``, ``">9"``, ... for one acquisition's summary ``v``."""
-    r, g = v["labels_to_reach"][key], v["goal_met"][key]
-    text = f"{r:.0f}" if r is not None else f">{v['curve']['x'][-1]:.0f}"
-    return text + ("" if g is None else (" (goal met)" if g else " (not met)"))
-
-
-_reach_cell = reach_cell
 
 
 def print_summary(result: dict[str, Any], console=None) -> None:
@@ -513,7 +506,7 @@ def print_summary(result: dict[str, Any], console=None) -> None:
             for acq, v in u.items():
                 row = [acq] + [f"{v['curve'][k][-1]:.3f}" for k in _METRICS]
                 for k in keys:
-                    row.append(_reach_cell(v, k))
+                    row.append(reach_cell(v, k))
                 t.add_row(*row)
             print_table(t, console, min_width=160)
 
@@ -542,6 +535,6 @@ def results_markdown(result: dict[str, Any]) -> str:
             out.append(f"| {what} to 10 % of Sup | " + " | ".join(keys) + " |")
             out.append("| --- |" + " --- |" * len(keys))
             for acq, v in u.items():
-                out.append(f"| {acq} | " + " | ".join(_reach_cell(v, k) for k in keys) + " |")
+                out.append(f"| {acq} | " + " | ".join(reach_cell(v, k) for k in keys) + " |")
             out.append("")
     return "\n".join(out)

@@ -48,7 +48,7 @@ def add_to_report(report, run) -> None:
     """The curves and the labels-to-reach table of ``run/active-learning.json``."""
     import json
 
-    from ..experiments.active_learning import reach_cell
+    from ..experiments.active_reach import reach_cell
 
     path = run / "active-learning.json"
     if not path.is_file():
