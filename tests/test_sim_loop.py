@@ -197,3 +197,36 @@ def test_the_new_teammate_recipe(kitchen):
     assert rec.human_action.tolist() == [mate.act(int(h)) for h in rec.human[:-1]]
     cols = [mate.column[int(h)] for h in rec.human]
     assert all(b <= a for a, b in zip(cols, cols[1:]))  # it only ever moves left
+
+
+def test_a_restored_loop_resumes_where_the_first_stopped(kitchen):
+    """A server restarted after a crash: a fresh loop given the committed steps (the robot's
+    chosen actions and the person's) is at the same state, step and belief, and plays on."""
+    k, _, model, _ = kitchen
+    first = Loop(model, DespotPolicy(planner(kitchen, 2)), ExternalTeammate(), max_steps=30,
+                 random_state=5)
+    committed = []
+    for t in range(6):
+        chosen = first.plan()
+        a_h, said = t % 4, (1 if t == 2 else None)
+        first.step(human_action=a_h, said=said)
+        committed.append((chosen, a_h, said))
+    again = Loop(model, DespotPolicy(planner(kitchen, 2)), ExternalTeammate(), max_steps=30,
+                 random_state=5)
+    again.restore(committed)
+    assert again.state == first.state and again.t == first.t == 6
+    assert np.allclose(again.belief, first.belief)
+    a, b = first.record(), again.record()
+    for f in ("human", "robot", "env", "human_action", "robot_action", "reward", "said"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    again.plan()
+    again.step(human_action=0)
+    assert again.t == 7
+    with pytest.raises(InvalidDataError, match="^steps: restore needs a fresh loop"):
+        again.restore(committed)
+    fresh = Loop(model, DespotPolicy(planner(kitchen)), ExternalTeammate(), max_steps=30)
+    with pytest.raises(InvalidDataError, match=r"^steps\[0\]: expected \(chosen"):
+        fresh.restore([(1, 2)])
+    with pytest.raises(InvalidDataError, match="^steps: robot action 99 is outside"):
+        fresh.restore([(99, 0, None)])
+    assert fresh.t == 0

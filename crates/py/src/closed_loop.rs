@@ -610,6 +610,24 @@ impl PyLoop {
         ))
     }
 
+    /// Put this fresh loop at the state after `steps`, each `(chosen robot action,
+    /// human_action or None, said or None)` as committed (no planning); returns the state.
+    fn restore(
+        &mut self,
+        py: Python<'_>,
+        steps: Vec<(usize, Option<usize>, Option<usize>)>,
+    ) -> PyResult<u64> {
+        if self.inner.t() != 0 || self.inner.pending_action().is_some() {
+            return err(CoreError::data("steps", "restore needs a fresh loop"));
+        }
+        self.with_policy(py, move |lp, pol| {
+            for (chosen, ah, said) in steps {
+                lp.replay_step(pol, chosen, ah.map(|a| (a, said)), &interrupted)?;
+            }
+            Ok(lp.world().state_index())
+        })
+    }
+
     /// Step to the end in Rust (a teammate and policy that need no input).
     fn finish(&mut self, py: Python<'_>) -> PyResult<()> {
         self.with_policy(py, |lp, pol| {

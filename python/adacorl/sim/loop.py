@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import _core
 from .._validate import flag, positive_int, seed_of
-from ..errors import InvalidConfigError, InvalidModelError
+from ..errors import InvalidConfigError, InvalidDataError, InvalidModelError
 from .policies import as_policy
 from .records import EpisodeRecord
 from .teammates import as_teammate
@@ -192,6 +192,28 @@ class Loop:
         executed, stopped, ah, sd, reward, terminal, chosen = out
         return StepOutcome(int(executed), bool(stopped), ah, sd, float(reward),
                            bool(terminal), self.messages.get(int(chosen)))
+
+    def restore(self, steps) -> None:
+        """Put this fresh loop at the state after ``steps``: ``(chosen, human_action, said)``
+        per step as committed (``chosen``: the robot action the policy had chosen;
+        ``human_action``/``said`` for an :class:`ExternalTeammate`, None otherwise). No
+        planning happens; with the same ``random_state`` the states replay exactly (a server
+        restarted after a crash resumes the episode at the same step)."""
+        rows = []
+        for i, s in enumerate(steps):
+            try:
+                chosen, ah, said = s
+            except (TypeError, ValueError):
+                raise InvalidDataError(f"steps[{i}]: expected (chosen, human_action, said), "
+                                       f"got {s!r}") from None
+            rows.append((positive_int(f"steps[{i}].chosen", chosen, minimum=0,
+                                      error=InvalidDataError),
+                         None if ah is None else positive_int(f"steps[{i}].human_action", ah,
+                                                              minimum=0, error=InvalidDataError),
+                         None if said is None else positive_int(f"steps[{i}].said", said,
+                                                                minimum=0,
+                                                                error=InvalidDataError)))
+        self._inner.restore(rows)
 
     def record(self, meta: dict | None = None) -> EpisodeRecord:
         """The episode so far as an :class:`EpisodeRecord` (complete once :attr:`done`)."""

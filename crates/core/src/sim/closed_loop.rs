@@ -346,6 +346,35 @@ impl Loop {
     }
 }
 
+impl Loop {
+    /// Re-execute a step already decided (a server restarted after a crash resumes an
+    /// episode from its committed steps): `chosen` is taken as the policy's action without
+    /// planning, the world steps with `human` as before; the policy hears the step as
+    /// usual. With the same seed and teammate inputs the states replay exactly.
+    pub fn replay_step(
+        &mut self,
+        policy: &mut dyn Policy,
+        chosen: usize,
+        human: Option<(usize, Option<usize>)>,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Result<StepOutcome> {
+        self.check_running("steps")?;
+        let n = self.world.num_actions();
+        if chosen >= n {
+            return Err(CoreError::data(
+                "steps",
+                format!("robot action {chosen} is outside 0..{n}"),
+            ));
+        }
+        self.pending = Some((chosen, SearchStats::default()));
+        let out = self.step(policy, human, interrupt);
+        if out.is_err() {
+            self.pending = None;
+        }
+        out
+    }
+}
+
 /// One whole episode of `policy` in `world`, at most `max_steps` steps.
 pub fn run(
     world: Box<dyn World>,
