@@ -91,18 +91,6 @@ class CommEpisode:
     record: Any = None
 
 
-def _choose(rules: HandCraftedRules, cm: CommModel, world, belief, last_msg, informed, t):
-    """The hand-crafted rules' message name now, or None: one decision of the rules the loop
-    runs (:class:`adacorl.sim.RulesPolicy`), for code that steps its own world (``world``
-    has ``state`` and ``stop_engaged``, ``belief`` has ``probs``; ``informed`` holds names).
-    """
-    action = rules.tables(cm).choose(world.state, np.asarray(belief.probs), t,
-                                     None if last_msg < 0 else int(last_msg),
-                                     [cm.message_action(n) for n in informed],
-                                     bool(world.stop_engaged))
-    return None if action is None else cm.message_table()[action][1]
-
-
 def _messages_of(cm: CommModel, names, kind: str, where: str) -> list[int]:
     """The robot actions of the messages ``names``, each checked to be of ``kind``."""
     kinds = {m.name: m.kind for m in cm.spec.messages}
