@@ -6,6 +6,7 @@ so no command module imports the package that imports it."""
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -33,8 +34,45 @@ def _given(exc: Exception, args: Sequence[str] | None) -> str:
     return ""
 
 
+def _no_flag_placeholders(cmd: Any) -> None:
+    """A flag takes no value, so its help shows none (typer would print ``<bool>``, which
+    reads as if ``--json true`` were accepted): every flag of every command, ``--help``
+    included, gets an empty placeholder."""
+    for p in getattr(cmd, "params", []):
+        if getattr(p, "is_flag", False):
+            p.metavar = ""
+    if not getattr(cmd, "_adacorl_help_patched", False):
+        original = cmd.get_help_option
+
+        def get_help_option(ctx: Any, original=original) -> Any:
+            opt = original(ctx)
+            if opt is not None:
+                opt.metavar = ""
+            return opt
+
+        cmd.get_help_option = get_help_option
+        cmd._adacorl_help_patched = True
+    for sub in getattr(cmd, "commands", {}).values():
+        _no_flag_placeholders(sub)
+
+
+# Commands whose run folder keeps what finished, so that the same command resumes.
+_RESUMABLE = ("learn", "simulate", "reproduce", "evaluate")
+
+
 class _Cli(TyperGroup):
     """The top-level group: turns errors into one line on stderr (module doc)."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            words = getattr(self, "_words", [])
+            again = (" run the same command again to resume: what finished is kept in its "
+                     "run folder") if words and words[0] in _RESUMABLE else ""
+            print(f"interrupted (Ctrl-C);{again}" if again else "interrupted (Ctrl-C)",
+                  file=sys.stderr, flush=True)
+            sys.exit(130)
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
              complete_var: str | None = None, standalone_mode: bool = True,
@@ -46,6 +84,8 @@ class _Cli(TyperGroup):
 
         from ..errors import AdacorlError
 
+        self._words = [str(w) for w in (sys.argv[1:] if args is None else args)]
+        _no_flag_placeholders(self)
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click_exc.NoArgsIsHelpError as exc:  # `adacorl` alone: the help, as usual
@@ -60,6 +100,10 @@ class _Cli(TyperGroup):
             _fail("aborted", 1)
         except OSError as exc:
             _fail(str(exc), 1)
+        except RecursionError:
+            _fail("the input is nested too deeply to be read", 2)
+        except MemoryError:
+            _fail("the input is too large to be held in memory", 2)
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -86,11 +130,36 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 @app.command()
-def demo() -> None:
-    """Run adacorl's most complete pipeline on its built-in default data."""
+def demo(out: Path = typer.Option(Path("runs/demo"), "--out", "-o",
+                                  help="Run folder (its report: OUT/report.html).")) -> None:
+    """Run adacorl's most complete pipeline on its built-in default data.
+
+    Writes a run folder with its report (about 30 s on two cores)."""
     from ..demo import run_demo
 
-    run_demo()
+    run_demo(out)
+
+
+class options_as_typed:
+    """``with options_as_typed(data_dir="--data-dir"): ...``: an adacorl error whose message
+    starts with a Python argument's name (``data_dir: ...``) names the option as the user
+    typed it on the command line (``--data-dir: ...``), same class."""
+
+    def __init__(self, **names: str):
+        self.names = names
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        from ..errors import AdacorlError
+
+        if isinstance(exc, AdacorlError):
+            msg = str(exc)
+            for name, option in self.names.items():
+                if msg.startswith(f"{name}:"):
+                    raise type(exc)(option + msg[len(name):]) from None
+        return False
 
 
 def _report(run, out: Path) -> None:
@@ -101,6 +170,11 @@ def _report(run, out: Path) -> None:
     from .._io import check_output_dir
 
     check_output_dir(out, "out")
+    t0, c0 = time.perf_counter(), time.process_time()
     result = run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     result.print()
-    Console().print(f"{result.seconds:.1f} s; results written to {out}/")
+    # the command's own wall time (loading, fits, episodes, writing; a resumed run's reuse
+    # included), and this process's CPU time (worker processes not counted)
+    Console().print(f"{wall:.1f} s wall time ({cpu:.1f} s CPU in this process); results "
+                    f"written to {out}/ (adacorl report {out})")

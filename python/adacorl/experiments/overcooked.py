@@ -72,7 +72,8 @@ _RECORD_KEYS = ("layout", "column", "draw", "loglik", "accuracy", "hamming")
 @dataclass(frozen=True)
 class Config:
     """Everything that fixes a run (stored as ``config.json``; ``data_dir`` / ``cache_dir``
-    say where the files are, not what is computed, and may differ on a resumed run).
+    say where the files are, not what is computed, and may differ on a resumed run, as may
+    ``trust_data``: read pickles that are not the known 2019 files).
 
     ``layouts``: names from :data:`adacorl.datasets.overcooked.LAYOUTS`; ``held_object``: the
     state encoding; ``n_draws``: label draws; ``labelled_fraction``: share of training
@@ -100,6 +101,7 @@ class Config:
     columns: tuple[str, ...] = COLUMNS
     data_dir: str | None = field(default=None, compare=False)
     cache_dir: str | None = field(default=None, compare=False)
+    trust_data: bool = field(default=False, compare=False)
 
     def __post_init__(self) -> None:
         from ..datasets.overcooked import _check_layouts
@@ -111,9 +113,10 @@ class Config:
             raise InvalidConfigError(f"columns: expected distinct names among {COLUMNS}, "
                                      f"got {self.columns!r}")
         object.__setattr__(self, "columns", tuple(c for c in COLUMNS if c in cols))
-        if not isinstance(self.held_object, (bool, np.bool_)):
-            raise InvalidConfigError(f"held_object: expected True or False, got "
-                                     f"{self.held_object!r}")
+        for name in ("held_object", "trust_data"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise InvalidConfigError(f"{name}: expected True or False, got "
+                                         f"{getattr(self, name)!r}")
         positive_int("n_draws", self.n_draws)
         positive_int("seed", self.seed, minimum=0)
         positive_int("max_iter", self.max_iter)
@@ -144,6 +147,7 @@ class Config:
         d = self.to_dict()
         d.pop("data_dir")
         d.pop("cache_dir")
+        d.pop("trust_data")
         return d
 
 
@@ -289,6 +293,7 @@ class OvercookedResult:
             "config": self.config.to_dict(), "metrics": [k for k, _ in METRICS],
             "summary": self.summary, "goals": self.goals(), "goal_text": GOALS,
             "records": list(self.records), "seconds": self.seconds,
+            "notes": self.notes().to_dict(),
         })
 
     def summary_csv(self) -> str:
@@ -347,16 +352,44 @@ class OvercookedResult:
                 lines.append(f"| {lay} | {key} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
+    def notes(self):
+        """What the evaluation ran with (data, encoding, metrics, columns)."""
+        from ._notes import TableNotes
+
+        c = self.config
+        cut = "" if c.max_traces is None and c.max_steps is None else (
+            f", the first {c.max_traces or 'all'} traces of {c.max_steps or 'all'} steps")
+        return TableNotes(
+            task=f"Overcooked-AI human-human games (Carroll et al. 2019), {len(c.layouts)} "
+                 f"layouts, train / test split{cut}; s = "
+                 + ("cell x orientation x held object" if c.held_object else
+                    "cell x orientation") + f"; {c.n_draws} label draws",
+            reward="rows: test log-likelihood per step (nat), top-1 action accuracy, "
+                   "filtered subtask Hamming (no reward: a learning evaluation)",
+            columns={"BC": "behaviour cloning, pi(a | s) by smoothed counts",
+                     "Sup": "AMM with every training label",
+                     "Semi-Sup": f"AMM with {c.labelled_fraction:.0%} of the training traces "
+                                 "labelled",
+                     "Hybrid": "Semi-Sup plus the task-order specs (PS1)",
+                     "Unsup": "AMM without labels"})
+
     def print(self, console=None) -> None:
+        from ._notes import print_notes
+
         print_table(self.rich_table(), console, min_width=100)
+        print_notes(self.notes(), console)
 
     def figure(self):
-        """Grouped bars per layout: test log-likelihood (top) and filtered Hamming (bottom),
-        error bars the spread over label draws."""
+        """Per layout, one point per learner with the spread over label draws as error bars:
+        test log-likelihood (top; negative, so points on a free axis rather than bars hanging
+        from a cut one) and filtered Hamming (bottom). Each learner keeps its colour from its
+        name (:func:`adacorl.viz.colors.series_color`) whichever columns have values."""
         from ..viz import plots  # noqa: F401  (selects the Agg backend)
+        from ..viz.colors import series_colors
         import matplotlib.pyplot as plt
 
         c = self.config
+        colors = series_colors(c.columns)
         fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         x = np.arange(len(c.layouts))
         width = 0.8 / len(c.columns)
@@ -369,15 +402,12 @@ class OvercookedResult:
                     continue
                 m = [np.nan if v is None else v for v in m]
                 s = [0.0 if v is None else v for v in s]
-                ax.bar(x + (j - (len(c.columns) - 1) / 2) * width, m, width, yerr=s,
-                       label=col, capsize=2)
+                ax.errorbar(x + (j - (len(c.columns) - 1) / 2) * width, m, yerr=s, fmt="o",
+                            color=colors[col], label=col, capsize=3, markersize=5,
+                            gid=f"series:{col}")
             ax.set_ylabel(label)
             ax.grid(axis="y", alpha=0.3)
-        lo = np.nanmin([self.summary[l][col]["loglik"]["mean"] or np.nan
-                        for l in c.layouts for col in c.columns])
-        hi = np.nanmax([self.summary[l][col]["loglik"]["mean"] or np.nan
-                        for l in c.layouts for col in c.columns])
-        axes[0].set_ylim(lo - 0.05 * (hi - lo + 1e-9) - 0.02, hi + 0.05 * (hi - lo + 1e-9) + 0.02)
+        axes[1].set_ylim(bottom=0)
         axes[0].legend(fontsize=8, ncol=len(c.columns))
         axes[1].set_xticks(x, c.layouts, rotation=15, fontsize=8)
         axes[0].set_title("AMM learners on the Overcooked-AI human-human games (test split)")
@@ -407,7 +437,7 @@ def _load(config: Config):
     from ..datasets.overcooked import load_layouts
 
     kw = dict(held_object=config.held_object, data_dir=config.data_dir,
-              cache_dir=config.cache_dir)
+              cache_dir=config.cache_dir, trust_data=config.trust_data)
     train = load_layouts(config.layouts, "train", **kw)
     test = load_layouts(config.layouts, "test", **kw)
     return train, test
@@ -443,9 +473,7 @@ def run(config: Config | None = None, out: str | Path = "results/overcooked", *,
             bar.advance(task)
     # draw-free columns count once per draw in the spread: their value is the same
     result = OvercookedResult.from_records(config, records, time.perf_counter() - t0)
-    result.write(out)
-    if verbose:
-        result.print()
+    result.write(out)  # the caller prints it (the CLI does, once)
     return result
 
 
