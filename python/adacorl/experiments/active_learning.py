@@ -480,10 +480,11 @@ def _curves_csv(summary: dict[str, Any]) -> str:
 
 
 def reach_cell(v: dict[str, Any], key: str) -> str:
-    """``"618 (goal met)"``, ``">9"``, ... for one acquisition's summary ``v``."""
-    r, g = v["labels_to_reach"][key], v["goal_met"][key]
-    text = f"{r:.0f}" if r is not None else f">{v['curve']['x'][-1]:.0f}"
-    return text + ("" if g is None else (" (goal met)" if g else " (not met)"))
+    """``"618 (goal met)"``, ``">9"``, ... for one acquisition's summary ``v`` (the text is
+    the report's, :func:`adacorl.viz.active_curves.reach_cell`)."""
+    from ..viz.active_curves import reach_cell as cell
+
+    return cell(v, key)
 
 
 _reach_cell = reach_cell

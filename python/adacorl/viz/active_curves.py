@@ -44,11 +44,16 @@ def curves_figure(summary: dict[str, Any]):
     return fig
 
 
+def reach_cell(v: dict[str, Any], key: str) -> str:
+    """``"618 (goal met)"``, ``">9"``, ... for one acquisition's summary ``v``."""
+    r, g = v["labels_to_reach"][key], v["goal_met"][key]
+    text = f"{r:.0f}" if r is not None else f">{v['curve']['x'][-1]:.0f}"
+    return text + ("" if g is None else (" (goal met)" if g else " (not met)"))
+
+
 def add_to_report(report, run) -> None:
     """The curves and the labels-to-reach table of ``run/active-learning.json``."""
     import json
-
-    from ..experiments.active_learning import reach_cell
 
     path = run / "active-learning.json"
     if not path.is_file():
