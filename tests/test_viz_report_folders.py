@@ -137,7 +137,7 @@ def test_a_table_6_1_folder_shows_numbers_and_a_box_per_condition(tmp_path):
         (tmp_path / "episodes" / f"p{i:02d}_{c}.json").write_text(json.dumps(
             {"condition": c, "reward": float(i)}))
     page = report_run(tmp_path).read_text()
-    assert "<td>12 ± 1.5</td>" in page and "<td>-292.2 ± 24.4</td>" in page
+    assert "<td>12 ± 1.5</td>" in page and "<td>10 ± 1.5 (thesis -292.2 ± 24.4)</td>" in page
     assert "the small kitchen (39,816 states)" in page and "-1 a step, +20 a cup" in page
     assert "friedman_reward chi2" in page
     for c in ("silent", "hand-crafted", "pomdp"):  # the reward plot's boxes, one each

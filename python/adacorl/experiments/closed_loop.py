@@ -377,12 +377,19 @@ class ClosedLoopResult:
                 f"episodes an approach, best of {c.n_models} models, R-DESPOT K = {c.K}, "
                 f"{budget}")
         return TableNotes(task=task, reward=dom.reward_description(), columns={
-            "wKL(T_x)": "weighted KL of the model's T_x to the hand-crafted one (Eq. 4.37)",
-            "wKL(pi_H)": "weighted KL of the model's pi to the hand-crafted one (Eq. 4.38)",
+            "wKL(T_x), wkl_T_x": "weighted KL of the model's T_x to the hand-crafted one "
+                                 "(Eq. 4.37)",
+            "wKL(pi_H), wkl_pi": "weighted KL of the model's pi to the hand-crafted one "
+                                 "(Eq. 4.38)",
+            "test_error": "Hamming distance of the kept model's Viterbi intents on the test "
+                          "traces",
             "reward": "mean ± s.e. of the planner's own reward (ours only: the thesis's "
                       "is defined differently)",
-            "team reward": "mean ± s.e. of the thesis's measure, its figure in brackets",
-            self.metric_name: f"mean {self.metric_name} an episode, the thesis's in brackets",
+            "team reward, team_reward": "mean ± s.e. of the thesis's measure, its figure "
+                                        "beside (in brackets when printed)",
+            (self.metric_name if self.metric_name == self.metric_key else
+             f"{self.metric_name}, {self.metric_key}"): f"mean {self.metric_name} an episode, "
+                                                        "the thesis's beside",
             "steps": "mean steps an episode", "done": "share of episodes that finished"},
             thesis="the full task, 32 episodes an approach, best of 10 models, 0.3 s a "
                    "decision, team reward without the planner's bonus")

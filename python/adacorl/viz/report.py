@@ -227,6 +227,18 @@ def _leaf_rows(d: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...]
     return out
 
 
+def _merge_spread(cells: dict) -> dict:
+    """``x`` beside ``x_se`` / ``x_sd`` becomes one cell ``m ± s`` (narrower tables)."""
+    out: dict[str, Any] = {}
+    for k, v in cells.items():
+        if k.endswith(("_se", "_sd")) and k[:-3] in cells:
+            continue
+        spread = cells.get(f"{k}_se", cells.get(f"{k}_sd"))
+        num = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)  # noqa: E731
+        out[k] = [v, spread] if num(v) and num(spread) else v
+    return out
+
+
 def _result_table(data: dict, key: str) -> list[dict]:
     thesis = data.get("thesis") if isinstance(data.get("thesis"), dict) else {}
     rows = []
@@ -236,10 +248,16 @@ def _result_table(data: dict, key: str) -> list[dict]:
         if len(path) == 2:
             labels = ["group", "row"]
         row.update(zip(labels, path))
-        row.update({k: _show(v) for k, v in cells.items()})
+        row.update({k: _show(v) for k, v in _merge_spread(cells).items()})
         th = thesis.get(path[-1]) if len(path) == 1 else None
-        for k, v in (th or {}).items():
-            if _is_cell(v) and not _is_stat(v):
+        for k, v in _merge_spread(th or {}).items():
+            if not _is_cell(v) or _is_stat(v):
+                continue
+            if k in row and row[k] is not None:  # beside ours, in one cell (narrower)
+                ours = f"{row[k]:.4g}" if isinstance(row[k], float) else row[k]
+                th_v = f"{v:.4g}" if isinstance(v, float) else _show(v)
+                row[k] = f"{ours} (thesis {th_v})"
+            else:
                 row[f"thesis {k}"] = _show(v)
         rows.append(row)
     return rows
