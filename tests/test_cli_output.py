@@ -45,7 +45,7 @@ def test_every_long_command_takes_workers_and_scheduler():
     for cmd in (["reproduce", "table-4.2"], ["reproduce", "table-4.3"],
                 ["reproduce", "table-4.4"], ["reproduce", "table-5.1"],
                 ["reproduce", "table-5.2"], ["reproduce", "table-6.1"], ["reproduce", "all"],
-                ["simulate"]):
+                ["simulate"], ["evaluate", "overcooked"]):
         out = RUN.invoke(app, cmd + ["--help"], terminal_width=200).output
         assert "--workers" in out and "--scheduler" in out, cmd
 

@@ -332,3 +332,18 @@ def test_the_cli_names_its_options_as_typed(data_dir, tmp_path):
     res = run.invoke(app, base + ["--data-dir", str(tmp_path / "nowhere")])
     assert res.exit_code == 2 and res.output.startswith("error: --data-dir: ")
     assert "point --data-dir (data_dir= from Python) at the folder" in res.output
+
+
+def test_the_evaluation_on_two_processes_equals_the_serial_one(data_dir, tmp_path):
+    from adacorl.experiments import overcooked as ex
+
+    cfg = ex.Config(layouts=("cramped_room",), n_draws=2, max_iter=3, max_traces=3,
+                    max_steps=20, columns=("BC", "Hybrid"), data_dir=str(data_dir),
+                    cache_dir=str(tmp_path / "c"), trust_data=True)
+    serial = ex.run(cfg, tmp_path / "a", verbose=0)
+    pooled = ex.run(cfg, tmp_path / "b", verbose=0, workers=2)
+
+    def strip(recs):
+        return [{k: v for k, v in r.items() if k != "fit_seconds"} for r in recs]
+
+    assert strip(pooled.records) == strip(serial.records) and len(serial.records) == 3

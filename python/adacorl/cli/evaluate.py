@@ -30,6 +30,10 @@ def evaluate_overcooked(
                                     "not the known 2019 ones (their SHA-256 differs): a "
                                     "pickle runs the code it holds, so only for files you "
                                     "trust."),
+    workers: int = typer.Option(1, help="Worker processes for the fits (0: every core); the "
+                                "same records on any number."),
+    scheduler: str = typer.Option(None, help="Run the fits on Dask: 'dask' (a local cluster) "
+                                  "or a scheduler's address, e.g. tcp://host:8786."),
     out: Path = typer.Option(Path("results/overcooked"), help="Run folder (resumed)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
@@ -45,4 +49,5 @@ def evaluate_overcooked(
         max_iter=max_iter, seed=seed, data_dir=None if data_dir is None else str(data_dir),
         trust_data=trust_data)
     with options_as_typed(data_dir="--data-dir", trust_data="--trust-data"):
-        _report(lambda: overcooked.run(config, out, verbose=0 if quiet else 1), out)
+        _report(lambda: overcooked.run(config, out, verbose=0 if quiet else 1, workers=workers,
+                                       scheduler=scheduler), out)

@@ -443,34 +443,70 @@ def _load(config: Config):
     return train, test
 
 
+_DATA: dict[str, Any] = {}
+
+
+def _data(config: Config):
+    """The loaded layouts of ``config`` (once per process: a job reads the Parquet cache)."""
+    key = json.dumps([config.to_dict()], sort_keys=True, default=str)
+    if key not in _DATA:
+        _DATA.clear()
+        _DATA[key] = _load(config)
+    return _DATA[key]
+
+
+def record_job(config_dict: dict[str, Any], out: str, li: int, lay: str, col: str,
+               d: int) -> dict[str, Any]:
+    """One (layout, column, draw) record of :func:`run`, computed and written (or read back
+    when an earlier run wrote it)."""
+    config = Config(**{**config_dict, "layouts": tuple(config_dict["layouts"]),
+                       "columns": tuple(config_dict["columns"])})
+    path = Path(out) / "records" / f"{lay}__{col}__{d}.json"
+    rec = cached_json(path, _RECORD_KEYS)
+    if rec is not None:
+        return rec
+    train_all, test_all = _data(config)
+    ds_tr, ds_te = train_all[lay], test_all[lay]
+    train = _truncate(ds_tr.traces, config.max_traces, config.max_steps)
+    test = _truncate(ds_te.traces, config.max_traces, config.max_steps)
+    rec = {"layout": lay, "column": col, "draw": d}
+    rec.update(_fit_column(config, col, d, li, train, test, ds_tr.n_states))
+    atomic_write_json(path, clean(rec))
+    return rec
+
+
 def run(config: Config | None = None, out: str | Path = "results/overcooked", *,
-        verbose: int = 1) -> OvercookedResult:
+        verbose: int = 1, workers: int = 1, scheduler: str | None = None) -> OvercookedResult:
     """Run the evaluation into the run folder ``out`` (see the module doc); a folder that
-    holds records of the same configuration is resumed (they are not recomputed)."""
+    holds records of the same configuration is resumed (they are not recomputed). The fits
+    run on ``workers`` processes (0: every core) or on Dask (``scheduler``), with the same
+    records."""
+    import os
+
     from rich.progress import Progress
 
+    from ._parallel import check_scheduler, map_jobs
+
     config = config or Config()
+    check_scheduler(scheduler)
+    positive_int("workers", workers, minimum=0)
     out = open_run_folder(out, config.identity(), config.identity())  # paths are not identity
-    train_all, test_all = _load(config)
-    records: list[dict[str, Any]] = []
+    _data(config)  # reads (and caches) the files before any fit: their errors come first
     jobs = [(li, lay, col, d) for li, lay in enumerate(config.layouts) for col in config.columns
             for d in range(1 if col in _DRAW_FREE else config.n_draws)]
     t0 = time.perf_counter()
+    found: dict[tuple, dict[str, Any]] = {}
     with Progress(disable=not verbose, transient=False) as bar:
         task = bar.add_task("overcooked", total=len(jobs))
-        for li, lay, col, d in jobs:
-            path = out / "records" / f"{lay}__{col}__{d}.json"
-            rec = cached_json(path, _RECORD_KEYS)
-            if rec is None:
-                bar.update(task, description=f"overcooked: {lay} {col} draw {d + 1}")
-                ds_tr, ds_te = train_all[lay], test_all[lay]
-                train = _truncate(ds_tr.traces, config.max_traces, config.max_steps)
-                test = _truncate(ds_te.traces, config.max_traces, config.max_steps)
-                rec = {"layout": lay, "column": col, "draw": d}
-                rec.update(_fit_column(config, col, d, li, train, test, ds_tr.n_states))
-                atomic_write_json(path, clean(rec))
-            records.append(rec)
-            bar.advance(task)
+
+        def done(rec: dict[str, Any]) -> None:
+            found[(rec["layout"], rec["column"], int(rec["draw"]))] = rec
+            bar.update(task, advance=1, description=f"overcooked: {rec['layout']} "
+                                                    f"{rec['column']} draw {rec['draw'] + 1}")
+
+        map_jobs(record_job, [(config.to_dict(), str(out), *j) for j in jobs],
+                 workers=workers or os.cpu_count() or 1, scheduler=scheduler, on_done=done)
+    records = [found[(lay, col, d)] for _, lay, col, d in jobs]
     # draw-free columns count once per draw in the spread: their value is the same
     result = OvercookedResult.from_records(config, records, time.perf_counter() - t0)
     result.write(out)  # the caller prints it (the CLI does, once)
