@@ -87,10 +87,20 @@ def test_labels_to_reach_and_goal():
                     n_seeds=1)
     u = al.summarise(cfg, recs)["highway"]["units"]["trace"]
     assert u["eig"]["labels_to_reach"]["rel:wkl_T_x"] == 4  # 0.10 <= 0.11 at 4 traces
-    assert u["random"]["labels_to_reach"]["rel:wkl_T_x"] == 10  # never: Sup's 10 traces
+    assert u["random"]["labels_to_reach"]["rel:wkl_T_x"] is None  # not within 4 traces
     assert not u["random"]["reached"]["rel:wkl_T_x"]
-    assert u["eig"]["goal_met"]["rel:wkl_T_x"] is True  # 4 <= 0.5 * 10
+    assert u["eig"]["goal_met"]["rel:wkl_T_x"] is None  # random needs > 4: 4 <= 0.5 * ? unknown
     assert u["eig"]["labels_to_reach"]["gap:wkl_T_x"] == 2  # 0.15 <= 0.1 + 0.1 * 0.9
+    assert u["eig"]["goal_met"]["gap:wkl_T_x"] is True  # random > 4 traces, eig 2 <= 0.5 * 4
+    assert al.reach_cell(u["random"], "rel:wkl_T_x") == ">4"
+    assert al.reach_cell(u["eig"], "gap:wkl_T_x") == "2 (goal met)"
+    # the rounds decide it both ways where both curves get there
+    assert al._goal(3, 9, 6, 9, 10) is True and al._goal(4, 9, 6, 9, 10) is False
+    assert al._goal(None, 9, 10, 12, 20) is False and al._goal(None, 4, 10, 12, 20) is None
+    # random beyond its last count (9) but at most the total (20): 4 <= 4.5 for certain,
+    # 11 > 10 never, 6 cannot be told
+    assert al._goal(4, 9, None, 9, 20) is True and al._goal(11, 12, None, 9, 20) is False
+    assert al._goal(6, 9, None, 9, 20) is None
 
 
 def test_bad_config():
@@ -100,6 +110,18 @@ def test_bad_config():
         al.Config(rounds=11)
     with pytest.raises(InvalidConfigError, match="scheduler"):
         al.run(al.Config(**SMALL), "unused", scheduler="nowhere", verbose=0)
+
+
+def test_missing_overcooked_data_is_refused_before_any_work(tmp_path, monkeypatch):
+    from adacorl.errors import InvalidDataError
+
+    monkeypatch.setenv("ADACORL_OVERCOOKED_DATA", str(tmp_path / "nowhere"))
+    cfg = al.Config(**{**SMALL, "domains": ("sandwich", "overcooked"),
+                       "n_train": (("sandwich", 3), ("overcooked", 3)),
+                       "n_test": (("sandwich", 2), ("overcooked", 2))})
+    with pytest.raises(InvalidDataError, match="data_dir: .* is not a folder"):
+        al.run(cfg, tmp_path / "run", verbose=0)
+    assert not (tmp_path / "run").exists()
 
 
 # ------------------------------------------------------------------ the commands
@@ -125,6 +147,8 @@ def test_suggest_labels_command(traces, tmp_path):
     assert all(r["trace"] >= 2 for r in got["picked"])  # traces 0, 1 are labelled
     assert json.loads((tmp_path / "s.json").read_text()) == got
     assert json.loads(_run(args).stdout) == got  # same seed, same answer
+    table = _run([a for a in args if a not in ("--json",)][:-2])  # the table, no file
+    assert table.exit_code == 0 and "label next (eig, segments)" in table.stdout
 
 
 @pytest.mark.parametrize("extra,needle", [
@@ -150,3 +174,35 @@ def test_suggest_specs_command_writes_accepted_statements(traces, tmp_path):
     assert [repr(s) for s in read_spec_file(spec)] == [cands[0]["spec"]]
     res = _run(["suggest-specs", traces / "traces.csv", "-K", 2, "--accept", "1"])
     assert res.exit_code == 2 and res.stderr.startswith("error: specs: give the spec file")
+
+
+def test_suggest_specs_interactive_asks_about_each(traces, tmp_path):
+    spec = tmp_path / "asked.yaml"
+    res = CliRunner().invoke(app, [str(a) for a in (
+        "suggest-specs", traces / "traces.csv", "-K", 2, "--top", 2, "--interactive",
+        "--specs", spec, "--max-iter", 20)], input="n\ny\n")
+    assert res.exit_code == 0, res.output
+    assert res.output.count("accept?") == 2
+    got = read_spec_file(spec)
+    assert len(got) == 1  # the second candidate, accepted
+    assert "statements to confirm" in res.output and "evidence" in res.output
+
+
+
+def test_an_overcooked_curve(tmp_path, monkeypatch):
+    """The human data path: subtask annotations as labels, wKL against the Sup fit."""
+    import importlib.util
+
+    if importlib.util.find_spec("overcooked_ai_py") is None:
+        pytest.skip("the overcooked-ai package (the human data) is not installed")
+    monkeypatch.setenv("ADACORL_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = al.Config(domains=("overcooked",), n_train=(("overcooked", 3),),
+                    n_test=(("overcooked", 2),), max_steps=60, rounds=2, max_iter=10,
+                    n_samples=4, n_seeds=1)
+    rec = al.run_job(cfg, "overcooked", "segment", "entropy", 0)
+    assert [p["n_traces"] for p in rec["points"]][0] == 1
+    steps = [p["n_steps"] for p in rec["points"]]
+    assert steps == sorted(steps) and steps[-1] > steps[0]
+    assert all(0 <= p["hamming_test"] <= 1 and p["wkl_T_x"] >= 0 for p in rec["points"])
+    sup = al.run_job(cfg, "overcooked", "trace", "Sup", 0)
+    assert sup["points"][0]["wkl_T_x"] == pytest.approx(0.0, abs=1e-12)  # its own reference

@@ -45,6 +45,9 @@ def test_whole_session_is_committed_and_exported(study, tmp_path):
     c, server = _client(study, tmp_path / "db.sqlite")
     token = _join(c)
     assert len(token) >= 32
+    headers = c.get(f"/s/{token}").headers
+    assert "default-src 'self'" in headers["content-security-policy"]
+    assert headers["x-frame-options"] == "DENY"
     with c.websocket_connect(f"/ws/{token}") as ws:
         seen = play(ws)
     assert seen[-1]["kind"] == "done"
@@ -211,3 +214,112 @@ def test_a_changed_study_is_refused_on_the_same_database(study, tmp_path):
     db.study_id(study.name, study.digest)
     with pytest.raises(InvalidConfigError, match="other settings"):
         db.study_id(study.name, replace(study, _digest="different").digest)
+
+
+def test_handover_study_and_its_tables(tmp_path):
+    """The handover task (Ch. 5): conditions differ by the robot's human model (the
+    hand-crafted one and an AMM file); analyze gives Tables 5.4/5.5 with handovers."""
+    import tomli_w
+
+    from adacorl.study.analyze import analyze
+    from adacorl.study.robots import kitchen_of
+
+    p = tmp_path / "h.toml"
+    base = {"study": {"name": "handover", "task": "handover", "size": "tiny",
+                      "step_seconds": 0.05, "budget": 0.02, "max_steps": 3, "repetitions": 1,
+                      "K": 50},
+            "training": {"max_steps": 1},
+            "conditions": [{"name": "Hand-crafted"},
+                           {"name": "Learned", "model": "learned.npz"}]}
+    p.write_text(tomli_w.dumps(base))
+    st = load_study(p)
+    kitchen_of(st).hand_crafted().save(tmp_path / "learned.npz")
+    c, server = _client(st, tmp_path / "db.sqlite")
+    for _ in range(2):
+        with c.websocket_connect(f"/ws/{_join(c)}") as ws:
+            assert play(ws)[-1]["kind"] == "done"
+    a = analyze(server.db, st)
+    assert a.participants == 2 and a.titles[0].startswith("Table 5.4")
+    assert set(a.objective) == {"reward", "handovers"}
+    rows = [r for r in server.db.table("episodes") if r.repetition >= 0]
+    assert len(rows) == 4
+    assert "Handovers" in a.text() and "<table>" in a.html()
+    # The Likert medians are the scripted answers (the same for every participant).
+    assert all(a.subjective[k][c_] == v for k, v in LIKERT.items()
+               for c_ in ("Hand-crafted", "Learned"))
+
+
+def test_analysis_tests_on_known_differences(study, tmp_path):
+    """Friedman and Wilcoxon as scipy computes them on the per-participant means."""
+    from scipy import stats
+
+    from adacorl.study.analyze import _tests
+
+    import numpy as np
+
+    per = {"A": np.array([1.0, 2, 3, 4, 5, 6]), "B": np.array([2.0, 3, 4, 5, 6, 8]),
+           "C": np.array([5.0, 6, 7, 9, 9, 12])}
+    t = _tests(per, ["A", "B", "C"])
+    chi2, p = stats.friedmanchisquare(per["A"], per["B"], per["C"])
+    assert t["friedman"] == {"chi2": float(chi2), "p": float(p)} and chi2 == 12.0
+    assert t["wilcoxon"]["C vs A"] == float(stats.wilcoxon(per["C"], per["A"]).pvalue)
+    assert set(t["wilcoxon"]) == {"C vs A", "C vs B"}
+
+
+def test_a_version_1_database_is_migrated(tmp_path):
+    import sqlalchemy as sa
+
+    from adacorl.study import db as dbm
+
+    path = tmp_path / "old.sqlite"
+    eng = sa.create_engine(f"sqlite:///{path}")
+    with eng.begin() as conn:  # the schema as version 1 made it: steps without search_s
+        dbm.schema_version.create(conn)
+        conn.execute(dbm.schema_version.insert().values(version=1))
+        dbm.meta.create_all(conn, tables=[t for t in dbm.meta.sorted_tables
+                                          if t.name not in ("steps", "schema_version")])
+        conn.execute(sa.text("CREATE TABLE steps (id INTEGER PRIMARY KEY, episode_id INTEGER, "
+                             "step INTEGER)"))
+    eng.dispose()
+    d = open_database(str(path))
+    cols = {c["name"] for c in sa.inspect(d.engine).get_columns("steps")}
+    assert "search_s" in cols
+    assert d.run(lambda c: c.execute(sa.select(dbm.schema_version.c.version)).scalar_one()) \
+        == dbm.SCHEMA_VERSION == 2
+    newer = tmp_path / "newer.sqlite"
+    d2 = open_database(str(newer))
+    d2.run(lambda c: c.execute(dbm.schema_version.update().values(version=99)))
+    from adacorl.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError, match="schema version 99 is newer"):
+        open_database(str(newer))
+
+
+def test_a_crash_between_the_last_step_and_the_episodes_end(study, tmp_path):
+    """The last step committed, the server gone before the episode's end: the next page
+    load ends the episode and goes on (nothing stuck, nothing doubled)."""
+    from sqlalchemy.exc import OperationalError
+
+    db_path = tmp_path / "db.sqlite"
+    c, server = _client(study, db_path)
+    token = _join(c)
+    real = server.db.end_episode
+
+    def crash(*a, **k):
+        raise OperationalError("end_episode", {}, Exception("the server died here"))
+    server.db.end_episode = crash
+    with pytest.raises(Exception):
+        with c.websocket_connect(f"/ws/{token}") as ws:
+            s = _to_episode(ws)
+            while True:  # the training trial's steps, the last one's end failing
+                s = _move(ws, s)
+    server.db.end_episode = real
+    ep = server.db.table("episodes")[0]
+    assert ep.ended_at is None and len(server.db.steps_of(ep.id)) == 2
+    c2, server2 = _client(study, db_path)
+    with c2.websocket_connect(f"/ws/{token}") as ws:
+        ws.send_text(json.dumps({"type": "hello", "stage": 0}))
+        page = json.loads(ws.receive_text())
+        assert page["type"] == "stage" and page["stage"] == ep.stage + 1
+    assert server2.db.table("episodes")[0].ended_at is not None
+    assert len(server2.db.steps_of(ep.id)) == 2

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from .studyfile import Condition, Study
-from ._loop import DespotPolicy, ExternalTeammate, Loop, RulesPolicy
 
 __all__ = ["kitchen_of", "Robot", "robot_for", "new_loop", "world_task_of", "Layout", "layout_of",
            "HUMAN_ACTIONS"]
@@ -57,7 +56,7 @@ class Robot:
     plan_model: Any
     bounds: Any
     comm: Any = None
-    rules: Any = None
+    rules: Any = None  # the hand-crafted rules' tables (adacorl.sim.CommRules)
 
 
 _LOCK = threading.Lock()
@@ -91,7 +90,7 @@ def robot_for(study: Study, cond: Condition) -> Robot:
                 robot = Robot(cond, cm.pomdp, cm.task, cm.pomdp,
                               bounds(cm.pomdp, verbose=0), cm)
             else:
-                rules = k.comm_rules(cm) if cond.robot == "hand-crafted" else None
+                rules = k.comm_rules(cm).tables(cm) if cond.robot == "hand-crafted" else None
                 robot = Robot(cond, cm.pomdp, cm.task, silent, bounds(silent, verbose=0), cm,
                               rules)
         else:
@@ -120,27 +119,39 @@ def world_task_of(study: Study):
         return _TASKS[study.digest]
 
 
-def _initial(task, seed: int) -> tuple[int, int, int]:
-    rng = np.random.default_rng([seed, 1])
-    return tuple(int(rng.choice(len(b), p=np.asarray(b) / np.sum(b))) for b in task.initial)
+_IDLE: dict = {}  # (study, condition) -> planners whose episode ended
+
+
+def _planner(study: Study, cond: Condition, robot: Robot, seed: int):
+    """An idle planner of the condition, or a new one. Reuse keeps what a planner learned of
+    this machine: its time margin (``DespotConfig.time_margin="auto"``) comes from the
+    overruns of its last decisions, so a new planner each episode would overrun its budget
+    at the start of every episode."""
+    from ..planning import DespotConfig, solve
+
+    with _LOCK:
+        idle = _IDLE.get((study.digest, cond.name))
+        if idle:
+            return idle.pop()
+    return solve(DespotConfig(K=study.K, time_budget=study.budget,
+                              random_state=derive_seed(seed, 2)), robot.plan_model,
+                 bounds=robot.bounds)
+
+
+def release_planner(study: Study, cond: Condition, planner) -> None:
+    """Give back the planner of an episode that ended."""
+    with _LOCK:
+        _IDLE.setdefault((study.digest, cond.name), []).append(planner)
 
 
 def new_loop(study: Study, cond: Condition, seed: int, max_steps: int):
-    """A fresh closed loop of ``cond``'s robot with a person (an external teammate)."""
-    from ..planning import DespotConfig, solve
+    """A fresh episode of ``cond``'s robot with a person in the closed loop
+    (:class:`~adacorl.study.robot_loop.StudyLoop`)."""
+    from .robot_loop import StudyLoop
 
     robot = robot_for(study, cond)
-    planner = solve(DespotConfig(K=study.K, time_budget=study.budget,
-                                 random_state=derive_seed(seed, 2)), robot.plan_model, bounds=robot.bounds)
-    if robot.rules is not None:
-        policy = RulesPolicy(robot.rules, planner, robot.comm)
-    elif cond.robot == "silent" and robot.comm is not None:
-        # The silent robot plans on the model without messages, in the world with them.
-        policy = RulesPolicy(None, planner, robot.comm)
-    else:
-        policy = DespotPolicy(planner)
-    return Loop(robot.world_model, policy, ExternalTeammate(), max_steps=max_steps,
-                random_state=seed, initial=_initial(robot.world_task, seed), comm=robot.comm)
+    return StudyLoop(robot, _planner(study, cond, robot, seed), seed=seed,
+                     max_steps=max_steps)
 
 
 # ---------------------------------------------------------------------- the picture

@@ -38,6 +38,11 @@ __all__ = ["StudyServer", "create_app"]
 
 log = logging.getLogger("adacorl.study")
 STATIC = Path(__file__).parent / "static"
+#: The page loads only its own script and style and talks only to its own server.
+PAGE_HEADERS = {"Cache-Control": "no-store", "X-Frame-Options": "DENY",
+                "Referrer-Policy": "no-referrer",
+                "Content-Security-Policy": "default-src 'self'; connect-src 'self'; "
+                                           "frame-ancestors 'none'"}
 
 
 @dataclass
@@ -48,6 +53,7 @@ class LiveGame:
     t: int
     plan: asyncio.Task | None = None
     shown_at: float = 0.0
+    terminal: bool = False  # the last committed step ended the task
 
 
 @dataclass
@@ -59,6 +65,7 @@ class _Live:
     socket: object = None
     shown_at: float = 0.0
     last_active: float = 0.0
+    done: bool = False  # at the last page: no longer needs a robot
 
 
 class StudyServer:
@@ -84,8 +91,8 @@ class StudyServer:
     def active(self) -> int:
         """Sessions live now: an open page or a step within the last two minutes."""
         t = time.time()
-        return sum(1 for lv in self.live.values()
-                   if lv.socket is not None or t - lv.last_active < 120)
+        return sum(1 for lv in self.live.values() if not lv.done and (
+            lv.socket is not None or t - lv.last_active < 120))
 
     async def join(self) -> str | None:
         """A new session's token, or None past capacity."""
@@ -136,9 +143,9 @@ class StudyServer:
         max_steps = self.study.training_steps if st.repetition < 0 else self.study.max_steps
         ep = await self._db(self.db.episode, row.id, stage)
         committed = [] if ep is None else await self._db(self.db.steps_of, ep.id)
-        steps = [{"executed": s.executed, "stopped": s.stopped, "human_action": s.human_action,
-                  "said": s.said, "reward": s.reward, "terminal": s.terminal,
-                  "next": (s.next_human, s.next_robot, s.next_env)} for s in committed]
+        steps = [{"planned": s.robot_action, "human_action": s.human_action, "said": s.said,
+                  "terminal": s.terminal, "next": (s.next_human, s.next_robot, s.next_env)}
+                 for s in committed]
         game = await self.planners.open(self.study, st.condition, seed, max_steps, steps)
         if ep is None:
             snap = await game.snapshot()
@@ -146,7 +153,8 @@ class StudyServer:
                                  st.repetition, seed, snap["state"])
         else:
             eid = ep.id
-        lv.game = LiveGame(game, eid, stage, len(steps))
+        lv.game = LiveGame(game, eid, stage, len(steps),
+                           terminal=bool(steps) and bool(steps[-1]["terminal"]))
         lv.game.plan = asyncio.ensure_future(game.plan())
         return lv.game
 
@@ -162,11 +170,26 @@ class StudyServer:
     async def show(self, ws, row, lv: _Live) -> None:
         """Send the session's current page (and the game's state on an episode)."""
         page = self._page(row, row.stage)
-        lv.shown_at = time.time()
-        await ws.send_text(json.dumps(page))
+        g = None
         if page["kind"] == "episode":
             g = await self._game(row, row.stage, lv)
+            if (await g.game.snapshot())["done"]:
+                # The last step was committed but not the episode's end (a crash between
+                # the two): end it now and show what follows.
+                row = await self._end_episode(row, lv, g, g.terminal)
+                await self.show(ws, row, lv)
+                return
+        lv.shown_at = time.time()
+        lv.done = page["kind"] == "done"
+        await ws.send_text(json.dumps(page))
+        if g is not None:
             await ws.send_text(json.dumps(await self._state_msg(row, lv, g)))
+
+    async def _end_episode(self, row, lv: _Live, g: LiveGame, terminal: bool):
+        await self._db(self.db.end_episode, row.id, row.stage, g.episode_id, terminal)
+        await g.game.close()
+        lv.game = None
+        return await self._db(self.db.session, row.token)
 
     # ------------------------------------------------------------------ messages
     async def handle(self, ws, token: str, text) -> None:
@@ -224,7 +247,10 @@ class StudyServer:
             raise Refused("bad said")
         received = time.time()
         if g.plan is not None:
-            await g.plan  # normally done: it ran while the person played the step
+            try:
+                await g.plan  # normally done: it ran while the person played the step
+            except Exception:  # the step below plans again
+                log.exception("session %s: planning failed; planning again", row.token)
         try:
             out = await g.game.step(HUMAN_ACTIONS.index(msg["action"]), said)
             h, r, e = out["before"]
@@ -236,7 +262,8 @@ class StudyServer:
                 "message": out["message"], "reward": out["reward"],
                 "terminal": out["terminal"], "next_human": h2, "next_robot": r2,
                 "next_env": e2, "belief_json": json.dumps(out["belief"]),
-                "decision_s": out["decision_s"], "trials": out["trials"],
+                "decision_s": out["decision_s"], "search_s": out["search_s"],
+                "trials": out["trials"],
                 "shown_at": g.shown_at, "received_at": received, "committed_at": 0.0})
         except Exception:
             # The game ran ahead of the database: drop it, the next message rebuilds it
@@ -245,12 +272,9 @@ class StudyServer:
             log.exception("session %s: a step could not be committed", row.token)
             raise Refused("step not committed; resend")
         g.t += 1
+        g.terminal = bool(out["terminal"])
         if out["done"]:
-            await self._db(self.db.end_episode, row.id, row.stage, g.episode_id,
-                           bool(out["terminal"]))
-            await g.game.close()
-            lv.game = None
-            row = await self._db(self.db.session, row.token)
+            row = await self._end_episode(row, lv, g, g.terminal)
             await self.show(ws, row, lv)
             return
         g.plan = asyncio.ensure_future(g.game.plan())
@@ -259,7 +283,7 @@ class StudyServer:
             name = out["message"]
             extra["message"] = {"name": name, "text": message_text(self.study, name,
                                                                    self.layout),
-                                "ask": name.startswith("ask")}
+                                "ask": out["message_kind"] == "ask"}
         await ws.send_text(json.dumps(await self._state_msg(row, lv, g, extra)))
 
 
@@ -288,6 +312,12 @@ def create_app(server: StudyServer):
         return _html("Study", f"<h1>{server.study.name}</h1><p>Welcome. "
                               "<a id='join' href='/join'>Start the study</a></p>")
 
+    @app.get("/favicon.ico")
+    async def favicon():
+        from fastapi.responses import Response
+
+        return Response(status_code=204)
+
     @app.get("/join")
     async def join():
         token = await server.join()
@@ -303,7 +333,7 @@ def create_app(server: StudyServer):
         row = await server._db(server.db.session, token) if len(token) <= 64 else None
         if row is None:
             return _html("Not found", "<h1>This link is not valid</h1>", 404)
-        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        return FileResponse(STATIC / "index.html", headers=PAGE_HEADERS)
 
     @app.get("/admin")
     async def admin(request: Request, key: str = ""):

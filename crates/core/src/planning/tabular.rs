@@ -7,9 +7,8 @@
 
 use super::pomdp::{draw_with_rest, Explicit, MixedObservability, Obs, Pomdp, State, Step};
 use crate::error::{CoreError, Result};
+use crate::prob::{self, Kind};
 use rand::{Rng, RngCore};
-
-const ATOL: f64 = 1e-6;
 
 /// An explicit POMDP over `num_states` states, `num_actions` actions, `num_obs` observations.
 #[derive(Debug, Clone)]
@@ -42,24 +41,7 @@ fn check_table(name: &str, values: &[f64], row: usize, dims: &[usize]) -> Result
             ),
         ));
     }
-    for (i, &v) in values.iter().enumerate() {
-        if !v.is_finite() || v < 0.0 {
-            return Err(CoreError::model(
-                name,
-                format!("entry {i} is {v}; probabilities must be finite and >= 0"),
-            ));
-        }
-    }
-    for (r, chunk) in values.chunks(row).enumerate() {
-        let s: f64 = chunk.iter().sum();
-        if (s - 1.0).abs() > ATOL {
-            return Err(CoreError::model(
-                name,
-                format!("row {r} sums to {s:.9}, not 1 (tolerance {ATOL:e})"),
-            ));
-        }
-    }
-    Ok(())
+    prob::check_rows(Kind::Model, name, values, row, |r| format!("row {r}"))
 }
 
 /// Check sparse rows: `want` rows, indices below `width` and strictly increasing,
@@ -86,20 +68,19 @@ fn check_rows(name: &str, rows: &[Vec<(u64, f64)>], want: usize, width: usize) -
                     format!("row {r}: columns must be strictly increasing (column {i})"),
                 ));
             }
-            if !p.is_finite() || p < 0.0 {
-                return Err(CoreError::model(
+            if !prob::is_probability(p) {
+                return Err(prob::bad_entry(
+                    Kind::Model,
                     name,
-                    format!("row {r}, column {i} is {p}; probabilities must be finite and >= 0"),
+                    &format!("row {r}, column {i}"),
+                    p,
                 ));
             }
             last = Some(i);
         }
         let sum: f64 = row.iter().map(|x| x.1).sum();
-        if (sum - 1.0).abs() > ATOL {
-            return Err(CoreError::model(
-                name,
-                format!("row {r} sums to {sum:.9}, not 1 (tolerance {ATOL:e})"),
-            ));
+        if !prob::sums_to_one(sum) {
+            return Err(prob::bad_sum(Kind::Model, name, &format!("row {r}"), sum));
         }
     }
     Ok(())
@@ -111,6 +92,19 @@ fn sparse(row: &[f64]) -> Vec<(u64, f64)> {
         .filter(|(_, &p)| p > 0.0)
         .map(|(i, &p)| (i as u64, p))
         .collect()
+}
+
+/// `(S, A, O)` from the shapes of dense `T (S, A, S)` and `O (A, S, O)`, refused when `O`
+/// does not fit `T`.
+pub fn dense_dims(t_shape: &[usize], o_shape: &[usize]) -> Result<(usize, usize, usize)> {
+    let (ts, os) = (t_shape, o_shape);
+    if ts.len() != 3 || os.len() != 3 || ts[2] != ts[0] || os[0] != ts[1] || os[1] != ts[0] {
+        return Err(CoreError::model(
+            "O",
+            format!("shape {os:?} does not fit T of shape {ts:?} (want (A, S, O))"),
+        ));
+    }
+    Ok((ts[0], ts[1], os[2]))
 }
 
 fn check_dims((ns, na, no): (usize, usize, usize)) -> Result<()> {
@@ -406,6 +400,16 @@ mod tests {
         let err =
             TabularPomdp::new((2, 0, 1), &[], &[], &[], &[0.5, 0.5], 0.9, None, None).unwrap_err();
         assert!(matches!(err, CoreError::InvalidModel { name, .. } if name == "num_actions"));
+    }
+
+    #[test]
+    fn dense_dims_reads_the_shapes_and_names_a_misfit_o() {
+        assert_eq!(dense_dims(&[3, 2, 3], &[2, 3, 4]).unwrap(), (3, 2, 4));
+        let e = dense_dims(&[3, 2, 3], &[3, 2, 4]).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "O: shape [3, 2, 4] does not fit T of shape [3, 2, 3] (want (A, S, O))"
+        );
     }
 
     #[test]
