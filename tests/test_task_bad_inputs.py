@@ -105,3 +105,16 @@ def test_the_builder_names_a_malformed_safety_pair():
     with pytest.raises(InvalidTaskError, match=r"safety.near\[1\]: expected a pair \(human "
                                                r"states, robot states\), got \('a',\)"):
         b.safety([("a", "r"), ("a",)])
+
+
+@pytest.mark.parametrize("path, value, match", [
+    ("human", {"grid": {"rows": 2, "cols": 2, "slip": True}},
+     r"human.grid.slip: expected a probability, got True"),
+    ("human", {"grid": {"rows": 2, "cols": 2, "slip": "0.1"}},
+     r"human.grid.slip: expected a probability, got '0.1'"),
+    ("reward", {"step": "-1"}, r"reward.step: expected a number, got '-1'"),
+    ("discount", True, r"discount: expected a number, got True"),
+])
+def test_bools_and_strings_are_no_numbers(path, value, match):
+    with pytest.raises(InvalidTaskError, match=match):
+        compile_spec(_with(path, value))

@@ -59,7 +59,7 @@ def _keys(where: str, d: Any, allowed: Sequence[str], required: Sequence[str] = 
 
 
 def _float(where: str, v: Any) -> float:
-    if isinstance(v, bool):
+    if isinstance(v, (bool, str, bytes)):  # a quoted "5" in a file is a typo, not a number
         raise InvalidTaskError(f"{where}: expected a number, got {v!r}")
     try:
         x = float(v)

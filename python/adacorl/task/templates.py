@@ -37,6 +37,8 @@ def _int(where: str, v: Any, lo: int = 0, hi: int | None = None) -> int:
 
 
 def _prob(where: str, v: Any) -> float:
+    if isinstance(v, (bool, np.bool_, str, bytes)):  # true is no probability, "0.5" no number
+        raise InvalidTaskError(f"{where}: expected a probability, got {v!r}")
     try:
         p = float(v)
     except (TypeError, ValueError):
