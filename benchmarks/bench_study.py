@@ -1,7 +1,7 @@
 """The study server under N concurrent scripted participants (issue: a study with people).
 
-A study server (``adacorl study serve``, the small shared-workspace kitchen of the thesis's
-study, 40,320 task states, the robot at 0.3 s a decision) runs as a child process on
+A study server (``adacorl study serve``, the shared-workspace kitchen at the size of the
+thesis's communication study, ``SharedWorkspace.study()``, the robot at 0.3 s a decision) runs as a child process on
 127.0.0.1; N scripted participants join at once over websockets, answer consent and
 demographics, and play the training trial and their first trial, each move sent one
 step duration after the state arrived (a person's pace). Every loop is bounded: at most
@@ -39,7 +39,7 @@ STUDY = """
 [study]
 name = "bench"
 task = "shared_workspace"
-size = "small"
+size = "study"
 step_seconds = {step}
 budget = 0.3
 max_steps = {steps}
@@ -194,7 +194,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", default="1,2,4,6", help="participants at once, comma-separated")
     ap.add_argument("--steps", type=int, default=25, help="steps of the trial (bounded)")
-    ap.add_argument("--step", type=float, default=0.6, help="the step duration (s)")
+    ap.add_argument("--step", type=float, default=0.75, help="the step duration (s): the "
+                    "study's, 0.75 (domains.kitchen.STUDY_STEP_SECONDS)")
     ap.add_argument("--per-core", type=float, default=3.0)
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds a participant")
     ap.add_argument("--write", action="store_true", help="record in benchmarks/RESULTS.md")
@@ -211,8 +212,8 @@ def main() -> int:
              f"Machine: {machine()}; {cores} cores for the server and its planners (shared "
              "with other work: the figures move with the load). Command: "
              f"`.venv/bin/python benchmarks/bench_study.py --n {args.n} --steps {args.steps} "
-             f"--step {args.step} --write`; commit {commit()}. Small shared-workspace kitchen "
-             "(40,320 task states), Silent then Hand-crafted robot at 0.3 s a decision, each "
+             f"--step {args.step} --write`; commit {commit()}. The shared-workspace kitchen at "
+             "the study's size (`SharedWorkspace.study()`), Silent then Hand-crafted robot at 0.3 s a decision, each "
              f"participant: consent, demographics, a 3-step training trial and a {args.steps}"
              f"-step trial, one move every {args.step} s, over websockets to 127.0.0.1; SQLite "
              f"(WAL); capacity {args.per_core:g} live a core = {int(cores * args.per_core)}.",

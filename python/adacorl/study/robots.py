@@ -32,6 +32,8 @@ def kitchen_of(study: Study):
 
         if study.size == "full":
             return SharedWorkspace()
+        if study.size == "study":
+            return SharedWorkspace.study()
         if study.size == "tiny":
             return SharedWorkspace.small(joints=(4, 3, 1), n_cups=2, pour_steps=2,
                                          refill_steps=1)
@@ -63,6 +65,16 @@ _LOCK = threading.Lock()
 _CACHE: dict = {}
 
 
+def _compile_comm(study: Study, kitchen, human):
+    """The communication model: Eq. 6.1's interruption interval as the thesis's study has it
+    (3 s) at the study's size, 3 steps on the smaller kitchens (as Table 6.1 does)."""
+    from ..comm import CostModel
+    from ..domains.kitchen import STUDY_H_RC
+
+    h = STUDY_H_RC if study.size == "study" else 3
+    return kitchen.compile_comm(human, kitchen.comm_spec(cost=CostModel(h=h)))
+
+
 def _human_model(study: Study, cond: Condition, kitchen):
     path = study.model_path(cond)
     if path is None:
@@ -85,7 +97,7 @@ def robot_for(study: Study, cond: Condition) -> Robot:
         human = _human_model(study, cond, k)
         silent = compile(k.task, human)
         if study.task == "shared_workspace":
-            cm = k.compile_comm(human)
+            cm = _compile_comm(study, k, human)
             if cond.robot == "pomdp":
                 robot = Robot(cond, cm.pomdp, cm.task, cm.pomdp,
                               bounds(cm.pomdp, verbose=0), cm)
@@ -114,7 +126,7 @@ def world_task_of(study: Study):
     with _LOCK:
         if study.digest not in _TASKS:
             k = kitchen_of(study)
-            _TASKS[study.digest] = (k.compile_comm(k.hand_crafted()).task
+            _TASKS[study.digest] = (_compile_comm(study, k, k.hand_crafted()).task
                                     if study.task == "shared_workspace" else k.task)
         return _TASKS[study.digest]
 

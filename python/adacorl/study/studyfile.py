@@ -10,7 +10,7 @@ balanced Latin square, after a training trial; a questionnaire of 7-point Likert
     [study]
     name = "comm-study"
     task = "shared_workspace"      # or "handover"
-    size = "small"                 # "full", "small" or "tiny" (tests)
+    size = "study"                 # the thesis's study (default); "full", "small", "tiny"
     step_seconds = 0.6             # one step of the game, as the person sees it
     budget = 0.3                   # the robot's decision time (s)
     max_steps = 150                # steps an episode may last
@@ -56,7 +56,7 @@ __all__ = ["Study", "Condition", "Item", "TABLE_5_3", "DEMOGRAPHICS", "OPEN_QUES
 
 TASKS = ("shared_workspace", "handover")
 ROBOTS = ("silent", "hand-crafted", "pomdp")
-SIZES = ("full", "small", "tiny")
+SIZES = ("full", "study", "small", "tiny")
 
 
 @dataclass(frozen=True)
@@ -193,9 +193,13 @@ def parse_study(data: dict, *, source: str = "<study>", base_dir: str = ".") -> 
     task = s.get("task", "shared_workspace")
     if task not in TASKS:
         raise InvalidConfigError(f"study.task: expected one of {TASKS}, got {task!r}")
-    size = s.get("size", "small")
+    size = s.get("size", "study" if task == "shared_workspace" else "small")
     if size not in SIZES:
         raise InvalidConfigError(f"study.size: expected one of {SIZES}, got {size!r}")
+    if size == "study" and task != "shared_workspace":
+        raise InvalidConfigError("study.size: 'study' (the thesis's communication study) is a "
+                                 "size of the shared-workspace task; the handover task has "
+                                 "'full', 'small' and 'tiny'")
     step_s = positive_float("study.step_seconds", s.get("step_seconds", 0.6))
     budget = positive_float("study.budget", s.get("budget", 0.3))
     if budget > step_s:
