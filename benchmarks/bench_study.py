@@ -1,9 +1,9 @@
 """The study server under N concurrent scripted participants (issue: a study with people).
 
 A study server (``adacorl study serve``, the shared-workspace kitchen at the size of the
-thesis's communication study, ``SharedWorkspace.study()``, the robot at 0.3 s a decision) runs as a child process on
-127.0.0.1; N scripted participants join at once over websockets, answer consent and
-demographics, and play the training trial and their first trial, each move sent one
+thesis's communication study, ``SharedWorkspace.study()``, the robot at 0.3 s a decision)
+runs as a child process on 127.0.0.1; N scripted participants join at once over
+websockets, answer consent and demographics, and play the training trial and their first trial, each move sent one
 step duration after the state arrived (a person's pace). Every loop is bounded: at most
 ``--steps`` steps a trial and ``--timeout`` seconds a participant.
 
