@@ -81,3 +81,14 @@ def test_missing_and_broken_files(tmp_path):
     bad.write_text("[study\n")
     with pytest.raises(InvalidConfigError, match="not valid TOML"):
         load_study(bad)
+
+
+def test_the_study_size_is_the_default_and_its_planar_arm_is_drawn():
+    from adacorl.study.view import _arm
+
+    st = parse_study({"conditions": [{"name": "Silent"}]})
+    assert st.task == "shared_workspace" and st.size == "study"
+    assert _arm(st, "q3.2") == {"yaw": 3 / 15, "reach": 2 / 3, "height": 0.0, "busy": None}
+    with pytest.raises(InvalidConfigError, match="study.size"):
+        parse_study({"study": {"task": "handover", "size": "study"},
+                     "conditions": [{"name": "A"}]})

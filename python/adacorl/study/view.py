@@ -18,7 +18,7 @@ def _poses(study: Study) -> tuple[tuple[int, int, int], dict]:
     robot = spec["robot"]
     grid = robot.get("joint_grid", robot)
     joints = tuple(kitchen_of(study).joints)
-    poses = dict(grid.get("poses", {}))
+    poses = dict(grid.get("poses", {}))  # joint values: as many as the arm has joints
     macros = {m["name"]: poses.get(m["pose"]) for m in grid.get("macros", [])}
     return joints, macros
 
@@ -30,8 +30,9 @@ def _arm(study: Study, name: str) -> dict:
         q = [int(v) for v in name[1:].split(".")]
     else:
         busy = name.split("@")[0]
-        q = list(macros.get(busy) or [0, 0, 0])
-    frac = [q[i] / max(joints[i] - 1, 1) for i in range(3)]
+        q = list(macros.get(busy) or [0] * len(joints))
+    # A planar arm (the study's: yaw x reach) has no height: it is always low.
+    frac = [q[i] / max(joints[i] - 1, 1) for i in range(len(joints))] + [0.0] * 3
     return {"yaw": frac[0], "reach": frac[1], "height": frac[2], "busy": busy}
 
 
