@@ -18,7 +18,7 @@ $(PY):
 # installed once per change of either.
 $(STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet -c constraints.txt maturin
-	$(PY) tools/install_deps.py test envs dask data
+	$(PY) tools/install_deps.py test envs dask data overcooked
 	touch $(STAMP)
 
 install: $(STAMP)

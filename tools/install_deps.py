@@ -8,12 +8,20 @@ constraints file pins the exact versions our make targets use, so every run is t
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# Installed without their own dependencies: overcooked-ai's simulator and data need only
+# numpy (and pandas, which the extra names); its Gym / pygame / IPython front end is unused.
+NO_DEPS = {"overcooked-ai"}
+
+
+def _name(req: str) -> str:
+    return re.split(r"[<>=!~\[; ]", req, maxsplit=1)[0].strip().lower()
 
 
 def main(extras: list[str]) -> int:
@@ -27,9 +35,14 @@ def main(extras: list[str]) -> int:
     reqs = list(project["dependencies"])
     for e in extras:
         reqs += optional[e]
-    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "-c",
-           str(ROOT / "constraints.txt"), *reqs]
-    return subprocess.call(cmd)
+    plain = [r for r in reqs if _name(r) not in NO_DEPS]
+    bare = [r for r in reqs if _name(r) in NO_DEPS]
+    base = [sys.executable, "-m", "pip", "install", "--quiet", "-c",
+            str(ROOT / "constraints.txt")]
+    rc = subprocess.call(base + plain)
+    if rc == 0 and bare:
+        rc = subprocess.call(base + ["--no-deps", *bare])
+    return rc
 
 
 if __name__ == "__main__":

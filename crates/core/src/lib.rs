@@ -2,6 +2,7 @@
 //!
 //! * [`amm`]: Agent Markov Model kernels over many traces at once (forward-backward with
 //!   change-points and clamped labels, expected counts, decoding, FFBS, sampling).
+//! * [`overcooked`]: the Overcooked-AI kitchens, cooking rules and the robot partner POMDP.
 //! * [`planning`]: POMDP trait, R-DESPOT, value iteration, reference problems.
 //! * [`task`]: the factored multi-agent MDP of a collaborative task (ADACORL step 1).
 //! * [`robot`]: the robot's POMDP from a task and a human AMM, and its MDP bounds
@@ -11,6 +12,7 @@
 pub mod amm;
 mod bigbuf;
 pub mod error;
+pub mod overcooked;
 mod par;
 pub mod planning;
 pub mod robot;

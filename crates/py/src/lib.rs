@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 mod amm;
 mod args;
 mod errors;
+mod overcooked;
 mod planning;
 mod robot;
 mod sim;
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     task::register(m)?;
     robot::register(m)?;
     sim::register(m)?;
+    overcooked::register(m)?;
     Ok(())
 }

@@ -113,6 +113,7 @@ def _report(run, out: Path) -> None:
 
 from . import evaluate as _evaluate  # noqa: E402,F401  (registers the commands)
 from . import learn as _learn  # noqa: E402,F401
+from . import partner as _partner  # noqa: E402,F401
 from . import reproduce as _reproduce  # noqa: E402,F401
 from . import simulate as _simulate  # noqa: E402,F401
 
