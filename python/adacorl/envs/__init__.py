@@ -3,7 +3,9 @@ the simulated human inside), PettingZoo (both teammates as agents) and Minari (t
 episodes as an offline dataset)."""
 
 from .minari_export import export_minari
+from .overcooked_env import OvercookedEnv, OvercookedParallelEnv
 from .parallel_env import TeamEnv
 from .robot_env import RobotEnv, make_kitchen_env
 
-__all__ = ["RobotEnv", "make_kitchen_env", "TeamEnv", "export_minari"]
+__all__ = ["RobotEnv", "make_kitchen_env", "TeamEnv", "export_minari", "OvercookedEnv",
+           "OvercookedParallelEnv"]
