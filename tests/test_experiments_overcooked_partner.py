@@ -26,6 +26,10 @@ def test_a_tiny_run_writes_and_resumes(tmp_path):
     doc = json.loads((tmp_path / "run" / "overcooked_partner.json").read_text())
     assert doc["summary"][0]["published_PPO_BC"] == 163.9  # seat 1, cramped room
     assert "2019 rules" in (tmp_path / "run" / "overcooked_partner.md").read_text()
+    page = (tmp_path / "run" / "replays.html").read_text()  # our first game, replayed
+    assert "robot's belief over the human's subtask" in page and "get_onion" in page
+    rep = json.loads((tmp_path / "run" / "replays" / "cramped_room__p1.json").read_text())
+    assert len(rep["states"]) == 31 and len(rep["beliefs"]) == 30
     again = op.run(cfg, tmp_path / "run", verbose=0)  # resumed: the same records, no play
     assert [r["reward"] for r in again.records] == [r["reward"] for r in res.records]
     with pytest.raises(InvalidConfigError, match="another configuration"):

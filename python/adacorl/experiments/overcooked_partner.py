@@ -172,8 +172,12 @@ def play_one(config: Config, out: str, layout: str, pairing: str, position: int,
     models = _models(config, Path(out), layout, seed)
     agents = make_agents(config, pairing, models, position)
     t0 = time.perf_counter()
-    log = play(Kitchen(layout, config.auto_cook), agents, horizon=config.horizon,
+    kitchen = Kitchen(layout, config.auto_cook)
+    replay = pairing == "ours" and seed == 0 and game == 0
+    log = play(kitchen, agents, horizon=config.horizon, keep_states=replay,
                seed=int(np.random.SeedSequence([seed, game, position, 17]).generate_state(1)[0]))
+    if replay:
+        write_replay(Path(out), kitchen, log, layout, position, config)
     rec = {"layout": layout, "pairing": pairing, "position": position, "seed": seed,
            "game": game, "reward": log.reward, "soups": log.soups,
            "wall_s": time.perf_counter() - t0}
@@ -182,6 +186,29 @@ def play_one(config: Config, out: str, layout: str, pairing: str, position: int,
         rec.update(decision_p50_s=float(np.percentile(d, 50)),
                    decision_p99_s=float(np.percentile(d, 99)))
     return rec
+
+
+def write_replay(out: Path, kitchen, log, layout: str, position: int, config: Config) -> None:
+    """The replay data of one of our games (``replays/<layout>__p<seat>.json``)."""
+    from ..datasets.overcooked import load
+    from ..viz.overcooked_replay import game_doc
+
+    grid = load(layout, "train", data_dir=config.data_dir, cache_dir=config.cache_dir).grid
+    doc = game_doc(kitchen, grid, log, robot=position,
+                   title=f"{layout}: ours (chef {position}) with the proxy, {log.reward:.0f} points")
+    atomic_write_json(out / "replays" / f"{layout}__p{position}.json", doc)
+
+
+def write_replay_page(out: Path) -> Path | None:
+    """``replays.html`` of every replay the run wrote (None when there is none)."""
+    from .._readers import read_json
+    from ..viz.overcooked_replay import replay_html
+
+    docs = [read_json(p) for p in sorted((out / "replays").glob("*.json"))]
+    if not docs:
+        return None
+    atomic_write_text(out / "replays.html", replay_html(docs, "Overcooked: our robot's games"))
+    return out / "replays.html"
 
 
 # ---------------------------------------------------------------------- the grid
@@ -336,6 +363,7 @@ def run(config: Config | None = None, out: str | Path = "results/overcooked_part
     atomic_write_json(out / "overcooked_partner.json",
                       clean({"config": config.identity(), "summary": rows, "records": recs}))
     atomic_write_text(out / "overcooked_partner.md", _markdown(rows))
+    write_replay_page(out)
     return result
 
 
