@@ -15,7 +15,8 @@ _OPTIONS = {"layouts": "--layouts", "pairings": "--pairings", "positions": "--po
             "se_target": "--se-target", "time_budget": "--time-budget", "K": "--k",
             "D": "--depth", "workers": "--workers", "data_dir": "--data-dir",
             "cache_dir": "--cache-dir", "horizon": "--horizon", "discount": "--discount",
-            "shaping": "--shaping", "layout": "--layouts"}
+            "shaping": "--shaping", "layout": "--layouts",
+            "bc_max_iter": "--bc-max-iter"}
 
 
 def _as_typed(exc: Exception) -> Exception:
@@ -48,6 +49,7 @@ def evaluate_partner(
     horizon: int = typer.Option(400, help="Steps a game."),
     auto_cook: bool = typer.Option(False, "--old-rules", help="The 2019 study's rules (a full "
                                    "pot starts cooking by itself)."),
+    bc_max_iter: int = typer.Option(200, help="Epochs of behaviour cloning at most."),
     workers: int = typer.Option(1, help="Dask worker processes (1: none)."),
     data_dir: Path = typer.Option(None, help="Folder of the human-human trial files "
                                   "(default: the installed overcooked-ai package's)."),
@@ -75,6 +77,7 @@ def evaluate_partner(
                            seeds=seeds, min_games=min_games, max_games=max_games,
                            se_target=se_target, time_budget=time_budget, K=k, D=depth,
                            horizon=horizon, auto_cook=auto_cook, workers=workers,
+                           bc_max_iter=bc_max_iter,
                            data_dir=None if data_dir is None else str(data_dir),
                            cache_dir=None if cache_dir is None else str(cache_dir))
         _report(lambda: op.run(config, out, verbose=0 if quiet else 1), out)
