@@ -6,17 +6,15 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from adacorl import _core
 from adacorl.comm import Ask, Command, CommSpec, CostModel, Inform, Responses, message_cost
-from adacorl.comm.compile import BROKEN, NONE
-from adacorl.comm.policies import _choose
+from adacorl.comm.compile import NONE
 from adacorl.domains.kitchen import STATION_NAMES, SharedWorkspace
-from adacorl.errors import InvalidModelError
+from adacorl.errors import InvalidConfigError, InvalidModelError
 from adacorl.planning import ExactBelief, bounds
 
 H = 3  # a short interruption interval keeps the tiny model small
@@ -39,8 +37,31 @@ def test_eq_6_1_by_hand():
     assert message_cost(c, "ask", 5) == pytest.approx(-2.0 * 2.0)
 
 
-def _state(cm, h, r, e_base, slot, t, x):
-    e = e_base * cm.n_comm + cm.slots.index(slot) * (cm.h + 1) + t
+def test_compiled_cost_is_eq_6_1_at_the_steps_since_the_previous_message():
+    # Through the joint POMDP's rewards: say "ask", wait j - 1 steps, ask again; the second
+    # ask costs Eq. 6.1 at t = j (h = 10, the thesis's defaults: one step after, -11.44).
+    k = SharedWorkspace.small(joints=(4, 3, 1), n_cups=2, pour_steps=2, refill_steps=1)
+    cm = k.compile_comm(k.hand_crafted(), k.comm_spec(cost=CostModel()))
+    m, K = cm.pomdp, cm.human.n_latent
+    ask, wait = cm.message_action("ask"), cm.task.robot_wait
+    s0 = ExactBelief(m, seed=0).observed * K
+    assert m.reward(s0, ask) - m.reward(s0, wait) == pytest.approx(-1.0)  # none before
+    expected = {1: -15.0 ** 0.9, 2: -15.0 ** 0.8, 5: -15.0 ** 0.5, 9: -15.0 ** 0.1,
+                10: -1.0, 14: -1.0}
+    assert expected[1] == pytest.approx(-11.44, abs=5e-3)
+    for j, cost in expected.items():
+        nxt, p = m.transitions(s0, ask)
+        s = int(nxt[np.argmax(p)])
+        for _ in range(j - 1):
+            nxt, p = m.transitions(s, wait)
+            s = int(nxt[np.argmax(p)])
+        assert _rc(cm, s) == ("ask", min(j, cm.h), NONE)
+        got = m.reward(s, ask) - m.reward(s, wait)
+        assert got == pytest.approx(cost, abs=1e-9), j
+
+
+def _state(cm, h, r, e_base, slot, t, x, intent=NONE):
+    e = e_base * cm.n_comm + cm.comm_index(slot, t, intent)
     return cm.task.core.join(h, r, e) * cm.human.n_latent + x
 
 
@@ -61,18 +82,21 @@ def test_rows_sum_to_one_and_messages_follow_the_spec(tiny):
         for a in range(m.num_actions):
             nxt, p = m.transitions(s, a)
             assert p.sum() == pytest.approx(1.0, abs=1e-12)
-        slot, t = _rc(cm, s)
+        slot, t, ri = _rc(cm, s)
         for i, msg in enumerate(cm.spec.messages):
             a = cm.message_action(msg.name)
             nxt, p = m.transitions(s, a)
-            assert {_rc(cm, int(n)) for n in nxt} == {(msg.name, 0)}
-            # The message costs Eq. 6.1 at the time since the last one (the arm waits).
+            ri2 = msg.name if msg.kind == "inform" else ri
+            assert {_rc(cm, int(n)) for n in nxt} == {(msg.name, 1, ri2)}
+            # The message costs Eq. 6.1 at the steps since the last one (the arm waits);
+            # announcing another intent breaks the outstanding one.
+            extra = cm.spec.cost.commitment_penalty if ri not in (NONE, ri2) else 0.0
             assert m.reward(s, a) - m.reward(s, wait) == pytest.approx(
-                message_cost(cm.spec.cost, msg.kind, t), abs=1e-9)
+                message_cost(cm.spec.cost, msg.kind, t) + extra, abs=1e-9)
         nxt, _ = m.transitions(s, wait)
         for n in nxt:
-            slot2, t2 = _rc(cm, int(n))
-            assert t2 == min(t + 1, H) and slot2 == slot  # waiting ages the message
+            # waiting ages the message and keeps the commitment
+            assert _rc(cm, int(n)) == (slot, min(t + 1, H), ri)
 
 
 def test_an_inform_is_kept_or_broken_by_the_pours(tiny):
@@ -84,16 +108,52 @@ def test_an_inform_is_kept_or_broken_by_the_pours(tiny):
     other = [r for r, n in enumerate(task.robot.states) if n.startswith("pour_cup2@")][-1]
     e0 = k.task.environment.state_index["-|pitcher=1"]
     far = k.task.human.state_index["r2c3"]
-    keep = _state(cm, far, last, e0, "inform_cup1", 1, 0)
+    keep = _state(cm, far, last, e0, "inform_cup1", 1, 0, "inform_cup1")
     nxt, p = m.transitions(keep, use)
-    assert {_rc(cm, int(n))[0] for n in nxt} == {NONE}
+    assert {_rc(cm, int(n))[2] for n in nxt} == {NONE}
     cost = cm.spec.cost
     # Kept: the cup's reward and the commitment reward (beside -1 a step).
     assert m.reward(keep, use) == pytest.approx(-1.0 + k.cup_reward + cost.commitment_reward)
-    broken = _state(cm, far, other, e0, "inform_cup1", 1, 0)
+    broken = _state(cm, far, other, e0, "inform_cup1", 1, 0, "inform_cup1")
     nxt, _ = m.transitions(broken, use)
-    assert {_rc(cm, int(n))[0] for n in nxt} == {BROKEN}
+    assert {_rc(cm, int(n))[2] for n in nxt} == {NONE}
     assert m.reward(broken, use) == pytest.approx(-1.0 + k.cup_reward + cost.commitment_penalty)
+    # A pour from an empty pitcher fills nothing and keeps the commitment outstanding.
+    empty = k.task.environment.state_index["-|pitcher=0"]
+    dry = _state(cm, far, last, empty, "inform_cup1", 1, 0, "inform_cup1")
+    nxt, _ = m.transitions(dry, use)
+    assert {_rc(cm, int(n))[2] for n in nxt} == {"inform_cup1"}
+    assert m.reward(dry, use) == pytest.approx(-1.0)
+
+
+def test_the_communication_state_holds_s_ri_and_its_context_oracle(tiny):
+    # Sec. 6.6.2: s_RC = (latest, t_RC, s_RI). Its size, and every state's human context
+    # against a rule written out here: a command while fresh (t < h), else the outstanding
+    # announcement, else none.
+    k, cm = tiny
+    informs = [m.name for m in cm.spec.messages if m.kind == "inform"]
+    assert cm.slots == (NONE,) + tuple(cm.spec.names())
+    assert cm.intents_ri == (NONE,) + tuple(informs)
+    assert cm.n_comm == (1 + len(cm.spec.messages)) * H * (1 + len(informs))
+    assert cm.task.sizes[2] == k.task.sizes[2] * cm.n_comm
+    C = cm.n_contexts
+    seen = set()
+    for e in range(cm.task.sizes[2]):
+        latest, t, ri = cm.comm_state(e)
+        assert e % cm.n_comm == cm.comm_index(latest, t, ri)
+        seen.add((latest, t, ri))
+        kind = dict((m.name, m.kind) for m in cm.spec.messages).get(latest)
+        if kind == "command" and t < H:
+            want = f"command:{latest}"
+        elif ri != NONE:
+            want = f"inform:{ri}"
+        else:
+            want = NONE
+        assert {int(c) % C for c in cm.g[e, :, 0]} == {cm.contexts.index(want)}
+    assert len(seen) == cm.n_comm
+    # From the start: nothing said, t at h (a first message costs rho_a), no commitment.
+    b = ExactBelief(cm.pomdp, seed=0)
+    assert _rc(cm, b.observed * cm.human.n_latent) == (NONE, H, NONE)
 
 
 def test_compliance_changes_the_next_intent_as_specified(tiny):
@@ -172,13 +232,12 @@ def test_structured_bounds_equal_table_value_iteration_on_the_joint_pomdp(tiny):
     assert np.max(np.abs(b.values - tv["values"])[reach]) < 1e-6
 
 
-class _Belief:
-    def __init__(self, probs):
-        self.probs = probs
-
-
-def _world(state, stop=False):
-    return SimpleNamespace(state=state, stop_engaged=stop)
+def _choose(rules, cm, state, probs, last, informed, t, stop=False):
+    """The hand-crafted rules' message name at ``state``, through the loop's Rust rules."""
+    tables = rules.tables(cm)
+    said = [cm.message_action(n) for n in informed]
+    a = tables.choose(state, probs, t, None if last < 0 else last, said, stop)
+    return None if a is None else cm.message_table()[a][1]
 
 
 def test_hand_crafted_rules_fire_where_they_should(tiny):
@@ -186,29 +245,28 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     rules = k.comm_rules(cm, threshold=0.6)
     task = cm.task
     e_empty = k.task.environment.state_index["-|pitcher=1"]
-    e = e_empty * cm.n_comm + cm.slots.index(NONE) * (cm.h + 1) + cm.h
+    e = e_empty * cm.n_comm + cm.comm_index(NONE, cm.h)
     far_cell = k.task.human.state_index["r2c3"]
     pantry = int(k.human.station_states[0])
     home = task.robot.state_index["q2.0.0"]
     at_cup2 = [r for r, n in enumerate(task.robot.states) if n.startswith("pour_cup2@")][0]
-    sure = _Belief([0.0, 0.0, 0.0, 0.9, 0.1])
-    unsure = _Belief([0.2, 0.2, 0.2, 0.2, 0.2])
+    sure = [0.0, 0.0, 0.0, 0.9, 0.1]
+    unsure = [0.2, 0.2, 0.2, 0.2, 0.2]
     # Silent within h of the last message, and while the safety stop holds.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), unsure, 5, set(), 6) is None
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e), stop=True), unsure, -99, set(),
-                   6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, 5, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, at_cup2, e), unsure, -99, set(), 6, stop=True) is None
     # Inform when the arm is at an unfilled cup, once.
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, set(), 6) == \
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, set(), 6) == \
         "inform_cup2"
-    assert _choose(rules, cm, _world((far_cell, at_cup2, e)), sure, -99, {"inform_cup2"},
+    assert _choose(rules, cm, (far_cell, at_cup2, e), sure, -99, {"inform_cup2"},
                    6) is None
     # Ask when no intent is likely enough.
-    assert _choose(rules, cm, _world((far_cell, home, e)), unsure, -99, set(), 6) == "ask"
-    assert _choose(rules, cm, _world((far_cell, home, e)), sure, -99, set(), 6) is None
+    assert _choose(rules, cm, (far_cell, home, e), unsure, -99, set(), 6) == "ask"
+    assert _choose(rules, cm, (far_cell, home, e), sure, -99, set(), 6) is None
     # Command at the pantry when the likely next station blocks the next cup and the
     # command's station does not: cup 2 is blocked by both cooking stations here, so none.
-    fetching = _Belief([0.9, 0.0, 0.0, 0.05, 0.05])
-    assert _choose(rules, cm, _world((pantry, at_cup2, e)), fetching, -99, {"inform_cup2"},
+    fetching = [0.9, 0.0, 0.0, 0.05, 0.05]
+    assert _choose(rules, cm, (pantry, at_cup2, e), fetching, -99, {"inform_cup2"},
                    6) is None
     assert rules.blocks[STATION_NAMES.index("cook_ketchup")] == [1, 2]
     # With a third cup, which the mustard station blocks and the ketchup one does not, the
@@ -218,12 +276,33 @@ def test_hand_crafted_rules_fire_where_they_should(tiny):
     r3 = k3.comm_rules(cm3)
     at_cup3 = [r for r, n in enumerate(cm3.task.robot.states) if n.startswith("pour_cup3@")][0]
     e3 = (k3.task.environment.state_index["-|pitcher=1"] * cm3.n_comm
-          + cm3.slots.index(NONE) * (cm3.h + 1) + cm3.h)
-    assert _choose(r3, cm3, _world((pantry, at_cup3, e3)), fetching, -99, set(), 6) == \
+          + cm3.comm_index(NONE, cm3.h))
+    assert _choose(r3, cm3, (pantry, at_cup3, e3), fetching, -99, set(), 6) == \
         "command_cook_ketchup"
     # Not at the pantry: no command (the inform comes first instead).
-    assert _choose(r3, cm3, _world((far_cell, at_cup3, e3)), fetching, -99, set(), 6) == \
+    assert _choose(r3, cm3, (far_cell, at_cup3, e3), fetching, -99, set(), 6) == \
         "inform_cup3"
+
+
+def test_rules_know_messages_by_kind_not_name(tiny):
+    """A message listed under another kind than its own is refused; a message named like
+    an inform but of kind ask is an ask."""
+    from dataclasses import replace
+
+    from adacorl.errors import InvalidConfigError
+
+    k, cm = tiny
+    rules = k.comm_rules(cm)
+    wrong = replace(rules, inform_at={"ask": 1})
+    with pytest.raises(InvalidConfigError, match=r"^rules.inform_at: 'ask' is not a message of kind 'inform'"):
+        wrong.tables(cm)
+    spec = k.comm_spec(cost=CostModel(h=H))
+    renamed = replace(spec, messages=tuple(replace(m, name="inform_where") if m.kind == "ask"
+                                           else m for m in spec.messages))
+    cm2 = k.compile_comm(k.hand_crafted(), renamed)
+    t = k.comm_rules(cm2).tables(cm2)
+    assert t.asks == (cm2.message_action("inform_where"),)
+    assert cm2.message_action("inform_where") not in [a for a, _ in t.informs]
 
 
 def test_bad_specifications_name_the_part(tiny):
@@ -256,6 +335,23 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     a = table_6_1.run(cfg, out=tmp_path / "a", verbose=0)
     assert set(a.rows) == {"silent", "hand-crafted", "pomdp"}
     assert a.rows["silent"]["messages"] == (0.0, 0.0)
+    assert set(a.rows["pomdp"]) == {"reward", "time_s", "messages", "safety_stops"}
+    # The population is the documented one of the run's seed, recorded in the folder.
+    pop = json.loads((tmp_path / "a" / "population.json").read_text())
+    assert pop["seed"] == cfg.population_seed
+    assert pop["participants"] == [p.to_dict() for p in table_6_1.participants(cfg)]
+    for e in a.episodes:   # the thesis's team reward: -1 a step, -10 a step in the radius
+        assert e["reward"] == -e["steps"] - 10 * e["safety_stops"]
+        assert e["participant_params"] == pop["participants"][e["participant"]]
+        if e["condition"] == "pomdp":   # every message said carries the planner's values
+            said = {m["t"] for m in e["said_messages"]}
+            logged = {d["t"] for d in e["decisions"] if d["said"]}
+            assert said == logged
+            for d in e["decisions"]:
+                assert set(d["messages_q"]) == {"inform_cup1", "inform_cup2", "ask",
+                                                "command_cook_ketchup", "command_cook_mustard"}
+                for lo, up in list(d["messages_q"].values()) + [d["best_silent_q"]]:
+                    assert lo <= up + 1e-9
     assert len(a.episodes) == 2 * 3
     # Counterbalanced: the two participants see the conditions in different orders.
     orders = [[e["condition"] for e in a.episodes if e["participant"] == p] for p in (0, 1)]
@@ -271,3 +367,30 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
     assert b.rows == a.rows
     saved = json.loads((tmp_path / "b" / "table-6.1.json").read_text())
     assert saved["thesis"]["pomdp"]["reward"] == [-236.4, 11.2]
+    # The HTML report shows the table's numbers and one reward box per condition.
+    from adacorl.viz.report import report_run
+
+    html = report_run(tmp_path / "b", replays=0).read_text()
+    for c in ("silent", "hand-crafted", "pomdp"):
+        assert html.count(f"series:{c}") >= 1, c
+    mean = b.rows["silent"]["time_s"][0]
+    assert f"{mean:.1f}" in html or f"{mean:.2f}" in html or f"{mean:.3g}" in html
+
+
+def test_the_study_task_has_the_thesis_counts():
+    # Sec. 6.11.1 (docs/comm.md derives each): 39,936 task states (thesis 39,816), 6 arm
+    # actions + 7 messages = 13, s_RC = 8 x 4 x 5 = 160 at h = 3 s / 0.75 s = 4 steps, so
+    # 39,936 x 160 x 5 = 31,948,800 joint states (thesis about 31 M).
+    from adacorl.domains.kitchen import STUDY_H_RC, STUDY_STEP_SECONDS
+
+    k = SharedWorkspace.study()
+    assert k.task.sizes == (12, 104, 32) and k.task.n_states == 39_936
+    spec = k.comm_spec(cost=CostModel(h=STUDY_H_RC))
+    assert k.task.n_actions[1] + len(spec.messages) == 13
+    assert STUDY_H_RC * STUDY_STEP_SECONDS == pytest.approx(3.0)
+    informs = len(spec.of_kind("inform"))
+    n_comm = (1 + len(spec.messages)) * STUDY_H_RC * (1 + informs)
+    assert n_comm == 160 and k.task.n_states * n_comm * k.human.n_latent == 31_948_800
+    # The same formula is what compile_comm builds (checked on the tiny kitchen above).
+    with pytest.raises(InvalidConfigError, match="joints"):
+        SharedWorkspace.study(joints=(16,))

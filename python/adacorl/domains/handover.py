@@ -140,12 +140,12 @@ class Handover(KitchenTask):
             away = [x for x in cells if x != f"r{r}c{c}"]
             macros.append(dict(name=f"hand_{s}", pose=f"at_{s}", steps=self.hand_steps,
                                event=f"handed_{s}", paused_when_human_in=away))
-        _, reach, _ = self.joints
+        reach = self.joints[1]
         regions = {}
         for c in range(self.columns):
             lo, hi = self._col_span(c)
-            regions[f"over_col{c}"] = {"box": [[lo, hi], [reach - 2, reach - 1],
-                                                [0, self.low]]}
+            regions[f"over_col{c}"] = {"box": [[lo, hi], [reach - 2, reach - 1]]
+                                       + self._low_box()}
         rules = [dict(on="picked", **{"if": {"holding": False}}, then={"holding": True})]
         for s in stoves:
             rules.append(dict(on=f"handed_{s}",
@@ -164,6 +164,12 @@ class Handover(KitchenTask):
              .reward(step=self.step_reward, near=self.near_reward,
                      counter_gain={"handovers": self.handover_reward}))
         return b.spec
+
+    def reward_description(self) -> str:
+        """The planner's reward in words, with this task's numbers (for the tables' notes)."""
+        return (f"{self.step_reward:+g} a step until {self.handovers} handovers, "
+                f"{self.near_reward:+g} a step within the safety radius, "
+                f"{self.handover_reward:+g} a handover")
 
     # ------------------------------------------------------------------ data
     def train_traces(self, n_traces: int, seed: int = 0) -> Trajectories:
