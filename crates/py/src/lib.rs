@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod amm;
 mod args;
+mod closed_loop;
 mod errors;
 mod overcooked;
 mod planning;
@@ -20,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     task::register(m)?;
     robot::register(m)?;
     sim::register(m)?;
+    closed_loop::register(m)?;
     overcooked::register(m)?;
     Ok(())
 }
