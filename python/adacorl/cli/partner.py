@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from . import _report
+from ._app import _report
 from .evaluate import evaluate_app
 
 # Config fields -> the options as typed, for the messages of bad values.
