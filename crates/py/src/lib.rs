@@ -7,6 +7,7 @@ mod amm;
 mod args;
 mod closed_loop;
 mod errors;
+mod overcooked;
 mod planning;
 mod robot;
 mod sim;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     robot::register(m)?;
     sim::register(m)?;
     closed_loop::register(m)?;
+    overcooked::register(m)?;
     Ok(())
 }

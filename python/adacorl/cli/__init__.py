@@ -17,6 +17,7 @@ from ._app import _report, app, reproduce_app
 from . import active as _active  # noqa: F401  (registers the commands)
 from . import evaluate as _evaluate  # noqa: F401
 from . import learn as _learn  # noqa: F401
+from . import partner as _partner  # noqa: F401
 from . import reproduce as _reproduce  # noqa: F401
 from . import simulate as _simulate  # noqa: F401
 from . import study as _study  # noqa: F401
