@@ -6,7 +6,9 @@ use pyo3::prelude::*;
 mod amm;
 mod args;
 mod errors;
+mod export;
 mod planning;
+mod problems;
 mod robot;
 mod sim;
 mod task;
@@ -16,6 +18,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     amm::register(m)?;
     planning::register(m)?;
+    export::register(m)?;
+    problems::register(m)?;
     task::register(m)?;
     robot::register(m)?;
     sim::register(m)?;

@@ -1,5 +1,5 @@
 """The `adacorl` command line (typer): ``demo``, ``learn``, ``simulate``, ``plan``,
-``report``, ``reproduce ...`` (one module per family of commands).
+``report``, ``export-pomdp``, ``reproduce ...`` (one module per family of commands).
 
 Every command checks its options and its output folder before any work. A bad option or
 input (an :class:`~adacorl.errors.AdacorlError`, or an option typer cannot parse) is one
@@ -112,6 +112,7 @@ def _report(run, out: Path) -> None:
 
 
 from . import evaluate as _evaluate  # noqa: E402,F401  (registers the commands)
+from . import export as _export  # noqa: E402,F401
 from . import learn as _learn  # noqa: E402,F401
 from . import reproduce as _reproduce  # noqa: E402,F401
 from . import simulate as _simulate  # noqa: E402,F401

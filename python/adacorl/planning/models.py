@@ -17,7 +17,11 @@ from ..errors import InvalidModelError
 
 Pomdp = _core.Pomdp
 
-__all__ = ["Pomdp", "tiger", "rock_sample", "tag", "tabular_pomdp"]
+__all__ = ["Pomdp", "tiger", "rock_sample", "tag", "laser_tag", "LASER_TAG_MAP", "tabular_pomdp"]
+
+# The map of laser_tag() (row y = 0 first, "#" an obstacle): the reference C++ DESPOT's
+# random 7 x 11 map with 8 obstacles drawn with root seed 0.
+LASER_TAG_MAP: tuple[str, ...] = tuple(_core.LASER_TAG_MAP)
 
 
 def tiger(accuracy: float = 0.85, discount: float = 0.95) -> Pomdp:
@@ -44,6 +48,23 @@ def rock_sample(n: int = 7, k: int = 8) -> Pomdp:
 def tag() -> Pomdp:
     """Tag of Pineau, Gordon & Thrun (2003): 29 cells, tag +10 / -10, move -1, discount 0.95."""
     return _core.tag()
+
+
+def laser_tag(map=None, discount: float = 0.95) -> Pomdp:
+    """LaserTag (Somani et al. 2013; Ye et al. 2017's third benchmark), as the reference C++
+    DESPOT's example model: Tag on a 7 x 11 grid with 8 obstacles (``LASER_TAG_MAP``), the
+    robot's own cell unknown, 8 laser beams read with folded Gaussian noise (sigma 2.5).
+
+    States ``robot * N + opponent`` (N = 69 cells) and ``N * N`` (tagged, terminal);
+    actions 0 north, 1 east, 2 south, 3 west, 4 tag; an observation packs the 8 readings
+    (N, E, S, W, NE, SE, SW, NW) 7 bits each, 101 in every beam on the opponent's cell.
+    ``map``: rows ``y = 0`` first, ``#`` an obstacle, rows of equal length.
+    """
+    if map is not None:
+        if isinstance(map, str) or not all(isinstance(r, str) for r in map):
+            raise InvalidModelError(f"map: expected a list of row strings, got {map!r}")
+        map = list(map)
+    return _core.laser_tag(map, real_number("discount", discount))
 
 
 def tabular_pomdp(T, O, R, b0, discount: float, *, terminal=None,

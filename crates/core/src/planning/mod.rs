@@ -6,6 +6,7 @@ pub mod belief;
 pub mod bounds;
 pub mod despot;
 pub mod episode;
+pub mod export;
 pub mod pomdp;
 pub mod problems;
 pub mod tabular;

@@ -114,6 +114,23 @@ pub trait Pomdp: Send + Sync {
     fn group_rollout(&self, _rollout: &GroupRollout<'_>, _group: &[Particle]) -> GroupValue {
         GroupValue::Unsupported
     }
+    /// The exact initial belief as `(state, probability)` pairs of positive mass, when the
+    /// model can list it (the exporters write it; `None`: the model cannot, e.g. its initial
+    /// states are drawn by a sampler only).
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        None
+    }
+    /// Append `(obs, Pr(obs | next, action))` of positive mass to `out` (cleared first) and
+    /// return true, when the model knows its observation support; false: the exporters scan
+    /// `obs_prob` over every observation `0..num_observations`.
+    fn observation_distribution(
+        &self,
+        _next: State,
+        _action: usize,
+        _out: &mut Vec<(Obs, f64)>,
+    ) -> bool {
+        false
+    }
     /// A short human-readable name.
     fn name(&self) -> String;
     /// Number of observations (`0..num_observations`), when the model knows it: beliefs

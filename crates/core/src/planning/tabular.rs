@@ -261,6 +261,20 @@ impl TabularPomdp {
 }
 
 impl Pomdp for TabularPomdp {
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        Some(self.b0.iter().copied().filter(|&(_, p)| p > 0.0).collect())
+    }
+    /// The stored row `O[action, next, :]`.
+    fn observation_distribution(
+        &self,
+        next: State,
+        action: usize,
+        out: &mut Vec<(Obs, f64)>,
+    ) -> bool {
+        out.clear();
+        out.extend_from_slice(&self.obs[action * self.num_states + next as usize]);
+        true
+    }
     fn num_actions(&self) -> usize {
         self.num_actions
     }

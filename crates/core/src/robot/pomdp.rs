@@ -180,6 +180,48 @@ impl RobotPomdp {
 }
 
 impl Pomdp for RobotPomdp {
+    /// The task's initial distributions (human, robot, progress independent) times the
+    /// prior over the human's latent `b_x`.
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        let [bh, br, be] = self.task.initial_parts();
+        let bx = self.human.b_x();
+        let mut out = Vec::new();
+        for (h, &ph) in bh.iter().enumerate().filter(|x| *x.1 > 0.0) {
+            for (r, &pr) in br.iter().enumerate().filter(|x| *x.1 > 0.0) {
+                for (e, &pe) in be.iter().enumerate().filter(|x| *x.1 > 0.0) {
+                    let o = self.task.join(h, r, e);
+                    for (x, &px) in bx.iter().enumerate().filter(|x| *x.1 > 0.0) {
+                        out.push((self.join(o, x), ph * pr * pe * px));
+                    }
+                }
+            }
+        }
+        out.sort_unstable_by_key(|x| x.0);
+        Some(out)
+    }
+    /// The task state, and what the human said when the robot hears (`obs_prob`'s support).
+    fn observation_distribution(
+        &self,
+        next: State,
+        action: usize,
+        out: &mut Vec<(Obs, f64)>,
+    ) -> bool {
+        out.clear();
+        let k = self.k as u64;
+        match &self.responses {
+            None => out.push((next / k, 1.0)),
+            Some(_) => {
+                for said in 0..=k {
+                    let o = (next / k) * (k + 1) + said;
+                    let p = self.obs_prob(o, next, action);
+                    if p > 0.0 {
+                        out.push((o, p));
+                    }
+                }
+            }
+        }
+        true
+    }
     fn num_actions(&self) -> usize {
         self.task.robot_actions()
     }

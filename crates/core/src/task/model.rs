@@ -452,6 +452,12 @@ impl FactoredTask {
         self.base_reward(h, r, e, ah, ar) + progress
     }
 
+    /// The initial distributions of `(s_H, s_R, s_E)`, independent, shapes `(S_H,)`,
+    /// `(S_R,)`, `(S_E,)`.
+    pub fn initial_parts(&self) -> &[Vec<f64>; 3] {
+        &self.parts.initial
+    }
+
     /// Draw `(s_H, s_R, s_E)` from the initial distributions.
     pub fn initial_state(&self, rng: &mut dyn RngCore) -> (usize, usize, usize) {
         let [bh, br, be] = &self.parts.initial;

@@ -352,6 +352,15 @@ fn good_counts(states: impl Iterator<Item = State>) -> [usize; 16] {
 }
 
 impl Pomdp for RockSample {
+    /// The robot at its start cell, every rock good or bad with equal chance.
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        let p = 1.0 / (1u64 << self.k) as f64;
+        Some(
+            (0..1u64 << self.k)
+                .map(|m| (self.encode(self.start.0, self.start.1, m), p))
+                .collect(),
+        )
+    }
     fn num_actions(&self) -> usize {
         5 + self.k
     }

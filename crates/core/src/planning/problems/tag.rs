@@ -228,6 +228,26 @@ impl Tag {
 }
 
 impl Pomdp for Tag {
+    /// The robot and the opponent on independent uniform cells (the robot sees its own).
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        let p = 1.0 / (CELLS * CELLS) as f64;
+        Some(
+            (0..CELLS)
+                .flat_map(|r| (0..CELLS).map(move |o| ((r * 30 + o) as State, p)))
+                .collect(),
+        )
+    }
+    /// The robot's cell, and whether it shares it with the opponent: one observation.
+    fn observation_distribution(
+        &self,
+        next: State,
+        _action: usize,
+        out: &mut Vec<(Obs, f64)>,
+    ) -> bool {
+        out.clear();
+        out.push((self.obs_of((next / 30) as usize, (next % 30) as usize), 1.0));
+        true
+    }
     fn num_actions(&self) -> usize {
         5
     }

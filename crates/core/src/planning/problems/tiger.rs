@@ -43,6 +43,10 @@ impl Tiger {
 }
 
 impl Pomdp for Tiger {
+    /// The tiger behind either door with equal chance.
+    fn initial_distribution(&self) -> Option<Vec<(State, f64)>> {
+        Some(vec![(0, 0.5), (1, 0.5)])
+    }
     fn num_actions(&self) -> usize {
         3
     }
