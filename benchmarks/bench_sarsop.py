@@ -25,6 +25,7 @@ written here, whose value SARSOP gives as 19.37 at discount 0.95.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import subprocess
@@ -252,34 +253,49 @@ def main(argv=None) -> int:
     p.add_argument("--work", type=Path, default=None, help="folder for the exported files "
                    "and policies (default: a temporary one)")
     p.add_argument("--out", default=None, help="also write the markdown section here")
+    p.add_argument("--log", default=None, help="append one JSON line a model to this file")
+    p.add_argument("--from-logs", nargs="+", default=None, help="tabulate logs, run nothing")
     args = p.parse_args(argv)
-    if args.sarsop is None:
+    if args.sarsop is None and not args.from_logs:
         print("bench_sarsop: skipped, no SARSOP source (give --sarsop or set SARSOP_SRC)")
         return 0
-    args.sarsop = Path(args.sarsop)
+    args.sarsop = Path(args.sarsop) if args.sarsop else None
     keys = [k for k in args.models.split(",") if k]
     bad = [k for k in keys if k not in MODELS]
     if bad:
         p.error(f"--models: unknown {','.join(bad)}; expected some of {','.join(MODELS)}")
-    binary = build_sarsop(args.sarsop.resolve())
-    with tempfile.TemporaryDirectory() as tmp:
-        work = args.work or Path(tmp)
-        work.mkdir(parents=True, exist_ok=True)
-        (work / "classic_tiger.pomdp").write_text(CLASSIC_TIGER)
-        classic = run_sarsop(binary, work / "classic_tiger.pomdp", work / "classic.policy",
-                             30.0, 1e-3)
-        rows = [one_model(k, binary, work, args) for k in keys]
+    if args.from_logs:
+        recs = [json.loads(x) for path in args.from_logs for x in open(path) if x.strip()]
+        classic = next((r["classic"] for r in recs if "classic" in r), None)
+        rows = [r for r in recs if "classic" not in r]
+    else:
+        binary = build_sarsop(args.sarsop.resolve())
+        with tempfile.TemporaryDirectory() as tmp:
+            work = args.work or Path(tmp)
+            work.mkdir(parents=True, exist_ok=True)
+            (work / "classic_tiger.pomdp").write_text(CLASSIC_TIGER)
+            classic = run_sarsop(binary, work / "classic_tiger.pomdp",
+                                 work / "classic.policy", 30.0, 1e-3)
+            if args.log:
+                with open(args.log, "a") as f:
+                    f.write(json.dumps({"classic": classic}) + "\n")
+            rows = []
+            for k in keys:
+                rows.append(one_model(k, binary, work, args))
+                if args.log:  # one line a model: an interrupted run keeps what it finished
+                    with open(args.log, "a") as f:
+                        f.write(json.dumps(rows[-1], default=float) + "\n")
     lines = ["## planning: bounds and returns against SARSOP", "",
              f"Machine: {os.cpu_count()} CPUs, Python {platform.python_version()}; the host "
              "was shared with other jobs (load average "
              f"{os.getloadavg()[0]:.1f} at the end).",
              "Command: `.venv/bin/python benchmarks/bench_sarsop.py "
              + " ".join(sys.argv[1:] if argv is None else argv) + "`", "",
-             f"Build check: SARSOP on the classic resetting Tiger (written here) gives "
-             f"[{classic['lower']:.2f}, {classic['upper']:.2f}] at discount 0.95 (its own "
-             "figure: 19.37).", "",
+             (f"Build check: SARSOP on the classic resetting Tiger (written here) gives "
+              f"[{classic['lower']:.2f}, {classic['upper']:.2f}] at discount 0.95 (its own "
+              "figure: 19.37)." if classic else "Build check: not in these logs."), "",
              f"SARSOP: `pomdpsol --timeout {args.timeout} --precision {args.precision}` on our "
-             f"exported POMDPX. Ours: R-DESPOT, K = {args.K}, {args.trials} trials a step (no "
+             f"exported files (POMDPX up to {args.pomdpx_states} states, else .pomdp). Ours: R-DESPOT, K = {args.K}, {args.trials} trials a step (no "
              f"clock), exact belief, {args.episodes} episodes; SARSOP's policy: "
              f"{args.sarsop_episodes} episodes on our model; at most {args.max_steps} steps.",
              "",

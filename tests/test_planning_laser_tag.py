@@ -15,6 +15,19 @@ from adacorl.planning import LASER_TAG_MAP, DespotConfig, ParticleBelief, laser_
 DIRS = [(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, -1), (-1, 1)]
 
 
+def erf_7_1_26(x):
+    """Abramowitz & Stegun 7.1.26, the reference DESPOT's error function."""
+    t = 1 / (1 + 0.3275911 * abs(x))
+    y = 1 - t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (
+        -1.453152027 + t * 1.061405429)))) * math.exp(-x * x)
+    return math.copysign(y, x)
+
+
+def test_the_error_function_is_within_its_published_accuracy():
+    for x in np.linspace(-4, 4, 81):
+        assert abs(erf_7_1_26(x) - math.erf(x)) < 1.5e-7
+
+
 class Oracle:
     """LaserTag written out from its definition (module docs of laser_tag.rs)."""
 
@@ -71,7 +84,7 @@ class Oracle:
     def reading_prob(self, dist, k):
         if k >= dist:
             return 0.0
-        phi = lambda z: 0.5 * (1 + math.erf(z / (math.sqrt(2) * 2.5)))  # noqa: E731
+        phi = lambda z: 0.5 * (1 + erf_7_1_26(z / (math.sqrt(2) * 2.5)))  # noqa: E731
         hi = min(dist, k + 1) - dist
         return 2 * (phi(hi) - (phi(k - dist) if k > 0 else 0.0))
 

@@ -17,7 +17,8 @@
 //!   NW), the distance `d * |dir|` to the first obstacle, map edge or the opponent (`d` the
 //!   number of steps to it); reading `r` (an integer, `0 <= r < distance`) has probability
 //!   `2 (Phi(min(distance, r + 1) - distance) - Phi(r - distance))`, `Phi` the normal CDF of
-//!   standard deviation 2.5 (the lower term dropped at `r = 0`): the distance shortened by
+//!   standard deviation 2.5 with the reference's approximate error function (Abramowitz &
+//!   Stegun 7.1.26) (the lower term dropped at `r = 0`): the distance shortened by
 //!   the absolute value of a Gaussian noise, cut at 0 and rounded down. The 8 readings are
 //!   independent given the state; the observation packs them 7 bits each (direction `i` in
 //!   bits `7i..7i+7`). On the opponent's cell the observation is 101 in every direction.
@@ -69,7 +70,10 @@ pub struct LaserTag {
     coords: Vec<(i32, i32)>,
     /// `trans[s * 5 + a]`: `(next, p)`, the opponent's cells in increasing order.
     trans: Vec<Vec<(State, f64)>>,
-    /// `cum[(s * 8 + d)]`: the cumulative reading probabilities of beam `d` at state `s`.
+    /// `prob[s * 8 + d][r]`: the probability of reading `r` on beam `d` at state `s` (kept
+    /// apart from `cum`: differences of cumulative sums near 1 lose the small ones).
+    prob: Vec<Vec<f64>>,
+    /// `cum[s * 8 + d]`: their cumulative sums, for drawing.
     cum: Vec<Vec<f64>>,
     map: Vec<String>,
 }
@@ -80,8 +84,33 @@ impl Default for LaserTag {
     }
 }
 
+/// `Phi(x)` for standard deviation 2.5 with the reference's error function: Abramowitz &
+/// Stegun (1964) formula 7.1.26, absolute error below 1.5e-7 (the exact `erf` moves the
+/// reading probabilities by up to 2e-4 relative, so the reference's is used to match it).
 fn normal_cdf(x: f64) -> f64 {
-    0.5 * (1.0 + libm::erf(x / (std::f64::consts::SQRT_2 * NOISE_SIGMA)))
+    0.5 * (1.0 + erf_7_1_26(x / (std::f64::consts::SQRT_2 * NOISE_SIGMA)))
+}
+
+/// Abramowitz & Stegun 7.1.26: `erf(x) ~ 1 - (a1 t + ... + a5 t^5) exp(-x^2)`,
+/// `t = 1 / (1 + p x)`, for `x >= 0`, odd in `x`.
+pub fn erf_7_1_26(x: f64) -> f64 {
+    const P: f64 = 0.327_591_1;
+    const A: [f64; 5] = [
+        0.254_829_592,
+        -0.284_496_736,
+        1.421_413_741,
+        -1.453_152_027,
+        1.061_405_429,
+    ];
+    let ax = x.abs();
+    let t = 1.0 / (1.0 + P * ax);
+    let poly = ((((A[4] * t + A[3]) * t + A[2]) * t + A[1]) * t + A[0]) * t;
+    let y = 1.0 - poly * (-ax * ax).exp();
+    if x < 0.0 {
+        -y
+    } else {
+        y
+    }
 }
 
 impl LaserTag {
@@ -116,6 +145,7 @@ impl LaserTag {
             grid,
             coords,
             trans: Vec::new(),
+            prob: Vec::new(),
             cum: Vec::new(),
             map: map.iter().map(|s| s.to_string()).collect(),
         };
@@ -139,6 +169,7 @@ impl LaserTag {
                 let dist = m.laser_range(r, o, d);
                 let mut acc = 0.0;
                 let mut cum = Vec::new();
+                let mut probs = Vec::new();
                 let mut reading = 0;
                 while (reading as f64) < dist {
                     let lo = reading as f64 - dist;
@@ -146,9 +177,11 @@ impl LaserTag {
                     let p = 2.0 * (normal_cdf(hi) - if reading > 0 { normal_cdf(lo) } else { 0.0 });
                     acc += p;
                     cum.push(acc);
+                    probs.push(p);
                     reading += 1;
                 }
                 m.cum.push(cum);
+                m.prob.push(probs);
             }
         }
         Ok(m)
@@ -308,12 +341,11 @@ impl Pomdp for LaserTag {
         }
         let mut p = 1.0;
         for d in 0..BEAMS {
-            let cum = &self.cum[next as usize * BEAMS + d];
-            let k = Self::reading(obs, d) as usize;
-            if k >= cum.len() {
-                return 0.0;
+            let probs = &self.prob[next as usize * BEAMS + d];
+            match probs.get(Self::reading(obs, d) as usize) {
+                Some(&q) => p *= q,
+                None => return 0.0,
             }
-            p *= cum[k] - if k > 0 { cum[k - 1] } else { 0.0 };
         }
         p
     }

@@ -24,8 +24,9 @@ fn rows_sum_to_one_and_moves_follow_the_map() {
             assert!((total - 1.0).abs() < 1e-12, "{s} {a}");
         }
         for d in 0..BEAMS {
+            // 2 Phi(0) = 1 + 1e-9 with the reference's erf (A&S 7.1.26 at 0).
             let c = &m.cum[s as usize * BEAMS + d];
-            assert!((c[c.len() - 1] - 1.0).abs() < 1e-12, "{s} {d}: {c:?}");
+            assert!((c[c.len() - 1] - 1.0).abs() < 2e-9, "{s} {d}: {c:?}");
         }
     }
     // On an open 4 x 3 map the robot in the corner (0, 0) moving north reaches (0, 1).
@@ -56,9 +57,20 @@ fn reading_probabilities_are_the_folded_gaussian() {
     let s = 11;
     let c = &o.cum[s * BEAMS + 1];
     assert_eq!(c.len(), 4);
-    let phi = |x: f64| 0.5 * (1.0 + libm::erf(x / (2f64.sqrt() * 2.5)));
-    assert!((c[3] - c[2] - 2.0 * (0.5 - phi(-1.0))).abs() < 1e-15);
+    let phi = |x: f64| 0.5 * (1.0 + erf_7_1_26(x / (2f64.sqrt() * 2.5)));
+    // The approximation is within 1.5e-7 of the exact error function.
+    for x in [-3.0, -0.5, 0.0, 0.2, 1.0, 2.5] {
+        assert!((erf_7_1_26(x) - libm::erf(x)).abs() < 1.5e-7, "{x}");
+    }
+    assert!((c[3] - c[2] - 2.0 * (phi(0.0) - phi(-1.0))).abs() < 1e-15);
     assert!((c[0] - 2.0 * phi(-3.0)).abs() < 1e-15);
+    // The probabilities themselves, not differences of the sums (tiny ones stay exact).
+    let p = &o.prob[s * BEAMS + 1];
+    assert_eq!(p[3], 2.0 * (phi(0.0) - phi(-1.0)));
+    let far = o.laser_range(0, 11, 4); // NE: 3 sqrt(2)
+    let q = &o.prob[s * BEAMS + 4];
+    let want0 = 2.0 * phi(1.0 - far);
+    assert!((q[0] - want0).abs() <= 1e-15 * want0);
 }
 
 #[test]
