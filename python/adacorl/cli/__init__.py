@@ -1,5 +1,5 @@
 """The `adacorl` command line (typer): ``demo``, ``learn``, ``simulate``, ``plan``,
-``report``, ``reproduce ...`` (one module per family of commands).
+``report``, ``export-pomdp``, ``reproduce ...`` (one module per family of commands).
 
 Every command checks its options and its output folder before any work. A bad option or
 input (an :class:`~adacorl.errors.AdacorlError`, or an option typer cannot parse) is one
@@ -16,6 +16,7 @@ from __future__ import annotations
 from ._app import _report, app, reproduce_app
 from . import active as _active  # noqa: F401  (registers the commands)
 from . import evaluate as _evaluate  # noqa: F401
+from . import export as _export  # noqa: F401
 from . import learn as _learn  # noqa: F401
 from . import partner as _partner  # noqa: F401
 from . import reproduce as _reproduce  # noqa: F401

@@ -5,13 +5,13 @@ model simulating itself included: ``adacorl.sim.run_pomdp_episode``) are ``adaco
 from .belief import ExactBelief, ParticleBelief
 from .bounds import MdpBounds, TabulatedPolicy, bounds
 from .despot import DespotConfig, Planner, SearchInfo, solve
-from .models import Pomdp, rock_sample, tabular_pomdp, tag, tiger
+from .models import LASER_TAG_MAP, Pomdp, laser_tag, rock_sample, tabular_pomdp, tag, tiger
 from .value_iteration import MdpSolution, policy_iteration, value_iteration
 
 __all__ = [
     "DespotConfig", "Planner", "SearchInfo", "solve",
     "ExactBelief", "ParticleBelief",
-    "Pomdp", "rock_sample", "tabular_pomdp", "tag", "tiger",
+    "Pomdp", "rock_sample", "tabular_pomdp", "tag", "tiger", "laser_tag", "LASER_TAG_MAP",
     "MdpSolution", "policy_iteration", "value_iteration",
     "MdpBounds", "TabulatedPolicy", "bounds",
 ]

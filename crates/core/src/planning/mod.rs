@@ -7,6 +7,7 @@ pub mod bounds;
 pub mod csr;
 pub mod despot;
 pub mod episode;
+pub mod export;
 pub mod mdp;
 pub mod pomdp;
 pub mod problems;
