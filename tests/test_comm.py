@@ -348,6 +348,9 @@ def test_table_6_1_tiny_resumes_and_reports(tmp_path):
             logged = {d["t"] for d in e["decisions"] if d["said"]}
             assert said == logged
             for d in e["decisions"]:
+                # the search tree's own values of the root's actions, l <= u
+                assert d["tree"] and all(lo <= up + 1e-9 for k, v in d["tree"].items()
+                                         if k != "best_silent" for lo, up in [v])
                 assert set(d["messages_q"]) == {"inform_cup1", "inform_cup2", "ask",
                                                 "command_cook_ketchup", "command_cook_mustard"}
                 for lo, up in list(d["messages_q"].values()) + [d["best_silent_q"]]:

@@ -146,10 +146,16 @@ def _check(cm, name: str):
     assert value > silent + 1.0
     planner = solve(DespotConfig(K=200, D=20, epsilon_0=1e-7, time_budget=None,
                                  max_trials=4000, random_state=0), m, bounds=b)
+    assert planner.root_action_values() is None          # before any decision
     assert planner.plan(start) == said
     info = planner.action_info()
     assert info.root_lower == pytest.approx(value, abs=1e-6)
     assert info.root_upper == pytest.approx(value, abs=1e-3)
+    # The tree's value of the message is the enumerated one; every other root action's
+    # upper bound is at most it (the search closed the gap: the message is best).
+    tree = planner.root_action_values()
+    assert tree[said][0] == pytest.approx(value, abs=1e-6)
+    assert all(up <= value + 1e-3 for a, (_lo, up) in tree.items() if a != said)
     return value
 
 

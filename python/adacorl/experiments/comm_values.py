@@ -4,7 +4,8 @@ against the best silent action, per decision (Table 6.1's logs, the 2-cup probe)
 For a belief ``b`` over joint states the planner's search starts from two bounds per
 state: ``U`` (the MDP value, an upper bound) and ``L`` (the value of the observation-only
 policy, a lower bound; R-DESPOT's default-policy value). One step of lookahead gives each
-root action's bounds before the search,
+root action's bounds before the search (and the search tree's own ``[l, u]`` of each root
+action after it, ``tree``),
 ``Q_U(b, a) = sum_s b(s) [R(s, a) + gamma sum_s' T(s'|s, a) U(s')]`` and ``Q_L`` alike with
 ``L``; the search ends with the root's own ``[l, u]``. A message that the search never says
 has ``Q_U`` below the chosen action's ``Q_L`` (not worth searching) or was searched and lost.
@@ -44,6 +45,20 @@ def root_values(m, belief, U: np.ndarray, L: np.ndarray) -> dict:
     q_u, q_l = probs @ qu, probs @ ql
     return {"q_upper": q_u.tolist(), "q_lower": q_l.tolist(),
             "vpi": float(probs @ qu.max(axis=1) - q_u.max())}
+
+
+def _tree_values(cm, planner, silent: list[int]) -> dict | None:
+    """The search tree's ``[l, u]`` of each message and of the best silent action at the
+    root after the decision (``Planner.root_action_values``), or None where the planner has none."""
+    get = getattr(planner, "root_action_values", None)
+    vals = get() if get is not None else None
+    if not vals:
+        return None
+    out = {cm.actions[a]: [lo, up] for a, (lo, up) in vals.items() if cm.is_message(a)}
+    best = max((a for a in vals if a in silent), key=lambda a: vals[a][0], default=None)
+    if best is not None:
+        out["best_silent"] = [cm.actions[best], *vals[best]]
+    return out
 
 
 @dataclass
@@ -93,7 +108,7 @@ def run_pomdp_episode(cm, planner, human, *, seed: int, max_steps: int, U, L,
                 "best_silent": cm.actions[best_silent],
                 "best_silent_q": [float(ql[best_silent]), float(qu[best_silent])],
                 "messages_q": {cm.actions[i]: [float(ql[i]), float(qu[i])] for i in msgs},
-                "vpi": v["vpi"]})
+                "vpi": v["vpi"], "tree": _tree_values(cm, planner, silent)})
         out = loop.step(robot_action=a)
         ep.reward += out.reward
         ep.steps += 1

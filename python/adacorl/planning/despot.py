@@ -164,6 +164,13 @@ class Planner:
         d = self._inner.last_stats()
         return None if d is None else SearchInfo(**d)
 
+    def root_action_values(self) -> Optional[dict]:
+        """``{action: (lower, upper)}`` of the root's expanded actions after the last plain
+        decision (:meth:`plan`, :meth:`plan_after`; unweighted, like the root's bounds in
+        :meth:`action_info`), or None before one."""
+        v = self._inner.root_action_values()
+        return None if v is None else {int(a): (float(lo), float(up)) for a, lo, up in v}
+
     def plan_after(self, action: int, obs: int, belief) -> int:
         """The decision after ``action`` was executed and ``obs`` received (``belief``
         updated). With ``DespotConfig.reuse_min`` set, the last decision's subtree under

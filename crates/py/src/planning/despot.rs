@@ -270,6 +270,10 @@ impl PyDespot {
             .transpose()
     }
 
+    fn root_action_values(&self) -> Option<Vec<(usize, f64, f64)>> {
+        self.inner.root_action_values()
+    }
+
     #[pyo3(signature = (max_steps, num_particles, exact, interleaved, seed))]
     fn run_episode<'py>(
         &mut self,

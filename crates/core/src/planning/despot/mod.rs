@@ -149,6 +149,26 @@ impl Despot {
         self.last.as_ref()
     }
 
+    /// The root's actions after the last plain decision ([`Despot::plan`],
+    /// [`Despot::plan_after`]): `(action, l, u)` of every expanded root action, its lower
+    /// and upper bounds at the end of the search (the root's weight is 1, so these are
+    /// unweighted values, comparable with the root's `l(b0)`, `u(b0)`). `None` before the
+    /// first plain decision. Why a message was or was not said (thesis Ch. 6).
+    pub fn root_action_values(&self) -> Option<Vec<(usize, f64, f64)>> {
+        let tree = self.released.as_ref()?;
+        if tree.vnodes.is_empty() {
+            return None;
+        }
+        Some(
+            tree.actions_of(VNodeId(0))
+                .map(|q| {
+                    let n = tree.q(q);
+                    (n.action, n.lower, n.upper)
+                })
+                .collect(),
+        )
+    }
+
     /// Search from `belief` and return the best action.
     pub fn plan(&mut self, belief: &dyn Belief, interrupt: &dyn Fn() -> bool) -> Result<usize> {
         self.plan_since(Instant::now(), belief, interrupt)

@@ -705,3 +705,26 @@ fn children_keep_their_order_inline_and_past_the_inline_capacity() {
         assert_eq!(c.as_slice(), &want[..], "{n} children");
     }
 }
+
+#[test]
+fn root_action_values_bound_the_root_and_name_its_best_action() {
+    let model: Arc<dyn Pomdp> = Arc::new(Tiger::default());
+    let mut p = Despot::new(model.clone(), cfg(300, 1), &|| false).unwrap();
+    assert!(p.root_action_values().is_none());
+    let mut rng = Pcg64::seed_from_u64(3);
+    let b = ExactBelief::initial(model.as_ref(), &mut rng).unwrap();
+    let a = p.plan(&b, &|| false).unwrap();
+    let vals = p.root_action_values().unwrap();
+    let st = p.last_stats().unwrap();
+    // Every action of the root, each with l <= u; the root's bounds are their maxima.
+    assert_eq!(vals.len(), model.num_actions());
+    for &(_, l, u) in &vals {
+        assert!(l <= u + 1e-9);
+    }
+    let best_l = vals.iter().map(|v| v.1).fold(f64::NEG_INFINITY, f64::max);
+    let best_u = vals.iter().map(|v| v.2).fold(f64::NEG_INFINITY, f64::max);
+    assert!((best_l - st.root_lower).abs() < 1e-9 && (best_u - st.root_upper).abs() < 1e-9);
+    // Listening first: the chosen action holds the largest lower bound.
+    let chosen = vals.iter().find(|v| v.0 == a).unwrap();
+    assert!((chosen.1 - best_l).abs() < 1e-9);
+}
