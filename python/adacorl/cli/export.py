@@ -1,44 +1,14 @@
 """``adacorl export-pomdp``: a model written as ``.pomdp`` or ``.pomdpx`` for offline solvers
-(SARSOP's ``pomdpsol`` reads both), with a size limit checked before writing."""
+(SARSOP's ``pomdpsol`` reads both), with a size limit checked before writing
+(``adacorl.workflows.export``)."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import typer
 
 from ._app import app
-
-MODELS = ("tiger", "tag", "laser_tag", "rock_sample:N,K", "a built-in task "
-          "(its robot POMDP with the task's hand-crafted human)", "a .pomdp / .pomdpx file")
-
-
-def resolve_model(spec: str):
-    """The model named ``spec`` on the command line (errors name ``model``)."""
-    from ..errors import InvalidConfigError
-    from ..planning import laser_tag, rock_sample, tag, tiger
-
-    simple = {"tiger": tiger, "tag": tag, "laser_tag": laser_tag}
-    if spec in simple:
-        return simple[spec]()
-    m = re.fullmatch(r"rock_sample:(\d+),(\d+)", spec)
-    if m:
-        return rock_sample(int(m.group(1)), int(m.group(2)))
-    from ..workflows.tasks import BUILTIN_TASKS, resolve_task
-
-    if spec in BUILTIN_TASKS:
-        from ..robot.compile import compile as compile_robot
-
-        task, dom = resolve_task(spec, "model")
-        return compile_robot(task, dom.hand_crafted())
-    suffix = Path(spec).suffix.lower()
-    if suffix in (".pomdp", ".pomdpx"):
-        from ..planning.pomdp_io import read_pomdp, read_pomdpx
-
-        return (read_pomdp if suffix == ".pomdp" else read_pomdpx)(spec)
-    raise InvalidConfigError(f"model: unknown model {spec!r}; expected one of: "
-                             + "; ".join(MODELS))
 
 
 @app.command("export-pomdp")
@@ -53,14 +23,6 @@ def export_pomdp(
 ) -> None:
     """Write a model's flat tables (states, actions, observations numbered from 0; terminal
     states as zero-reward self-loops) for offline solvers such as SARSOP."""
-    from .._io import check_output_file
-    from ..errors import InvalidConfigError
-    from ..planning.pomdp_io import export_pomdp as write
+    from ..workflows.export import export_model
 
-    if max_bytes < 0:
-        raise InvalidConfigError(f"--max-bytes: must be >= 0, got {max_bytes}")
-    check_output_file(out, "out")
-    m = resolve_model(model)
-    path = write(m, out, format=format, max_bytes=max_bytes or None)
-    print(f"{m.name}: {m.num_states} states, {m.num_actions} actions, "
-          f"{m.num_observations} observations -> {path} ({path.stat().st_size} bytes)")
+    print(export_model(model, out, format=format, max_bytes=max_bytes))
