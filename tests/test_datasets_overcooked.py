@@ -346,4 +346,14 @@ def test_the_evaluation_on_two_processes_equals_the_serial_one(data_dir, tmp_pat
     def strip(recs):
         return [{k: v for k, v in r.items() if k != "fit_seconds"} for r in recs]
 
-    assert strip(pooled.records) == strip(serial.records) and len(serial.records) == 3
+    # Equal record by record; a float may differ in its last bits (the ELBO's sums run on
+    # another number of threads in a worker process), so floats are compared to 1e-12.
+    a, b = strip(pooled.records), strip(serial.records)
+    assert len(b) == 3 and len(a) == len(b)
+    for ra, rb in zip(a, b):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            if isinstance(rb[k], float):
+                assert ra[k] == pytest.approx(rb[k], rel=1e-12, abs=0), k
+            else:
+                assert ra[k] == rb[k], k

@@ -42,9 +42,27 @@ def test_the_rust_solver_reports_each_level_through_bounds():
     assert b.iterations > 0
 
 
-def test_simulate_shows_the_bounds_on_its_bar(tmp_path):
+def test_simulate_shows_the_bounds_on_its_bar(tmp_path, monkeypatch):
+    from adacorl.experiments import _progress
     from adacorl.workflows import SimulateConfig, simulate
 
+    # The small kitchen's bounds can finish before the parent's watcher polls (0.5 s) on an
+    # idle machine: hold the solver at its first report (it reports with the GIL between
+    # sweeps, and sleeping releases it) so the watcher sees the job whatever the speed.
+    real = _progress.job_status
+
+    def slow_status(out, label, **kw):
+        report, held = real(out, label, **kw), []
+
+        def hold(done, levels, sweeps, residual):
+            report(done, levels, sweeps, residual)
+            if done < levels and not held:
+                held.append(True)
+                time.sleep(1.2)
+
+        return hold
+
+    monkeypatch.setattr(_progress, "job_status", slow_status)
     lines: list[str] = []
     cfg = SimulateConfig(task="shared_workspace_small", episodes=1, budget=None,
                          max_trials=5, K=20, max_steps=3)
