@@ -3,11 +3,10 @@
 
 use crate::args::{self, Kind};
 use crate::errors::core;
-use crate::planning::PyDespot;
+use crate::planning::{stats_dict, PyDespot};
 use crate::robot::PyRobotPomdp;
 use crate::sim::{human_map, PySimHuman};
 use crate::task::PyFactoredTask;
-use adacorl_core::planning::despot::SearchStats;
 use adacorl_core::planning::pomdp::Pomdp;
 use adacorl_core::robot::RobotPomdp;
 use adacorl_core::sim::{
@@ -327,22 +326,6 @@ impl PyLoop {
             Bound_::External(s) => core(py.allow_threads(move || f(lp, s))),
         }
     }
-}
-
-fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("trials", s.trials)?;
-    d.set_item("tree_depth", s.tree_depth)?;
-    d.set_item("num_nodes", s.num_vnodes)?;
-    d.set_item("root_upper", s.root_upper)?;
-    d.set_item("root_lower", s.root_lower)?;
-    d.set_item("gap", s.gap)?;
-    d.set_item("time_s", s.time_s)?;
-    d.set_item("margin_s", s.margin_s)?;
-    d.set_item("bounds_crossed", s.bounds_crossed)?;
-    d.set_item("crossed_nodes", s.crossed_nodes)?;
-    d.set_item("reused_tree", s.reused_tree)?;
-    Ok(d)
 }
 
 #[pymethods]

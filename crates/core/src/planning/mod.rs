@@ -1,12 +1,11 @@
 //! Online POMDP planning (thesis Sec. 5.5): the POMDP interface, beliefs, value iteration
 //! for the MDP bounds, R-DESPOT (Ye, Somani, Hsu & Lee, JAIR 2017) with the interleaved
-//! variant of Sec. 5.5.2, an episode runner, and reference POMDPs.
+//! variant of Sec. 5.5.2 and reference POMDPs (episodes run in `crate::sim`, the one loop).
 
 pub mod belief;
 pub mod bounds;
 pub mod csr;
 pub mod despot;
-pub mod episode;
 pub mod export;
 pub mod mdp;
 pub mod pomdp;
@@ -19,7 +18,6 @@ pub mod workers;
 pub use belief::{Belief, BeliefFallback, ExactBelief, ModelTag, ParticleBelief, MAX_PARTICLES};
 pub use bounds::{DefaultPolicy, DefaultPolicySpec, UpperBound, UpperBoundSpec};
 pub use despot::{Despot, DespotConfig, SearchStats, MAX_DEPTH, MAX_SECONDS, MAX_STREAM_NUMBERS};
-pub use episode::{run_episode, BeliefKind, EpisodeOptions, EpisodeResult};
 pub use pomdp::{
     check_action, check_obs, check_state, Explicit, GroupPolicy, GroupRollout, GroupValue,
     MixedObservability, Obs, Pomdp, State, Step,

@@ -8,10 +8,9 @@ use crate::args::{self, Kind};
 use crate::errors::core;
 use adacorl_core::planning::bounds::{DefaultPolicySpec, UpperBoundSpec};
 use adacorl_core::planning::despot::{Despot, DespotConfig, SearchStats};
-use adacorl_core::planning::episode::{run_episode, BeliefKind, EpisodeOptions};
 use adacorl_core::planning::Pomdp;
 use adacorl_core::CoreError;
-use numpy::{IntoPyArray, PyReadonlyArray1};
+use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -142,7 +141,7 @@ pub(super) fn is_scalar(obj: &Bound<'_, PyAny>) -> bool {
         && obj.try_iter().is_err()
 }
 
-pub(super) fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &SearchStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("trials", s.trials)?;
     d.set_item("tree_depth", s.tree_depth)?;
@@ -272,57 +271,5 @@ impl PyDespot {
 
     fn root_action_values(&self) -> Option<Vec<(usize, f64, f64)>> {
         self.inner.root_action_values()
-    }
-
-    #[pyo3(signature = (max_steps, num_particles, exact, interleaved, seed))]
-    fn run_episode<'py>(
-        &mut self,
-        py: Python<'py>,
-        max_steps: &Bound<'py, PyAny>,
-        num_particles: &Bound<'py, PyAny>,
-        exact: bool,
-        interleaved: bool,
-        seed: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let max_steps = args::size("max_steps", max_steps, Kind::Config)?;
-        let num_particles = args::size("num_particles", num_particles, Kind::Config)?;
-        let seed = args::seed("random_state", seed)?;
-        let opts = EpisodeOptions {
-            max_steps,
-            belief: if exact {
-                BeliefKind::Exact
-            } else {
-                BeliefKind::Particle { num_particles }
-            },
-            interleaved,
-            seed,
-        };
-        let planner = &mut self.inner;
-        let ep = core(py.allow_threads(|| run_episode(planner, &opts, &interrupted)))?;
-        let d = PyDict::new(py);
-        d.set_item("states", ep.states.into_pyarray(py))?;
-        d.set_item(
-            "actions",
-            ep.actions
-                .into_iter()
-                .map(|a| a as i64)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
-        d.set_item("observations", ep.observations.into_pyarray(py))?;
-        d.set_item("rewards", ep.rewards.into_pyarray(py))?;
-        d.set_item("discounted_return", ep.discounted_return)?;
-        d.set_item("terminated", ep.terminated)?;
-        let stats = ep
-            .search
-            .iter()
-            .map(|s| stats_dict(py, s))
-            .collect::<PyResult<Vec<_>>>()?;
-        d.set_item("search", stats)?;
-        d.set_item(
-            "fallbacks",
-            ep.fallbacks.iter().map(|f| f.as_str()).collect::<Vec<_>>(),
-        )?;
-        Ok(d)
     }
 }

@@ -9,6 +9,7 @@ mod models;
 mod solve;
 
 use belief::{PyExactBelief, PyParticleBelief};
+pub(crate) use despot::stats_dict;
 pub use despot::PyDespot;
 pub(crate) use models::pomdp;
 pub use models::PyPomdp;
