@@ -152,9 +152,9 @@ def test_suggest_labels_command(traces, tmp_path):
 
 
 @pytest.mark.parametrize("extra,needle", [
-    (["--unit", "step"], "error: unit: expected one of"),
-    (["--acquisition", "bald"], "error: acquisition: expected one of"),
-    (["--budget", 9], "error: budget: 9 traces asked for but only 4 unlabelled"),
+    (["--unit", "step"], "error: --unit: expected one of"),
+    (["--acquisition", "bald"], "error: --acquisition: expected one of"),
+    (["--budget", 9], "error: --budget: 9 traces asked for but only 4 unlabelled"),
 ])
 def test_suggest_labels_bad_input_is_one_line(traces, extra, needle):
     res = _run(["suggest-labels", traces / "traces.csv", "-K", 2, "--labels", "0,1",
@@ -173,7 +173,7 @@ def test_suggest_specs_command_writes_accepted_statements(traces, tmp_path):
     assert len(cands) <= 3 and cands[0]["change"] >= cands[-1]["change"]
     assert [repr(s) for s in read_spec_file(spec)] == [cands[0]["spec"]]
     res = _run(["suggest-specs", traces / "traces.csv", "-K", 2, "--accept", "1"])
-    assert res.exit_code == 2 and res.stderr.startswith("error: specs: give the spec file")
+    assert res.exit_code == 2 and res.stderr.startswith("error: --specs: give the spec file")
 
 
 def test_suggest_specs_interactive_asks_about_each(traces, tmp_path):

@@ -92,7 +92,8 @@ def test_bad_values_name_the_option_and_write_nothing(tmp_path, no_work, command
                                                       value):
     out = tmp_path / "out"
     res = _run(["reproduce", command, *args, "--out", out, "--quiet"])
-    _one_line_error(res, name, value)
+    typed = "--" + name.replace("_", "-")  # an option is named as the user typed it
+    _one_line_error(res, f"{typed}: " if typed in args else name, value)
     assert not out.exists()
 
 
@@ -152,7 +153,7 @@ def test_a_real_process_prints_one_line_and_exits_2(tmp_path):
          "--out", str(tmp_path / "o"), "--quiet"],
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().splitlines() == ["error: n_trials: must be >= 1, got -3"]
+    assert proc.stderr.strip().splitlines() == ["error: --n-trials: must be >= 1, got -3"]
     assert proc.stdout == "" and not (tmp_path / "o").exists()
     version = subprocess.run([sys.executable, "-m", "adacorl.cli", "--version"],
                              capture_output=True, text=True, timeout=120)
@@ -181,3 +182,28 @@ def test_ctrl_c_says_a_rerun_resumes(monkeypatch, tmp_path):
     res = _run(["learn", str(tmp_path / "t.csv"), "-K", "2", "-o", str(tmp_path / "r")])
     assert res.exit_code == 130 and "Traceback" not in res.output
     assert "run the same command again to resume" in res.output
+
+
+def test_errors_name_the_option_as_typed_on_every_command(tmp_path):
+    """One rule in the CLI group: a Python argument's name at the head of an error becomes
+    the option the user typed (``n_trials:`` -> ``--n-trials:``), whichever command ran;
+    an argument that is no option of that command keeps its name."""
+    from typer.testing import CliRunner
+
+    from adacorl.cli import app
+
+    run = CliRunner()
+    cases = [
+        (["reproduce", "table-4.2", "--n-trials", "0", "--out", str(tmp_path / "a")],
+         "error: --n-trials: "),
+        (["simulate", "--task", "shared_workspace_small", "--episodes", "0",
+          "-o", str(tmp_path / "b")], "error: --episodes: "),
+        (["reproduce", "table-6.1", "--participants", "0", "--out", str(tmp_path / "c")],
+         "error: --participants: "),
+    ]
+    for words, head in cases:
+        res = run.invoke(app, words)
+        assert res.exit_code == 2, (words, res.output)
+        assert res.output.startswith(head) and res.output.count("\n") == 1, res.output
+    res = run.invoke(app, ["export-pomdp", "no_such_model", "--out", str(tmp_path / "m.pomdp")])
+    assert res.exit_code == 2 and res.output.startswith("error: model: "), res.output

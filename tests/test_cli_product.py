@@ -81,7 +81,7 @@ def test_learn_from_parquet_without_a_task_uses_the_traces_sizes(files, tmp_path
 @pytest.mark.parametrize("extra, word", [
     (["--labels", "3-99"], "labels"), (["--labels", "x"], "labels"),
     (["-K", 0], "latent"), (["--init", "magic"], "init"),
-    (["--tx-depends-on", "x,q"], "tx_depends_on"), (["--task", "nope.toml"], "task"),
+    (["--tx-depends-on", "x,q"], "--tx-depends-on: "), (["--task", "nope.toml"], "task"),
 ])
 def test_learn_bad_options_are_one_line_and_exit_2(files, tmp_path, extra, word):
     res = _invoke(["learn", files / "traces.csv", "-K", 5, "-o", tmp_path / "r", *extra])

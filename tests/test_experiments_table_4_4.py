@@ -132,7 +132,7 @@ def test_cli_writes_results(tmp_path):
 def test_cli_bad_option_names_it(tmp_path):
     res = CliRunner().invoke(app, ["reproduce", "table-4.4", "--n-labelled", "40", "--quiet",
                                    "--out", str(tmp_path)])
-    assert res.exit_code == 2 and "n_labelled" in res.output
+    assert res.exit_code == 2 and "--n-labelled: " in res.output
 
 
 def test_recipe_table_recovers_ketchup_goes_red():

@@ -129,7 +129,7 @@ def test_cli_reproduce_table_4_2(tmp_path):
     assert bad.exit_code == 2 and "truncation" in bad.output
     bad = CliRunner().invoke(app, ["reproduce", "table-4.3", "--max-iter", "0", "--quiet",
                                    "--out", str(tmp_path)])
-    assert bad.exit_code == 2 and "max_iter" in bad.output
+    assert bad.exit_code == 2 and "--max-iter: " in bad.output
 
 
 def test_cli_help_documents_convergence_and_the_cap():
@@ -236,7 +236,7 @@ def test_bad_p_c_names_the_argument():
         with pytest.raises(InvalidConfigError, match=f"{name}: must be a number in"):
             npx.Config(table="table-4.3", **{name: bad})
     res = CliRunner().invoke(app, ["reproduce", "table-4.3", "--p-c-learner", "0.4", "--quiet"])
-    assert res.exit_code == 2 and "p_c_learner" in res.output
+    assert res.exit_code == 2 and "--p-c-learner: " in res.output
 
 
 def test_cli_p_c_options_reach_the_config(tmp_path):

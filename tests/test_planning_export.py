@@ -202,7 +202,7 @@ def test_cli_export_pomdp(tmp_path, capsys):
         app(["export-pomdp", "rock_sample:7,8", "--out", str(tmp_path / "rs.pomdp"),
              "--max-bytes", "1000"])
     assert e.value.code == 2
-    assert "max_bytes: " in capsys.readouterr().err and not (tmp_path / "rs.pomdp").exists()
+    assert "error: --max-bytes: " in capsys.readouterr().err and not (tmp_path / "rs.pomdp").exists()
     with pytest.raises(SystemExit) as e:
         app(["export-pomdp", "chess", "--out", str(tmp_path / "c.pomdp")])
     assert e.value.code == 2

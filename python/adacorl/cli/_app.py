@@ -5,6 +5,7 @@ so no command module imports the package that imports it."""
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -74,6 +75,27 @@ class _Cli(TyperGroup):
                   file=sys.stderr, flush=True)
             sys.exit(130)
 
+    def _as_typed(self, message: str) -> str:
+        """An error that starts with a Python argument's name (``data_dir: ...``) names the
+        option as the user typed it on the command line (``--data-dir: ...``) when the
+        command that ran has that option: one rule for every command."""
+        m = re.match(r"([a-z_][a-z0-9_]*):", message)
+        if m is None:
+            return message
+        cmd: Any = self
+        for word in getattr(self, "_words", []):
+            sub = getattr(cmd, "commands", {}).get(word)
+            if sub is None:
+                if not word.startswith("-"):
+                    break
+                continue
+            cmd = sub
+        for p in getattr(cmd, "params", []):
+            longs = [o for o in getattr(p, "opts", ()) if o.startswith("--")]
+            if p.name == m.group(1) and getattr(p, "param_type_name", "") == "option" and longs:
+                return longs[0] + message[m.end() - 1:]
+        return message
+
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
              complete_var: str | None = None, standalone_mode: bool = True,
              **extra: Any) -> Any:
@@ -92,7 +114,7 @@ class _Cli(TyperGroup):
             exc.show()
             sys.exit(exc.exit_code)
         except AdacorlError as exc:
-            _fail(str(exc), 2)
+            _fail(self._as_typed(str(exc)), 2)
         except click_exc.ClickException as exc:  # options typer could not parse
             _fail(exc.format_message() + _given(exc, args),
                   2 if isinstance(exc, click_exc.UsageError) else exc.exit_code)
